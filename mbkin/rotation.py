@@ -1,0 +1,227 @@
+r"""Rotation matrices, skew matrices and Euler parameters (the seed's p, G and E).
+
+Euler parameters are scalar first, ``ep = [e0, e1, e2, e3]`` with
+``e = [e1, e2, e3]``; Pinocchio quaternions are ``[x, y, z, w]`` and are
+converted only by :func:`ep_from_pin` and :func:`ep_to_pin`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validate import as_array, as_ep, as_rotation
+from .errors import InputError
+
+__all__ = [
+    "skew",
+    "unskew",
+    "ep_to_rotation",
+    "rotation_to_ep",
+    "ep_G",
+    "ep_E",
+    "ep_normalize",
+    "ep_from_pin",
+    "ep_to_pin",
+]
+
+
+def _skew(v):
+    # (..., 3) -> (..., 3, 3), trusted input
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    S[..., 0, 1], S[..., 0, 2] = -z, y
+    S[..., 1, 0], S[..., 1, 2] = z, -x
+    S[..., 2, 0], S[..., 2, 1] = -y, x
+    return S
+
+
+def skew(v):
+    r"""Skew-symmetric (tilde) matrix of a vector: ``skew(a) @ b == cross(a, b)``.
+
+    .. math:: \tilde a = \begin{bmatrix} 0 & -a_z & a_y \\ a_z & 0 & -a_x \\ -a_y & a_x & 0 \end{bmatrix}
+
+    Parameters
+    ----------
+    v : array-like, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    return _skew(as_array(v, "v", (3,)))
+
+
+def unskew(S):
+    """Vector of a skew-symmetric matrix (the inverse of :func:`skew`), (..., 3, 3) -> (..., 3).
+
+    Takes the skew-symmetric part, so ``unskew(M)`` of a non-skew ``M`` is the vector of
+    ``(M - M^T) / 2``.
+    """
+    S = as_array(S, "S", (3, 3))
+    return 0.5 * np.stack([S[..., 2, 1] - S[..., 1, 2],
+                           S[..., 0, 2] - S[..., 2, 0],
+                           S[..., 1, 0] - S[..., 0, 1]], axis=-1)
+
+
+def _ep_to_rotation(p):
+    # A(p) = (2 e0^2 - 1) I + 2 (e e^T + e0 e~), unit p trusted
+    e0, e = p[..., 0], p[..., 1:]
+    A = 2.0 * (e[..., :, None] * e[..., None, :] + e0[..., None, None] * _skew(e))
+    d = 2.0 * e0 * e0 - 1.0
+    A[..., 0, 0] += d
+    A[..., 1, 1] += d
+    A[..., 2, 2] += d
+    return A
+
+
+def ep_to_rotation(ep):
+    r"""Rotation matrix of unit Euler parameters.
+
+    .. math:: A(p) = (2 e_0^2 - 1) I + 2 (e e^T + e_0 \tilde e)
+
+    Parameters
+    ----------
+    ep : array-like, shape (..., 4)
+        Unit Euler parameters ``[e0, e1, e2, e3]``.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        Rotation from body to world frame (``s = A s'``).
+    """
+    return _ep_to_rotation(as_ep(ep))
+
+
+def _rotation_to_ep(A):
+    # Shepperd's method: pick the largest of 4 e0^2, 4 e1^2, ... for a well-conditioned division.
+    a11, a22, a33 = A[..., 0, 0], A[..., 1, 1], A[..., 2, 2]
+    tr = a11 + a22 + a33
+    cand = np.stack([1.0 + tr, 1.0 + 2 * a11 - tr, 1.0 + 2 * a22 - tr, 1.0 + 2 * a33 - tr], axis=-1)
+    k = np.argmax(cand, axis=-1)
+    d32, d13, d21 = A[..., 2, 1] - A[..., 1, 2], A[..., 0, 2] - A[..., 2, 0], A[..., 1, 0] - A[..., 0, 1]
+    s32, s13, s21 = A[..., 2, 1] + A[..., 1, 2], A[..., 0, 2] + A[..., 2, 0], A[..., 1, 0] + A[..., 0, 1]
+    # each row: 4 e_k * [e0, e1, e2, e3] for the pivot k
+    rows = np.stack([
+        np.stack([cand[..., 0], d32, d13, d21], axis=-1),
+        np.stack([d32, cand[..., 1], s21, s13], axis=-1),
+        np.stack([d13, s21, cand[..., 2], s32], axis=-1),
+        np.stack([d21, s13, s32, cand[..., 3]], axis=-1),
+    ], axis=-2)
+    q = np.take_along_axis(rows, k[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def rotation_to_ep(A):
+    r"""Unit Euler parameters of a rotation matrix, with ``e0 >= 0``.
+
+    Parameters
+    ----------
+    A : array-like, shape (..., 3, 3)
+        Rotation matrices (orthonormal to 1e-6, det +1).
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``[e0, e1, e2, e3]`` with ``e0 >= 0`` (``e0 == 0``: the sign of the first
+        non-zero ``e_k`` is whatever the pivot gives).
+    """
+    return _rotation_to_ep(as_rotation(A, "A"))
+
+
+def _ep_G(p):
+    # G = [-e, -e~ + e0 I]  (3 x 4): omega_local = 2 G p_dot
+    e0, e = p[..., 0], p[..., 1:]
+    G = np.empty(p.shape[:-1] + (3, 4))
+    G[..., :, 0] = -e
+    G[..., :, 1:] = -_skew(e)
+    for i in range(3):
+        G[..., i, i + 1] += e0
+    return G
+
+
+def _ep_E(p):
+    # E = [-e, e~ + e0 I]  (3 x 4): omega = 2 E p_dot
+    e0, e = p[..., 0], p[..., 1:]
+    E = np.empty(p.shape[:-1] + (3, 4))
+    E[..., :, 0] = -e
+    E[..., :, 1:] = _skew(e)
+    for i in range(3):
+        E[..., i, i + 1] += e0
+    return E
+
+
+def ep_G(ep):
+    r"""The seed's G(p): body-frame angular velocity :math:`\omega' = 2 G(p) \dot p`.
+
+    .. math:: G = [-e,\; -\tilde e + e_0 I]
+
+    Parameters
+    ----------
+    ep : array-like, shape (..., 4)
+        Unit Euler parameters.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 4)
+    """
+    return _ep_G(as_ep(ep))
+
+
+def ep_E(ep):
+    r"""The seed's E(p): world angular velocity :math:`\omega = 2 E(p) \dot p`; :math:`A = E G^T`.
+
+    .. math:: E = [-e,\; \tilde e + e_0 I]
+
+    Parameters
+    ----------
+    ep : array-like, shape (..., 4)
+        Unit Euler parameters.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 4)
+    """
+    return _ep_E(as_ep(ep))
+
+
+def ep_normalize(ep):
+    """Euler parameters scaled to unit norm, (..., 4) -> (..., 4); refuses a zero vector."""
+    p = as_array(ep, "ep", (4,))
+    n = np.linalg.norm(p, axis=-1, keepdims=True)
+    if np.any(n < 1e-12):
+        raise InputError("ep: expected a non-zero 4-vector to normalise, got norm 0")
+    return p / n
+
+
+def ep_from_pin(quat_xyzw):
+    """Euler parameters ``[e0, e1, e2, e3]`` from a Pinocchio quaternion ``[x, y, z, w]``.
+
+    Parameters
+    ----------
+    quat_xyzw : array-like, shape (..., 4)
+        Unit quaternion in Pinocchio's (Eigen's coefficient) order.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Scalar first; the sign is kept (no ``e0 >= 0`` flip).
+    """
+    q = as_ep(quat_xyzw, "quat_xyzw")
+    return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+
+
+def ep_to_pin(ep):
+    """Pinocchio quaternion ``[x, y, z, w]`` from Euler parameters ``[e0, e1, e2, e3]``.
+
+    Parameters
+    ----------
+    ep : array-like, shape (..., 4)
+        Unit Euler parameters.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    p = as_ep(ep)
+    return np.concatenate([p[..., 1:], p[..., :1]], axis=-1)
