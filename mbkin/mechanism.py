@@ -1,0 +1,612 @@
+r"""Mechanisms in absolute coordinates: bodies, joints, drivers and sparse constraint assembly.
+
+Body b has coordinates :math:`q_b = [r_b, p_b]` (7: position, world frame, and
+unit Euler parameters, scalar first); ``q`` stacks them body by body (7 nb).
+Its velocity-level vector is :math:`x_b = [\dot r_b, \omega'_b]` (6, world
+linear velocity and body-frame angular velocity) and ``x[b, k]`` holds the
+(k+1)-th derivative level :math:`[r_b^{(k+1)}, \omega_b'^{(k)}]`.
+
+The constraints :math:`\Phi(q, t) = 0` (joints and drivers) are differentiated
+in time to
+
+.. math:: \Phi_\pi x^{(k)} = \text{rhs}_k(q, x^{(0)}, \dots, x^{(k-1)}, t),
+          \qquad k = 1 \dots 4,
+
+with :math:`\Phi_\pi` the Jacobian in the virtual rotations π' (m × 6 nb)
+and :math:`\text{rhs}_1 = \nu = -\Phi_t`, :math:`\text{rhs}_2 = \gamma`, then the
+jerk- and snap-level right-hand sides. The Euler-parameter form
+:math:`\Phi_p = 2 \Phi_\pi G` (m × 7 nb) is available, with the optional
+normalisation rows :math:`p_b^T p_b - 1` (Jacobian :math:`2 p_b^T`).
+
+The residual reads the rotation of each body from its normalised Euler
+parameters, :math:`A(p / |p|)`, so it is defined (and differentiable) off
+the unit sphere too, and its p-gradient is exactly ``jacobian(q, "p")``.
+
+Evaluation is vectorised per primitive kind over all joints of that kind; the
+sparsity pattern is computed once (and again after the model changes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ._validate import as_array, as_ep, as_rotation
+from .constraints.joints import DRIVABLE, JOINT_ROWS
+from .constraints.joints import build as _build_joint
+from .constraints.joints import driver as _build_driver
+from .constraints.primitives import PRIMITIVES, BodyState
+from .errors import InputError
+from .rotation import _ep_G, _ep_to_rotation
+
+__all__ = ["Mechanism", "Joint"]
+
+GROUND = "ground"
+_KIND_ORDER = ("point", "dot1", "dot2", "distance", "angle")
+_PERP_TOL = 1e-6  # |cos| allowed between the axes of a universal joint at the initial poses
+
+
+@dataclass
+class Joint:
+    """A joint of a :class:`Mechanism` (read-only description).
+
+    Attributes
+    ----------
+    name : str
+    kind : str
+        ``"spherical"``, ``"revolute"``, ``"universal"``, ``"cylindrical"``,
+        ``"prismatic"``, ``"weld"`` or ``"distance"``.
+    body_i, body_j : str
+        Body names (``"ground"`` for the fixed frame).
+    rows : range
+        Rows of the joint's equations in ``residual``/``jacobian``/``rhs``.
+    driver_row : int or None
+        Row of its driver, if driven.
+    """
+
+    name: str
+    kind: str
+    body_i: str
+    body_j: str
+    rows: range
+    driver_row: int | None = None
+    _params: dict = field(default_factory=dict, repr=False)
+    _bodies: tuple = field(default=(), repr=False)
+
+
+class _Compiled:
+    """Primitive arrays and sparsity patterns for one state of the model."""
+
+    def __init__(self, nb, m, specs):
+        self.nb, self.m = nb, m
+        by_kind = {k: [] for k in _KIND_ORDER}
+        for kind, spec in specs:
+            s = dict(spec)
+            s["bi"] = nb if s["bi"] < 0 else s["bi"]
+            s["bj"] = nb if s["bj"] < 0 else s["bj"]
+            by_kind[kind].append(s)
+        self.prims = [PRIMITIVES[k](v) for k, v in by_kind.items() if v]
+        self.patterns = {}
+
+    def pattern(self, wrt, normalize):
+        key = (wrt, normalize)
+        if key not in self.patterns:
+            w = 6 if wrt == "pi" else 7
+            rows, cols = [], []
+            for P in self.prims:
+                R = P.rows
+                r = np.broadcast_to(P.row[:, None, None, None] + np.arange(R)[None, :, None, None],
+                                    (P.n, R, 2, w))
+                body = np.stack([P.bi, P.bj], axis=1)[:, None, :, None]          # (N, 1, 2, 1)
+                c = np.broadcast_to(w * body + np.arange(w), (P.n, R, 2, w))
+                c = np.where(np.broadcast_to(body, c.shape) == self.nb, -1, c)  # ground: dropped
+                rows.append(r.ravel())
+                cols.append(c.ravel())
+            m = self.m
+            if normalize:
+                b = np.arange(self.nb)
+                rows.append(np.repeat(m + b, 4))
+                cols.append((7 * b[:, None] + 3 + np.arange(4)).ravel())
+                m = m + self.nb
+            rows = np.concatenate(rows) if rows else np.zeros(0, np.intp)
+            cols = np.concatenate(cols) if cols else np.zeros(0, np.intp)
+            keep = np.flatnonzero(cols >= 0)
+            order = np.lexsort((cols[keep], rows[keep]))
+            take = keep[order]                       # values (in evaluation order) -> CSR data
+            indptr = np.zeros(m + 1, dtype=np.intp)
+            np.cumsum(np.bincount(rows[take], minlength=m), out=indptr[1:])
+            self.patterns[key] = (take, cols[take].astype(np.int32), indptr.astype(np.int32),
+                                  (m, w * self.nb))
+        return self.patterns[key]
+
+
+class Mechanism:
+    """Rigid bodies connected by joints and drivers, in absolute coordinates.
+
+    Examples
+    --------
+    A pendulum swinging about the world z axis, driven at 1 rad/s::
+
+        m = Mechanism()
+        m.add_body("link", position=(0.5, 0, 0))                          # [m]
+        m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "link", (-0.5, 0, 0), (0, 0, 1), name="A")
+        m.add_driver("A", [0.0, 1.0])                                     # theta = t [rad]
+        m.residual(m.q0(), t=0.0)                                         # (6,) zeros
+    """
+
+    def __init__(self):
+        self._body_names = []
+        self._r0 = []
+        self._p0 = []
+        self._index = {}
+        self._joints = {}
+        self._specs = []          # (primitive kind, spec with row/bi/bj)
+        self._labels = []         # one per row
+        self._kind_count = {}
+        self._compiled = None
+
+    # --- model building ----------------------------------------------------------------
+
+    @property
+    def n_bodies(self):
+        """Number of moving bodies nb (the ground is not counted)."""
+        return len(self._body_names)
+
+    @property
+    def body_names(self):
+        """Names of the moving bodies, in coordinate order (tuple of str)."""
+        return tuple(self._body_names)
+
+    @property
+    def joints(self):
+        """The joints, ``{name: Joint}`` in the order they were added."""
+        return dict(self._joints)
+
+    @property
+    def n_constraints(self):
+        """Number of constraint rows m (joints and drivers, no normalisation rows)."""
+        return len(self._labels)
+
+    def body_index(self, body):
+        """Index of a body given by name or index; ``"ground"`` gives -1."""
+        return self._body(body, "body_index", "body")
+
+    def add_body(self, name, position=(0.0, 0.0, 0.0), ep=(1.0, 0.0, 0.0, 0.0)):
+        """Add a moving body with its initial pose.
+
+        Parameters
+        ----------
+        name : str
+            Unique, not ``"ground"``.
+        position : array-like, shape (3,)
+            Initial r, world frame, [m].
+        ep : array-like, shape (4,)
+            Initial unit Euler parameters ``[e0, e1, e2, e3]`` (body to world).
+
+        Returns
+        -------
+        int
+            The body's index (its coordinates are ``q[7 i: 7 i + 7]``).
+        """
+        if not isinstance(name, str) or not name:
+            raise InputError(f"name: expected a non-empty str for the body, got {name!r}")
+        if name == GROUND or name in self._index:
+            raise InputError(f"name: body {name!r} already exists"
+                             + (" (the fixed frame)" if name == GROUND else ""))
+        r = self._exact(position, f"body {name!r}: position", (3,))
+        p = as_ep(self._exact(ep, f"body {name!r}: ep", (4,)), f"body {name!r}: ep")
+        self._index[name] = len(self._body_names)
+        self._body_names.append(name)
+        self._r0.append(r.copy())
+        self._p0.append(p.copy())
+        self._compiled = None
+        return self._index[name]
+
+    def add_spherical(self, body_i, point_i, body_j, point_j, name=None):
+        """Spherical joint (3 equations): point_i of body_i coincides with point_j of body_j.
+
+        Parameters
+        ----------
+        body_i, body_j : str or int
+            Body names or indices, or ``"ground"``.
+        point_i, point_j : array-like, shape (3,)
+            The joint centre in each body's frame, [m].
+        name : str, optional
+            Joint name (default ``"spherical<k>"``).
+
+        Returns
+        -------
+        str
+            The joint's name.
+        """
+        return self._add("spherical", name, body_i, point_i, None, body_j, point_j, None)
+
+    def add_revolute(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+        """Revolute joint (5 equations): spherical + axis_i parallel to axis_j.
+
+        ``axis_i``, ``axis_j`` (3,) are in each body's frame (any non-zero length).
+        Drivable: the driver sets the angle of body j relative to body i about axis_i.
+        """
+        return self._add("revolute", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
+
+    def add_universal(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+        """Universal (Hooke) joint (4 equations): spherical + axis_i ⊥ axis_j.
+
+        The axes must be perpendicular at the bodies' initial poses (to 1e-6 in cos).
+        """
+        return self._add("universal", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
+
+    def add_cylindrical(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+        """Cylindrical joint (4 equations): axes parallel, point_j on the line (point_i, axis_i)."""
+        return self._add("cylindrical", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
+
+    def add_prismatic(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+        """Prismatic (translational) joint (5 equations): cylindrical + no rotation about the axis.
+
+        The relative rotation about the axis is locked at its value at the initial poses.
+        Drivable: the driver sets the slide of point_j along axis_i from its initial value.
+        """
+        return self._add("prismatic", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
+
+    def add_weld(self, body_i, point_i, body_j, point_j, name=None, frame_i=None, frame_j=None):
+        """Weld (fixed) joint (6 equations): points coincide and two body-fixed frames coincide.
+
+        Parameters
+        ----------
+        frame_i, frame_j : array-like, shape (3, 3), optional
+            Rotations fixed in body i and j (columns: the frame's axes in the body
+            frame) that must coincide, :math:`A_i F_i = A_j F_j`. Default: identity
+            for body i and the relative orientation of the initial poses for body j.
+        """
+        return self._add("weld", name, body_i, point_i, None, body_j, point_j, None,
+                         frames=(frame_i, frame_j))
+
+    def add_distance(self, body_i, point_i, body_j, point_j, length, name=None):
+        """Distance constraint (1 equation): :math:`|P_j - P_i|^2 - l^2 = 0`, length l > 0 in [m]."""
+        return self._add("distance", name, body_i, point_i, None, body_j, point_j, None,
+                         length=length)
+
+    def add_driver(self, joint_name, motion):
+        """Drive a revolute (angle) or prismatic (slide) joint: one more equation.
+
+        Parameters
+        ----------
+        joint_name : str
+            A revolute or prismatic joint of this mechanism, not yet driven.
+        motion : array-like of float, or callable
+            Polynomial coefficients ``[c0, c1, ...]`` (value ``sum c_k t^k``), or
+            ``f(t, k)`` returning the k-th time derivative (k = 0..4) at t.
+            Revolute: angle of body j relative to body i about axis_i, [rad];
+            prismatic: slide of point_j along axis_i, [m]; both zero at the
+            bodies' initial poses.
+
+        Returns
+        -------
+        str
+            The label of the driver row, ``"<joint>.driver[0]"``.
+        """
+        j = self._joints.get(joint_name) if isinstance(joint_name, str) else None
+        if j is None:
+            raise InputError(f"joint_name: unknown joint {joint_name!r}; known joints: "
+                             f"{', '.join(self._joints) or '(none)'}")
+        if j.kind not in DRIVABLE:
+            raise InputError(f"joint_name: joint {j.name!r} is a {j.kind} joint, which cannot "
+                             f"take a driver (only {' and '.join(DRIVABLE)} joints can)")
+        if j.driver_row is not None:
+            raise InputError(f"joint_name: joint {j.name!r} already has a driver "
+                             f"(row {j.driver_row})")
+        if not callable(motion):
+            c = as_array(motion, f"joint {j.name!r}: motion", ())
+            if c.ndim != 1 or c.size == 0:
+                raise InputError(f"joint {j.name!r}: motion: expected polynomial coefficients "
+                                 f"[c0, c1, ...] (1-D, non-empty) or a callable f(t, k), "
+                                 f"got shape {c.shape}")
+            motion = c.copy()
+        bi, bj = j._bodies
+        Ai0, ri0 = self._pose0(bi)
+        Aj0, rj0 = self._pose0(bj)
+        spec = _build_driver(j.kind, j._params, Ai0, Aj0, ri0, rj0)
+        if spec is None:
+            raise InputError(f"joint {j.name!r}: axis_j: lies along the driver's reference "
+                             "vector at the initial poses; start from poses with the axes parallel")
+        kind, s = spec
+        row = len(self._labels)
+        self._specs.append((kind, {**s, "row": row, "bi": bi, "bj": bj, "motion": motion}))
+        self._labels.append(f"{j.name}.driver[0]")
+        j.driver_row = row
+        self._compiled = None
+        return self._labels[-1]
+
+    # --- coordinates -------------------------------------------------------------------
+
+    def q0(self):
+        """Initial poses, shape (7 nb,): ``[r_0, p_0, r_1, p_1, ...]``."""
+        if not self._body_names:
+            return np.zeros(0)
+        return np.concatenate([np.concatenate([r, p]) for r, p in zip(self._r0, self._p0)])
+
+    def integrate(self, q, dx):
+        r"""Apply a step ``dx = [dr_b, dpi'_b]`` (6 nb,) to ``q``, keeping the Euler parameters unit.
+
+        .. math:: r \leftarrow r + \delta r, \qquad p \leftarrow p \otimes \exp(\delta\pi'/2)
+                  \quad (A \leftarrow A \exp(\widetilde{\delta\pi'}))
+
+        Returns
+        -------
+        ndarray, shape (7 nb,)
+        """
+        nb = self.n_bodies
+        Q = self._q(q).reshape(nb, 7)
+        d = as_array(dx, "dx", ())
+        if d.shape != (6 * nb,):
+            raise InputError(f"dx: expected shape ({6 * nb},) = 6 x {nb} bodies, got {d.shape}")
+        d = d.reshape(nb, 6)
+        th = d[:, 3:]
+        a = np.linalg.norm(th, axis=1)
+        half = 0.5 * a
+        # sin(a/2)/a with its series near 0
+        sinc = np.where(a > 1e-8, np.sin(half) / np.where(a > 1e-8, a, 1.0), 0.5 - a * a / 48.0)
+        dq0, dqv = np.cos(half), sinc[:, None] * th
+        p = Q[:, 3:] / np.linalg.norm(Q[:, 3:], axis=1, keepdims=True)
+        p0, pv = p[:, 0], p[:, 1:]
+        out = np.empty_like(Q)
+        out[:, :3] = Q[:, :3] + d[:, :3]
+        out[:, 3] = p0 * dq0 - np.einsum("ni,ni->n", pv, dqv)
+        out[:, 4:] = p0[:, None] * dqv + dq0[:, None] * pv + np.cross(pv, dqv)
+        return out.ravel()
+
+    # --- evaluation --------------------------------------------------------------------
+
+    def residual(self, q, t=0.0, normalize=False):
+        r"""Constraint residual :math:`\Phi(q, t)`.
+
+        Parameters
+        ----------
+        q : array-like, shape (7 nb,)
+        t : float
+            Time, [s] (drivers).
+        normalize : bool
+            Append the nb Euler-parameter rows :math:`p_b^T p_b - 1` (for the
+            7-coordinate form, with ``jacobian(q, "p", normalize=True)``).
+
+        Returns
+        -------
+        ndarray, shape (m,) or (m + nb,)
+        """
+        c, st, Q = self._prepare(q)
+        out = np.zeros(c.m)
+        for P in c.prims:
+            v = P.residual(st, t)
+            if P.rows == 1:
+                out[P.row] = v
+            else:
+                out[P.row[:, None] + np.arange(P.rows)] = v
+        if normalize:
+            out = np.concatenate([out, np.einsum("ni,ni->n", Q[:, 3:], Q[:, 3:]) - 1.0])
+        return out
+
+    def jacobian(self, q, wrt="pi", normalize=False):
+        r"""Constraint Jacobian as a ``scipy.sparse.csr_matrix``.
+
+        Parameters
+        ----------
+        q : array-like, shape (7 nb,)
+        wrt : {"pi", "p"}
+            ``"pi"``: coefficient of ``x = [r_dot_b, omega_local_b]`` (m, 6 nb);
+            ``"p"``: coefficient of ``[r_dot_b, p_dot_b]`` (m, 7 nb),
+            :math:`\Phi_p = 2 \Phi_\pi G / |p|` (the gradient of the residual).
+        normalize : bool
+            ``wrt="p"`` only: append the rows :math:`2 p_b^T` of the
+            normalisation constraints (m + nb rows).
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix
+            Its sparsity pattern is fixed for the model (entries that happen to
+            vanish are stored as zeros).
+        """
+        if wrt not in ("pi", "p"):
+            raise InputError(f"wrt: expected 'pi' (virtual rotations) or 'p' (Euler parameters), "
+                             f"got {wrt!r}")
+        if normalize and wrt != "p":
+            raise InputError("normalize: the Euler-parameter normalisation rows exist only in "
+                             "the 7-coordinate form; use wrt='p'")
+        c, st, Q = self._prepare(q)
+        vals = [P.jacobian(st) for P in c.prims]                    # (N, R, 2, 6) each
+        if wrt == "p":
+            pn = np.linalg.norm(Q[:, 3:], axis=1)
+            G = np.zeros((c.nb + 1, 3, 4))
+            G[:-1] = 2.0 * _ep_G(Q[:, 3:] / pn[:, None]) / pn[:, None, None]
+            out = []
+            for P, J in zip(c.prims, vals):
+                Gb = G[np.stack([P.bi, P.bj], axis=1)]              # (N, 2, 3, 4)
+                Jp = np.empty(J.shape[:3] + (7,))
+                Jp[..., :3] = J[..., :3]
+                Jp[..., 3:] = np.einsum("nrbc,nbcd->nrbd", J[..., 3:], Gb)
+                out.append(Jp)
+            vals = out
+        flat = [v.ravel() for v in vals]
+        if normalize:
+            flat.append(2.0 * Q[:, 3:].ravel())
+        take, indices, indptr, shape = c.pattern(wrt, normalize)
+        data = np.concatenate(flat)[take] if flat else np.zeros(0)
+        return sp.csr_matrix((data, indices, indptr), shape=shape)
+
+    def rhs(self, q, x, order, t=0.0):
+        r"""Right-hand side of the k-th time derivative of the constraints, k = ``order``.
+
+        .. math:: \Phi_\pi(q)\, x^{(k)} = \text{rhs}_k
+
+        with :math:`x^{(k)}` = ``x[:, k-1].ravel()``; order 1: :math:`\nu = -\Phi_t`,
+        2: γ, 3: jerk level, 4: snap level. It is minus the k-th time derivative of
+        each primitive with the level k body derivatives set to zero.
+
+        Parameters
+        ----------
+        q : array-like, shape (7 nb,)
+        x : array-like, shape (nb, n, 6), or None for order 1
+            ``x[b, l] = [r_b^(l+1), omega_local_b^(l)]``; levels ``:order-1`` are read
+            (n >= order - 1).
+        order : int
+            1 .. 4.
+        t : float
+            Time, [s].
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) \
+                or not 1 <= order <= 4:
+            raise InputError(f"order: expected 1, 2, 3 or 4, got {order!r}")
+        order = int(order)
+        nb = self.n_bodies
+        X = np.zeros((nb + 1, order, 6))
+        if order > 1 or x is not None:
+            if x is None:
+                raise InputError(f"x: expected shape ({nb}, n, 6) with n >= {order - 1} for "
+                                 f"order {order}, got None")
+            xa = as_array(x, "x", (None, 6))
+            if xa.ndim != 3 or xa.shape[0] != nb or xa.shape[1] < order - 1:
+                raise InputError(f"x: expected shape ({nb}, n, 6) with n >= {order - 1} for "
+                                 f"order {order}, got {xa.shape}")
+            X[:nb, :order - 1] = xa[:, :order - 1]
+        c, st, _ = self._prepare(q, X)
+        out = np.zeros(c.m)
+        for P in c.prims:
+            v = P.rhs(st, order, t)
+            if P.rows == 1:
+                out[P.row] = v
+            else:
+                out[P.row[:, None] + np.arange(P.rows)] = v
+        return out
+
+    def constraint_names(self, normalize=False):
+        """One label per row, ``"<joint>.<kind>[k]"``, drivers ``"<joint>.driver[0]"``.
+
+        With ``normalize=True`` the normalisation rows follow as ``"<body>.ep_norm[0]"``.
+        """
+        names = list(self._labels)
+        if normalize:
+            names += [f"{b}.ep_norm[0]" for b in self._body_names]
+        return names
+
+    def __repr__(self):
+        return (f"Mechanism({self.n_bodies} bodies, {len(self._joints)} joints, "
+                f"{self.n_constraints} equations)")
+
+    # --- internals ---------------------------------------------------------------------
+
+    @staticmethod
+    def _exact(v, name, shape):
+        a = as_array(v, name, shape)
+        if a.shape != shape:
+            raise InputError(f"{name}: expected shape {shape}, got {a.shape}")
+        return a
+
+    def _body(self, body, joint, arg):
+        known = ", ".join([GROUND] + self._body_names)
+        if isinstance(body, str):
+            if body == GROUND:
+                return -1
+            if body in self._index:
+                return self._index[body]
+        elif isinstance(body, (int, np.integer)) and not isinstance(body, bool):
+            if 0 <= body < self.n_bodies:
+                return int(body)
+        raise InputError(f"joint {joint!r}: {arg}: unknown body {body!r}; known bodies: {known} "
+                         f"(or an index 0..{self.n_bodies - 1})")
+
+    def _pose0(self, b):
+        if b < 0:
+            return np.eye(3), np.zeros(3)
+        return _ep_to_rotation(self._p0[b]), self._r0[b]
+
+    def _axis(self, v, joint, arg):
+        a = self._exact(v, f"joint {joint!r}: {arg}", (3,))
+        n = np.linalg.norm(a)
+        if n < 1e-12:
+            raise InputError(f"joint {joint!r}: {arg}: expected a non-zero axis, got {a.tolist()}")
+        return a / n
+
+    def _add(self, kind, name, body_i, point_i, axis_i, body_j, point_j, axis_j,
+             frames=(None, None), length=None):
+        if name is None:
+            k = self._kind_count.get(kind, 0)
+            while f"{kind}{k}" in self._joints:
+                k += 1
+            name = f"{kind}{k}"
+        if not isinstance(name, str) or not name:
+            raise InputError(f"name: expected a non-empty str for the {kind} joint, got {name!r}")
+        if name in self._joints:
+            raise InputError(f"name: joint {name!r} already exists")
+        bi = self._body(body_i, name, "body_i")
+        bj = self._body(body_j, name, "body_j")
+        if bi == bj:
+            raise InputError(f"joint {name!r}: body_j: expected a body other than body_i, got "
+                             f"{body_j!r} on both sides")
+        p = {"si": self._exact(point_i, f"joint {name!r}: point_i", (3,)),
+             "sj": self._exact(point_j, f"joint {name!r}: point_j", (3,))}
+        Ai0, _ = self._pose0(bi)
+        Aj0, _ = self._pose0(bj)
+        if axis_i is not None:
+            p["hi"] = self._axis(axis_i, name, "axis_i")
+            p["hj"] = self._axis(axis_j, name, "axis_j")
+            if kind == "universal":
+                cos = float((Ai0 @ p["hi"]) @ (Aj0 @ p["hj"]))
+                if abs(cos) > _PERP_TOL:
+                    raise InputError(f"joint {name!r}: axis_j: expected perpendicular to axis_i "
+                                     f"at the bodies' initial poses, got cos = {cos:.3g}")
+        if kind == "weld":
+            fi, fj = frames
+            p["Ri"] = np.eye(3) if fi is None else as_rotation(
+                self._exact(fi, f"joint {name!r}: frame_i", (3, 3)), f"joint {name!r}: frame_i")
+            p["Rj"] = (Aj0.T @ Ai0 @ p["Ri"]) if fj is None else as_rotation(
+                self._exact(fj, f"joint {name!r}: frame_j", (3, 3)), f"joint {name!r}: frame_j")
+        if kind == "distance":
+            ln = self._exact(length, f"joint {name!r}: length", ())
+            if not ln > 0:
+                raise InputError(f"joint {name!r}: length: expected a positive distance [m], "
+                                 f"got {float(ln)}")
+            p["length"] = float(ln)
+        prims = _build_joint(kind, p, Ai0, Aj0)
+        row0 = len(self._labels)
+        row = row0
+        for pk, spec in prims:
+            self._specs.append((pk, {**spec, "row": row, "bi": bi, "bj": bj}))
+            row += PRIMITIVES[pk].rows
+        assert row - row0 == JOINT_ROWS[kind]
+        self._labels += [f"{name}.{kind}[{k}]" for k in range(row - row0)]
+        self._joints[name] = Joint(name, kind, GROUND if bi < 0 else self._body_names[bi],
+                                   GROUND if bj < 0 else self._body_names[bj],
+                                   range(row0, row), None, p, (bi, bj))
+        self._kind_count[kind] = self._kind_count.get(kind, 0) + 1
+        self._compiled = None
+        return name
+
+    def _q(self, q):
+        nb = self.n_bodies
+        a = as_array(q, "q", ())
+        if a.shape != (7 * nb,):
+            raise InputError(f"q: expected shape ({7 * nb},) = 7 x {nb} bodies "
+                             f"[r_b, ep_b], got {a.shape}")
+        return a
+
+    def _prepare(self, q, X=None):
+        if self._compiled is None:
+            self._compiled = _Compiled(self.n_bodies, self.n_constraints, self._specs)
+        nb = self.n_bodies
+        Q = self._q(q).reshape(nb, 7)
+        pn = np.linalg.norm(Q[:, 3:], axis=1)
+        if np.any(pn < 1e-12):
+            b = int(np.argmin(pn))
+            raise InputError(f"q: Euler parameters of body {self._body_names[b]!r} "
+                             f"(q[{7 * b + 3}:{7 * b + 7}]) are zero")
+        r = np.zeros((nb + 1, 3))
+        r[:nb] = Q[:, :3]
+        A = np.empty((nb + 1, 3, 3))
+        A[:nb] = _ep_to_rotation(Q[:, 3:] / pn[:, None])
+        A[nb] = np.eye(3)
+        return self._compiled, BodyState(r, A, X), Q
