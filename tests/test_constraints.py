@@ -1,0 +1,271 @@
+"""Every joint of the library on two-body cases whose motion is known in closed form.
+
+The motions are built with a small Taylor "jet" arithmetic (arrays of exact time
+derivatives combined by the product and chain rules), independent of mbkin's
+kinematics: each body is ``A(t) = Rot(u1, th1(t)) A0 Rot(u2, th2(t))`` (or the
+joint's relative motion composed on the other body), so the body-frame angular
+velocity and its derivatives come from ``L = A^T A_dot`` by Leibniz. On such a
+motion the constraints hold for all t, so residual = 0 and
+``J_pi x^(k) = rhs_k`` for k = 1..4, with and without drivers.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+import pytest
+
+from mbkin.mechanism import Mechanism
+from mbkin.rotation import _ep_to_rotation, _rotation_to_ep, _skew
+
+K = 4  # derivative levels carried by the jets (snap)
+
+
+# --- jets: arrays of derivatives [f, f', ..., f^(K)] on axis 0 -------------------------------
+
+def jmul(f, g, op=np.multiply):
+    return np.stack([sum(comb(k, m) * op(f[m], g[k - m]) for m in range(k + 1))
+                     for k in range(len(f))])
+
+
+def jmat(F, G):
+    return jmul(F, G, np.matmul)
+
+
+def jmatvec(F, v):
+    # F jet (K+1, 3, 3) times v: a jet (K+1, 3) or a constant (3,)
+    v = np.asarray(v, dtype=float)
+    return jmul(F, jconst(v) if v.ndim == 1 else v, lambda a, b: a @ b)
+
+
+def jconst(c):
+    c = np.asarray(c, dtype=float)
+    out = np.zeros((K + 1,) + c.shape)
+    out[0] = c
+    return out
+
+
+def jpoly(coef, t):
+    """Derivatives 0..K of sum c_j t^j (coef (P, ...))."""
+    coef = np.asarray(coef, dtype=float)
+    out = np.zeros((K + 1,) + coef.shape[1:])
+    for k in range(K + 1):
+        for j in range(k, len(coef)):
+            fac = np.prod(np.arange(j - k + 1, j + 1)) if k else 1.0
+            out[k] = out[k] + coef[j] * fac * t ** (j - k)
+    return out
+
+
+def jsincos(th):
+    s, c = np.zeros(K + 1), np.zeros(K + 1)
+    s[0], c[0] = np.sin(th[0]), np.cos(th[0])
+    for k in range(K):
+        s[k + 1] = sum(comb(k, m) * c[m] * th[k - m + 1] for m in range(k + 1))
+        c[k + 1] = -sum(comb(k, m) * s[m] * th[k - m + 1] for m in range(k + 1))
+    return s, c
+
+
+def jrot(u, th):
+    """Rodrigues rotation about the unit axis u by the angle jet th: (K+1, 3, 3)."""
+    U = _skew(np.asarray(u, float) / np.linalg.norm(u))
+    s, c = jsincos(th)
+    R = s[:, None, None] * U + (-c)[:, None, None] * (U @ U)
+    R[0] += np.eye(3) + U @ U
+    return R
+
+
+def to_qx(r, A):
+    """q (7,) and x (K, 6) of a body from its position and rotation jets."""
+    q = np.concatenate([r[0], _rotation_to_ep(A[0])])
+    L = jmat(np.swapaxes(A[:K], 1, 2), A[1:])          # A^T A_dot, derivatives 0..K-1
+    w = np.stack([L[:, 2, 1], L[:, 0, 2], L[:, 1, 0]], axis=-1)
+    return q, np.concatenate([r[1:], w], axis=1)
+
+
+def random_rotation(rng):
+    p = rng.normal(size=4)
+    return _ep_to_rotation(p / np.linalg.norm(p))
+
+
+def free_motion(rng, t):
+    """A general rigid motion: r polynomial, A = Rot(u1, th1) A0 Rot(u2, th2)."""
+    r = jpoly(rng.normal(size=(5, 3)) * [[1], [1], [0.5], [0.3], [0.2]], t)
+    th1 = jpoly(rng.normal(size=4), t)
+    th2 = jpoly(rng.normal(size=4), t)
+    A = jmat(jmat(jrot(rng.normal(size=3), th1), jconst(random_rotation(rng))),
+             jrot(rng.normal(size=3), th2))
+    return r, A
+
+
+def frame_taking(h_from, h_to):
+    """A rotation R with R h_from = h_to (unit vectors)."""
+    a, b = h_from / np.linalg.norm(h_from), h_to / np.linalg.norm(h_to)
+    v, c = np.cross(a, b), a @ b
+    V = _skew(v)
+    return np.eye(3) + V + V @ V / (1 + c)
+
+
+def joint_case(kind, rng, t, driven=False, to_ground=False):
+    """Two bodies a, b (or ground, b) moving as the joint allows.
+
+    Returns the mechanism (initial poses = the motion at t = 0) and q, x at t.
+    """
+    si, sj = rng.normal(size=3), rng.normal(size=3)
+    hi, hj = rng.normal(size=3), rng.normal(size=3)
+    hi, hj = hi / np.linalg.norm(hi), hj / np.linalg.norm(hj)
+    alpha_c = rng.normal(size=4)        # relative angle about h_i (polynomial)
+    sigma_c = rng.normal(size=4)        # slide along h_i (polynomial)
+    beta_c = rng.normal(size=4)         # second angle (universal: about h_j)
+    seed = int(rng.integers(1 << 30))
+
+    def motion(tt):
+        g = np.random.default_rng(seed)
+        if to_ground:
+            ri, Ai = jconst(np.zeros(3)), jconst(np.eye(3))
+        else:
+            ri, Ai = free_motion(g, tt)
+        alpha, sigma, beta = jpoly(alpha_c, tt), jpoly(sigma_c, tt), jpoly(beta_c, tt)
+        R0 = frame_taking(hj, hi)         # R0 h_j = h_i
+        if kind in ("revolute", "cylindrical"):
+            Rel = jmat(jrot(hi, alpha), jconst(R0))
+        elif kind == "universal":
+            h_perp = np.cross(hi, g.normal(size=3))
+            R0 = frame_taking(hj, h_perp)   # R0 h_j ⟂ h_i
+            Rel = jmat(jmat(jrot(hi, alpha), jconst(R0)), jrot(hj, beta))
+        elif kind == "prismatic":
+            Rel = jmat(jrot(hi, jconst(g.normal())), jconst(R0))
+        elif kind == "weld":
+            Rel = jconst(random_rotation(g))
+        else:  # spherical, distance: any relative rotation
+            Rel = jmat(jrot(g.normal(size=3), alpha), jrot(g.normal(size=3), beta))
+        Aj = jmat(Ai, Rel)
+        Pi = ri + jmatvec(Ai, si)
+        if kind in ("cylindrical", "prismatic"):
+            Pi = Pi + jmul(sigma[:, None], jmatvec(Ai, hi))
+        if kind == "distance":
+            n0 = g.normal(size=3)
+            n = jmatvec(jrot(g.normal(size=3), alpha), n0 / np.linalg.norm(n0))
+            Pi = Pi + 1.7 * n
+        rj = Pi - jmatvec(Aj, sj)
+        return (ri, Ai), (rj, Aj)
+
+    (ri0, Ai0), (rj0, Aj0) = motion(0.0)
+    (ri, Ai), (rj, Aj) = motion(t)
+    m = Mechanism()
+    bodies = []
+    if not to_ground:
+        qa, xa = to_qx(ri0, Ai0)
+        m.add_body("a", qa[:3], qa[3:])
+        bodies.append(to_qx(ri, Ai))
+    qb, _ = to_qx(rj0, Aj0)
+    m.add_body("b", qb[:3], qb[3:])
+    bodies.append(to_qx(rj, Aj))
+    bi = "ground" if to_ground else "a"
+    if kind == "spherical":
+        m.add_spherical(bi, si, "b", sj, name="J")
+    elif kind == "weld":
+        m.add_weld(bi, si, "b", sj, name="J")
+    elif kind == "distance":
+        m.add_distance(bi, si, "b", sj, 1.7, name="J")
+    else:
+        getattr(m, f"add_{kind}")(bi, si, hi, "b", sj, hj, name="J")
+    if driven:
+        c = alpha_c.copy() if kind == "revolute" else sigma_c.copy()
+        c[0] = 0.0      # zero at the initial poses (t = 0)
+        m.add_driver("J", c)
+    q = np.concatenate([b[0] for b in bodies])
+    x = np.stack([b[1] for b in bodies])               # (nb, K, 6)
+    return m, q, x
+
+
+KINDS = ["spherical", "revolute", "universal", "cylindrical", "prismatic", "weld", "distance"]
+ROWS = {"spherical": 3, "revolute": 5, "universal": 4, "cylindrical": 4, "prismatic": 5,
+        "weld": 6, "distance": 1}
+
+
+def test_jets_against_finite_differences():
+    # the jet machinery itself: derivatives of a composed rotation against central differences
+    rng = np.random.default_rng(1)
+    seed = int(rng.integers(1 << 30))
+
+    def A_at(tt):
+        return free_motion(np.random.default_rng(seed), tt)[1]
+
+    t, h = 0.4, 1e-3
+    A = A_at(t)
+    fd1 = (A_at(t + h)[0] - A_at(t - h)[0]) / (2 * h)
+    fd2 = (A_at(t + h)[1] - A_at(t - h)[1]) / (2 * h)
+    fd4 = (A_at(t + h)[3] - A_at(t - h)[3]) / (2 * h)
+    np.testing.assert_allclose(A[1], fd1, atol=1e-5 * np.abs(A[1]).max())
+    np.testing.assert_allclose(A[2], fd2, atol=1e-5 * np.abs(A[2]).max())
+    np.testing.assert_allclose(A[4], fd4, atol=1e-5 * np.abs(A[4]).max())
+    np.testing.assert_allclose(A[0].T @ A[0], np.eye(3), atol=1e-13)
+
+
+@pytest.mark.parametrize("to_ground", [False, True])
+@pytest.mark.parametrize("kind", KINDS)
+def test_joint_closed_form_motion(kind, to_ground):
+    rng = np.random.default_rng(100 + KINDS.index(kind) + 10 * to_ground)
+    for t in (0.0, 0.37, -0.8):
+        m, q, x = joint_case(kind, np.random.default_rng(rng.integers(1 << 30)), t,
+                             to_ground=to_ground)
+        assert m.n_constraints == ROWS[kind]
+        np.testing.assert_allclose(m.residual(q, t), 0.0, atol=1e-11)
+        J = m.jacobian(q, "pi")
+        for k in range(1, 5):
+            lhs = J @ x[:, k - 1].ravel()
+            rhs = m.rhs(q, x, k, t)
+            scale = 1.0 + np.abs(lhs).max()
+            np.testing.assert_allclose(lhs, rhs, atol=1e-10 * scale, err_msg=f"order {k}")
+
+
+@pytest.mark.parametrize("kind", ["revolute", "prismatic"])
+def test_driven_joint_closed_form_motion(kind):
+    rng = np.random.default_rng(7 if kind == "revolute" else 8)
+    for t in (0.0, 0.45, 1.3):
+        m, q, x = joint_case(kind, np.random.default_rng(rng.integers(1 << 30)), t, driven=True)
+        assert m.constraint_names()[-1] == "J.driver[0]"
+        np.testing.assert_allclose(m.residual(q, t), 0.0, atol=1e-11)
+        J = m.jacobian(q, "pi")
+        for k in range(1, 5):
+            lhs = J @ x[:, k - 1].ravel()
+            np.testing.assert_allclose(lhs, m.rhs(q, x, k, t),
+                                       atol=1e-10 * (1.0 + np.abs(lhs).max()), err_msg=f"order {k}")
+
+
+def test_driver_with_callable_equals_polynomial():
+    rng = np.random.default_rng(11)
+    m, q, x = joint_case("revolute", rng, 0.6, driven=True)
+    c = np.polynomial.polynomial.Polynomial(m._specs[-1][1]["motion"])
+    m2 = Mechanism()
+    for name, r0, p0 in zip(m.body_names, m._r0, m._p0):
+        m2.add_body(name, r0, p0)
+    j = m.joints["J"]
+    m2.add_revolute(j.body_i, j._params["si"], j._params["hi"], j.body_j, j._params["sj"],
+                    j._params["hj"], name="J")
+    m2.add_driver("J", lambda t, k: c.deriv(k)(t) if k else c(t))
+    for k in range(1, 5):
+        np.testing.assert_allclose(m2.rhs(q, x, k, 0.6), m.rhs(q, x, k, 0.6), atol=1e-12)
+    np.testing.assert_allclose(m2.residual(q, 0.6), 0.0, atol=1e-11)
+
+
+def test_cylinder_spinning_and_sliding():
+    # a body spinning at w about the world z axis and sliding as z = v t + a t^2 / 2 on a
+    # cylindrical joint with the ground: x in closed form by hand
+    w, v, a, t = 2.0, 0.3, -0.4, 0.7
+    m = Mechanism()
+    m.add_body("rotor", position=(0.0, 0.0, 0.0))
+    m.add_cylindrical("ground", (0, 0, 0), (0, 0, 1), "rotor", (0, 0, 0), (0, 0, 1), name="C")
+    th = w * t
+    q = np.array([0.0, 0.0, v * t + a * t * t / 2, np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)])
+    x = np.zeros((1, 4, 6))
+    x[0, 0] = [0, 0, v + a * t, 0, 0, w]
+    x[0, 1] = [0, 0, a, 0, 0, 0]
+    np.testing.assert_allclose(m.residual(q), 0.0, atol=1e-14)
+    J = m.jacobian(q).toarray()
+    for k in range(1, 5):
+        np.testing.assert_allclose(J @ x[0, k - 1], m.rhs(q, x, k), atol=1e-13)
+    # the velocity level leaves exactly the slide (z) and the spin (omega_z) free
+    assert np.linalg.matrix_rank(J) == 4
+    np.testing.assert_allclose(J[:, [2, 5]], 0.0, atol=1e-14)
