@@ -1,0 +1,293 @@
+"""Mechanism assembly: Jacobians against finite differences (both forms, off the manifold),
+[.p] = 2 [.pi] G, ranks, right-hand sides against finite differences along arbitrary
+motions, the sparse pattern, integrate, names and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import mbkin
+from mbkin.mechanism import Mechanism
+from mbkin.rotation import _ep_G, _ep_to_rotation
+
+ROWS = {"spherical": 3, "revolute": 5, "universal": 4, "cylindrical": 4, "prismatic": 5,
+        "weld": 6, "distance": 1}
+
+
+def unit(v):
+    return np.asarray(v, float) / np.linalg.norm(v)
+
+
+def random_mechanism(rng, nb=5):
+    """Every joint kind between random bodies (and the ground) at random poses, two drivers."""
+    m = Mechanism()
+    for b in range(nb):
+        m.add_body(f"b{b}", rng.normal(size=3), unit(rng.normal(size=4)))
+    n = rng.normal
+    m.add_spherical("ground", n(size=3), "b0", n(size=3), name="S")
+    m.add_revolute("b0", n(size=3), n(size=3), "b1", n(size=3), n(size=3), name="R")
+    m.add_cylindrical("b1", n(size=3), n(size=3), 2, n(size=3), n(size=3), name="C")
+    m.add_prismatic("b2", n(size=3), n(size=3), "b3", n(size=3), n(size=3), name="P")
+    m.add_weld("b3", n(size=3), "b4", n(size=3), name="W")
+    m.add_distance("b4", n(size=3), "ground", n(size=3), 1.3, name="D")
+    m.add_revolute("ground", n(size=3), n(size=3), "b4", n(size=3), n(size=3), name="R2")
+    # universal: axis_j perpendicular to axis_i at the initial poses
+    hi = unit(n(size=3))
+    Ai, Aj = _ep_to_rotation(m.q0()[3:7]), _ep_to_rotation(m.q0()[7 + 3:14])
+    hj = Aj.T @ Ai @ unit(np.cross(hi, n(size=3)))
+    m.add_universal("b0", n(size=3), hi, "b1", n(size=3), hj, name="U")
+    m.add_driver("R", [0.1, 0.3, -0.2, 0.05, 0.01])
+    m.add_driver("P", lambda t, k: (np.sin(t), np.cos(t), -np.sin(t), -np.cos(t), np.sin(t))[k])
+    return m
+
+
+def perturbed(m, rng, scale=0.2):
+    # a configuration off the constraint manifold, unit Euler parameters
+    return m.integrate(m.q0(), scale * rng.normal(size=6 * m.n_bodies))
+
+
+def test_jacobian_pi_against_finite_differences_off_manifold():
+    rng = np.random.default_rng(0)
+    m = random_mechanism(rng)
+    q, t, h = perturbed(m, rng), 0.3, 1e-6
+    assert np.abs(m.residual(q, t)).max() > 1e-2       # really off the manifold
+    J = m.jacobian(q, "pi")
+    assert sp.issparse(J) and J.shape == (m.n_constraints, 6 * m.n_bodies)
+    fd = np.empty(J.shape)
+    for c in range(J.shape[1]):
+        dx = np.zeros(J.shape[1])
+        dx[c] = h
+        fd[:, c] = (m.residual(m.integrate(q, dx), t) - m.residual(m.integrate(q, -dx), t)) / (2 * h)
+    np.testing.assert_allclose(J.toarray(), fd, atol=1e-7)
+
+
+def test_jacobian_p_against_finite_differences_off_unit_sphere():
+    rng = np.random.default_rng(1)
+    m = random_mechanism(rng)
+    q = perturbed(m, rng)
+    Q = q.reshape(-1, 7)
+    Q[:, 3:] *= rng.uniform(0.8, 1.2, size=(len(Q), 1))   # |p| != 1: the residual uses p/|p|
+    q, t, h = Q.ravel(), -0.4, 1e-6
+    J = m.jacobian(q, "p")
+    assert J.shape == (m.n_constraints, 7 * m.n_bodies)
+    fd = np.empty(J.shape)
+    for c in range(J.shape[1]):
+        dq = np.zeros(J.shape[1])
+        dq[c] = h
+        fd[:, c] = (m.residual(q + dq, t) - m.residual(q - dq, t)) / (2 * h)
+    np.testing.assert_allclose(J.toarray(), fd, atol=1e-7)
+
+
+def test_p_form_is_twice_pi_form_times_G():
+    rng = np.random.default_rng(2)
+    m = random_mechanism(rng)
+    q = perturbed(m, rng)
+    Jpi, Jp = m.jacobian(q, "pi").toarray(), m.jacobian(q, "p").toarray()
+    for b in range(m.n_bodies):
+        G = _ep_G(q[7 * b + 3: 7 * b + 7])
+        np.testing.assert_allclose(Jp[:, 7 * b: 7 * b + 3], Jpi[:, 6 * b: 6 * b + 3], atol=1e-15)
+        np.testing.assert_allclose(Jp[:, 7 * b + 3: 7 * b + 7], 2 * Jpi[:, 6 * b + 3: 6 * b + 6] @ G,
+                                   atol=1e-13)
+        # and back: [.pi] = 1/2 [.p] G^T
+        np.testing.assert_allclose(0.5 * Jp[:, 7 * b + 3: 7 * b + 7] @ G.T,
+                                   Jpi[:, 6 * b + 3: 6 * b + 6], atol=1e-13)
+
+
+def test_normalisation_rows():
+    rng = np.random.default_rng(3)
+    m = random_mechanism(rng)
+    Q = m.q0().reshape(-1, 7).copy()
+    Q[:, 3:] *= 1.1
+    q = Q.ravel()
+    r = m.residual(q, normalize=True)
+    np.testing.assert_allclose(r[m.n_constraints:], 1.21 - 1.0, atol=1e-14)
+    J = m.jacobian(q, "p", normalize=True).toarray()
+    assert J.shape == (m.n_constraints + m.n_bodies, 7 * m.n_bodies)
+    for b in range(m.n_bodies):
+        row = np.zeros(7 * m.n_bodies)
+        row[7 * b + 3: 7 * b + 7] = 2 * Q[b, 3:]
+        np.testing.assert_allclose(J[m.n_constraints + b], row, atol=1e-15)
+    names = m.constraint_names(normalize=True)
+    assert names[-1] == f"b{m.n_bodies - 1}.ep_norm[0]" and len(names) == J.shape[0]
+    with pytest.raises(mbkin.InputError, match="normalize"):
+        m.jacobian(q, "pi", normalize=True)
+
+
+def test_rank_of_each_joint_rows():
+    rng = np.random.default_rng(4)
+    m = random_mechanism(rng)
+    J = m.jacobian(perturbed(m, rng, 0.05), "pi").toarray()
+    for j in m.joints.values():
+        assert len(j.rows) == ROWS[j.kind]
+        assert np.linalg.matrix_rank(J[list(j.rows)], tol=1e-9) == ROWS[j.kind], j.name
+
+
+def test_rhs_against_finite_differences_along_a_motion():
+    # along an arbitrary (not admissible) motion, d^k Phi/dt^k = J x^(k) - rhs_k
+    from test_constraints import free_motion, to_qx
+
+    rng = np.random.default_rng(5)
+    m = random_mechanism(rng)
+    seeds = rng.integers(1 << 30, size=m.n_bodies)
+
+    def state(tt):
+        qx = [to_qx(*free_motion(np.random.default_rng(s), tt)) for s in seeds]
+        return np.concatenate([a for a, _ in qx]), np.stack([b for _, b in qx])
+
+    t, h = 0.2, 2e-2
+    ts = t + h * np.arange(-4, 5)
+    phis = np.stack([m.residual(state(tt)[0], tt) for tt in ts])   # (9, m)
+    # 9-point central stencils for the derivatives 1..4 (exact for polynomials of degree 8)
+    V = np.vander(np.arange(-4, 5), 9, increasing=True).T.astype(float)
+    q, x = state(t)
+    J = m.jacobian(q, "pi")
+    from math import factorial
+    for k, tol in ((1, 1e-7), (2, 1e-6), (3, 1e-4), (4, 1e-3)):
+        e = np.zeros(9)
+        e[k] = factorial(k)
+        w = np.linalg.solve(V, e) / h ** k
+        dk = w @ phis
+        pred = J @ x[:, k - 1].ravel() - m.rhs(q, x, k, t)
+        np.testing.assert_allclose(pred, dk, atol=tol * (1 + np.abs(dk).max()), err_msg=f"k={k}")
+
+
+def test_pattern_is_fixed_and_refilled():
+    rng = np.random.default_rng(6)
+    m = random_mechanism(rng)
+    q1, q2 = perturbed(m, rng), perturbed(m, rng)
+    J1, J2 = m.jacobian(q1), m.jacobian(q2)
+    np.testing.assert_array_equal(J1.indices, J2.indices)
+    np.testing.assert_array_equal(J1.indptr, J2.indptr)
+    assert not np.allclose(J1.data, J2.data)
+    # no column of another body than the joint's two: the revolute R rows touch b0 and b1
+    rows = list(m.joints["R"].rows)
+    cols = np.unique(J1[rows].nonzero()[1])
+    assert set(cols) <= set(range(0, 12))
+    # adding a body invalidates and recomputes the pattern (more columns)
+    m.add_body("extra")
+    q = np.concatenate([q1, [0, 0, 0, 1, 0, 0, 0]])
+    assert m.jacobian(q).shape == (m.n_constraints, 6 * m.n_bodies)
+    np.testing.assert_allclose(m.jacobian(q).toarray()[:, :-6], J1.toarray(), atol=1e-15)
+
+
+def test_integrate_applies_body_frame_rotation():
+    rng = np.random.default_rng(7)
+    m = random_mechanism(rng, nb=5)
+    q = m.q0()
+    dx = rng.normal(size=6 * m.n_bodies)
+    q2 = m.integrate(q, dx)
+    for b in range(m.n_bodies):
+        th = dx[6 * b + 3: 6 * b + 6]
+        a = np.linalg.norm(th)
+        U = mbkin.skew(th / a)
+        expw = np.eye(3) + np.sin(a) * U + (1 - np.cos(a)) * U @ U
+        np.testing.assert_allclose(_ep_to_rotation(q2[7 * b + 3: 7 * b + 7]),
+                                   _ep_to_rotation(q[7 * b + 3: 7 * b + 7]) @ expw, atol=1e-13)
+        np.testing.assert_allclose(q2[7 * b: 7 * b + 3], q[7 * b: 7 * b + 3] + dx[6 * b: 6 * b + 3])
+        assert abs(np.linalg.norm(q2[7 * b + 3: 7 * b + 7]) - 1) < 1e-14
+
+
+def test_names_and_rows():
+    m = Mechanism()
+    m.add_body("crank", position=(0.5, 0, 0))
+    assert m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "crank", (-0.5, 0, 0), (0, 0, 1),
+                          name="A") == "A"
+    assert m.add_spherical("crank", (0.5, 0, 0), "ground", (1, 0, 0)) == "spherical0"
+    assert m.add_driver("A", [0.0, 1.0]) == "A.driver[0]"
+    assert m.constraint_names() == [f"A.revolute[{k}]" for k in range(5)] + \
+        [f"spherical0.spherical[{k}]" for k in range(3)] + ["A.driver[0]"]
+    assert m.joints["A"].rows == range(0, 5) and m.joints["A"].driver_row == 8
+    assert m.body_names == ("crank",) and m.n_bodies == 1 and m.body_index("crank") == 0
+    # pendulum: residual 0 at q0 and t = 0 except the second spherical (1 m off)
+    r = m.residual(m.q0())
+    np.testing.assert_allclose(r[:5], 0.0, atol=1e-15)
+    np.testing.assert_allclose(r[8], 0.0, atol=1e-15)
+    np.testing.assert_allclose(m.residual(m.q0(), t=0.3)[8], -0.3, atol=1e-14)
+
+
+def test_revolute_driver_measures_relative_angle():
+    # body j turned by 0.4 rad about axis_i (world z) from its initial pose: angle 0.4
+    m = Mechanism()
+    m.add_body("arm", position=(1, 0, 0))
+    m.add_revolute("ground", (0, 0, 0), (0, 0, 2), "arm", (-1, 0, 0), (0, 0, 1), name="A")
+    m.add_driver("A", [0.4])
+    th = 0.4
+    q = np.array([np.cos(th), np.sin(th), 0, np.cos(th / 2), 0, 0, np.sin(th / 2)])
+    np.testing.assert_allclose(m.residual(q), 0.0, atol=1e-15)
+    q_neg = np.array([np.cos(th), -np.sin(th), 0, np.cos(th / 2), 0, 0, -np.sin(th / 2)])
+    np.testing.assert_allclose(m.residual(q_neg)[-1], -0.8, atol=1e-14)
+
+
+def test_prismatic_driver_measures_slide():
+    m = Mechanism()
+    m.add_body("slider", position=(0, 0, 1))
+    m.add_prismatic("ground", (0, 0, 0), (0, 0, 3), "slider", (0, 0, 0), (0, 0, 1), name="P")
+    m.add_driver("P", [0.0, 2.0])
+    q = np.array([0, 0, 1.6, 1, 0, 0, 0])
+    np.testing.assert_allclose(m.residual(q, t=0.3), 0.0, atol=1e-15)
+    x = np.zeros((1, 1, 6))
+    x[0, 0, 2] = 2.0
+    np.testing.assert_allclose(m.jacobian(q) @ x[:, 0].ravel(), m.rhs(q, None, 1, 0.3), atol=1e-15)
+
+
+def _pendulum():
+    m = Mechanism()
+    m.add_body("link", position=(0.5, 0, 0))
+    m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "link", (-0.5, 0, 0), (0, 0, 1), name="A")
+    return m
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda m: m.add_spherical("nope", (0, 0, 0), "link", (0, 0, 0), name="J"),
+     r"joint 'J'.*body_i.*unknown body 'nope'.*ground, link"),
+    (lambda m: m.add_spherical("link", (0, 0, 0), 3, (0, 0, 0), name="J"),
+     r"joint 'J'.*body_j.*unknown body 3"),
+    (lambda m: m.add_revolute("ground", (0, 0, 0), (0, 0, 0), "link", (0, 0, 0), (0, 0, 1),
+                              name="J"), r"joint 'J'.*axis_i.*non-zero"),
+    (lambda m: m.add_prismatic("ground", (0, 0, 0), (0, 0, 1), "link", (0, 0, 0), (0, 0, 0),
+                               name="J"), r"joint 'J'.*axis_j.*non-zero"),
+    (lambda m: m.add_universal("ground", (0, 0, 0), (0, 0, 1), "link", (0, 0, 0), (0, 1, 1),
+                               name="J"), r"joint 'J'.*axis_j.*perpendicular"),
+    (lambda m: m.add_spherical("link", (0, 0), "ground", (0, 0, 0), name="J"),
+     r"joint 'J'.*point_i.*shape"),
+    (lambda m: m.add_spherical("link", (0, 0, 0), "link", (0, 0, 0), name="J"),
+     r"joint 'J'.*body_j"),
+    (lambda m: m.add_distance("link", (0, 0, 0), "ground", (0, 0, 0), 0.0, name="J"),
+     r"joint 'J'.*length"),
+    (lambda m: m.add_weld("link", (0, 0, 0), "ground", (0, 0, 0), name="J", frame_i=np.ones((3, 3))),
+     r"joint 'J'.*frame_i"),
+    (lambda m: m.add_spherical("link", (0, 0, 0), "ground", (0, 0, 0), name="A"),
+     r"name.*'A' already exists"),
+    (lambda m: m.add_body("link"), r"name.*'link' already exists"),
+    (lambda m: m.add_body("b", ep=(1, 1, 0, 0)), r"ep"),
+    (lambda m: m.add_driver("B", [0, 1]), r"joint_name.*unknown joint 'B'.*A"),
+    (lambda m: m.residual(np.zeros(6)), r"q: expected shape \(7,\).*got \(6,\)"),
+    (lambda m: m.jacobian(np.zeros(8)), r"q: expected shape \(7,\)"),
+    (lambda m: m.jacobian(m.q0(), wrt="x"), r"wrt"),
+    (lambda m: m.rhs(m.q0(), None, 2), r"x: expected shape \(1, n, 6\)"),
+    (lambda m: m.rhs(m.q0(), np.zeros((2, 1, 6)), 2), r"x: expected shape \(1, n, 6\)"),
+    (lambda m: m.rhs(m.q0(), None, 5), r"order"),
+    (lambda m: m.integrate(m.q0(), np.zeros(5)), r"dx"),
+    (lambda m: m.add_driver("A", [[0, 1]]), r"joint 'A'.*motion"),
+])
+def test_bad_input(call, match):
+    m = _pendulum()
+    with pytest.raises(mbkin.InputError, match=match):
+        call(m)
+
+
+def test_driver_on_a_joint_that_cannot_take_one():
+    m = _pendulum()
+    m.add_body("ball", position=(2, 0, 0))
+    m.add_spherical("link", (0.5, 0, 0), "ball", (-1, 0, 0), name="S")
+    with pytest.raises(mbkin.MbkinError, match=r"'S' is a spherical joint.*cannot take a driver"):
+        m.add_driver("S", [0, 1])
+    m.add_driver("A", [0, 1])
+    with pytest.raises(mbkin.MbkinError, match=r"'A' already has a driver"):
+        m.add_driver("A", [0, 2])
+
+
+def test_exported_from_package():
+    assert mbkin.Mechanism is Mechanism
