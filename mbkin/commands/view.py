@@ -143,7 +143,7 @@ def run(args):
 
     def build(viewer):
         if is_model:
-            from .. import analyze, assemble, load_mechanism
+            from .. import assemble, load_mechanism
 
             mech = load_mechanism(args.target)
             names = list(getattr(mech, "body_names", []))
@@ -154,6 +154,8 @@ def run(args):
             q = assemble(mech)
             viewer.show_mechanism(mech, q)
             if args.animate or args.point is not None:
+                from .. import analyze
+
                 sol = analyze(mech, times, order=4)
                 points = {}
                 if args.point is not None:

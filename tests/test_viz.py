@@ -1,0 +1,554 @@
+"""mbkin.viz without a browser: scene content of the offline HTML, the loopback server, the CLI.
+
+The scene is read back from the exported HTML itself (its embedded meshcat
+commands, decoded with umsgpack), and compared with Pinocchio placements and
+with the input arrays computed here.
+"""
+
+import base64
+import os
+import re
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+from meshcat import transformations as mtf
+
+import mbkin
+from mbkin.cli import main
+from mbkin.commands.view import demo_trajectory
+from mbkin.viz import (
+    AUTO_LENGTH,
+    ORDER_NAMES,
+    Viewer,
+    _frames_along,
+    _js_quaternion,
+    rest_configuration,
+)
+
+# ---------------------------------------------------------------------------- helpers
+
+
+@pytest.fixture(scope="module")
+def panda():
+    import example_robot_data as erd
+
+    return erd.load("panda")
+
+
+def commands(html):
+    """The meshcat commands embedded in a static HTML, decoded."""
+    blobs = re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', html)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def transforms(cmds):
+    """{path: 4x4 matrix} of the set_transform commands."""
+    return {
+        c["path"]: np.array(c["matrix"], dtype=float).reshape(4, 4).T
+        for c in cmds
+        if c["type"] == "set_transform"
+    }
+
+
+def float32s(packed):
+    """A Float32Array packed by meshcat (umsgpack extension type)."""
+    return np.frombuffer(getattr(packed, "data", packed), np.float32)
+
+
+def object_paths(cmds):
+    return {c["path"] for c in cmds if c["type"] == "set_object"}
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def listening(port):
+    """Local addresses (hex, as in /proc/net/tcp*) of LISTEN sockets on `port`."""
+    out = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not os.path.exists(table):
+            continue
+        with open(table) as f:
+            for line in f.readlines()[1:]:
+                fields = line.split()
+                addr, hexport = fields[1].split(":")
+                if fields[3] == "0A" and int(hexport, 16) == port:
+                    out.append(addr)
+    return out
+
+
+def point_motion(rng, T=None, n=4):
+    shape = () if T is None else (T,)
+    return mbkin.PointMotion(rng.normal(size=(*shape, 3)), rng.normal(size=(*shape, n, 3)))
+
+
+# ---------------------------------------------------------------------------- geometry helpers
+
+
+def test_frames_along_put_the_y_axis_on_the_vector():
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(50, 3))
+    d[0] = [0.0, 0.0, 0.0]
+    d[1] = [3.0, 0.0, 0.0]  # along the helper axis
+    d[2] = [0.0, -2.0, 0.0]
+    R, length = _frames_along(d)
+    np.testing.assert_allclose(length, np.linalg.norm(d, axis=-1), rtol=1e-14)
+    np.testing.assert_allclose(R @ R.swapaxes(-1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-14)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-14)
+    np.testing.assert_allclose(R[1:, :, 1] * length[1:, None], d[1:], atol=1e-14)
+
+
+def test_js_quaternion_matches_meshcat_transformations():
+    rng = np.random.default_rng(1)
+    R = np.stack([mtf.random_rotation_matrix(rng.random(3))[:3, :3] for _ in range(20)])
+    ours = _js_quaternion(R)  # [x, y, z, w]
+    for Ri, q in zip(R, ours, strict=True):
+        wxyz = mtf.quaternion_from_matrix(np.block([[Ri, np.zeros((3, 1))], [np.zeros((1, 3)), 1.0]]))
+        ref = np.r_[wxyz[1:], wxyz[0]]
+        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
+
+
+def test_rest_configuration_is_mid_range_for_bounded_joints(panda):
+    q = rest_configuration(panda.model)
+    lo, hi = panda.model.lowerPositionLimit, panda.model.upperPositionLimit
+    np.testing.assert_allclose(q, 0.5 * (lo + hi), atol=1e-15)
+
+
+def test_demo_trajectory_derivatives_by_central_differences():
+    # free-flyer humanoid: the trajectory lives on SE(3) x R^n, derivatives in the tangent space
+    model = pin.buildSampleModelHumanoidRandom()
+    h = 1e-4  # [s]
+    t0 = 0.37
+    times = t0 + h * np.arange(-2, 3)
+    q, (v, a, j, s) = demo_trajectory(model, times, duration=2.0)
+    # v by the manifold difference of q; each higher order by a central difference of the one below
+    v_fd = pin.difference(model, q[1], q[3]) / (2 * h)
+    np.testing.assert_allclose(v_fd, v[2], atol=1e-6 * max(1.0, np.abs(v[2]).max()))
+    for low, high in ((v, a), (a, j), (j, s)):
+        fd = (low[3] - low[1]) / (2 * h)
+        np.testing.assert_allclose(fd, high[2], rtol=0, atol=1e-5 * np.abs(high[2]).max())
+
+
+def test_demo_trajectory_stays_within_the_limits(panda):
+    times = np.linspace(0.0, 2.0, 201)
+    q, _ = demo_trajectory(panda.model, times, duration=2.0)
+    assert np.all(q >= panda.model.lowerPositionLimit - 1e-12)
+    assert np.all(q <= panda.model.upperPositionLimit + 1e-12)
+
+
+# ---------------------------------------------------------------------------- robot scene, HTML export
+
+
+def test_robot_html_is_self_contained_with_visual_meshes_only(panda, tmp_path):
+    with Viewer(serve=False) as viewer:
+        assert viewer.url is None
+        viewer.show_robot(panda)
+        size = viewer.save_html(tmp_path / "panda.html")
+    html = (tmp_path / "panda.html").read_text(encoding="utf-8")
+    assert size == len(html.encode("utf-8"))
+    assert 5e6 < size < 30e6  # panda's visual meshes inlined [bytes]
+    # no script or other resource fetched from the network
+    assert not re.search(r"<script[^>]*\bsrc=", html)
+    assert not re.search(r"https?://(?!www\.w3\.org/)", html)
+    cmds = commands(html)
+    paths = object_paths(cmds)
+    visuals = {f"/meshcat/robot/visuals/{g.name}" for g in panda.visual_model.geometryObjects}
+    assert visuals <= paths
+    assert not any("/collisions/" in p for p in paths)
+    # placements are Pinocchio's at the rest configuration
+    q = panda.q0
+    data, gdata = panda.model.createData(), panda.visual_model.createData()
+    pin.forwardKinematics(panda.model, data, q)
+    pin.updateGeometryPlacements(panda.model, data, panda.visual_model, gdata)
+    placed = transforms(cmds)
+    for g, geom in enumerate(panda.visual_model.geometryObjects):
+        M = placed[f"/meshcat/robot/visuals/{geom.name}"]
+        np.testing.assert_allclose(M[:3, 3], gdata.oMg[g].translation, atol=1e-12)
+        np.testing.assert_allclose(M[:3, :3], gdata.oMg[g].rotation @ np.diag(geom.meshScale), atol=1e-12)
+
+
+def test_collision_meshes_only_when_asked(panda):
+    with Viewer(serve=False) as viewer:
+        viewer.show_robot(panda, collision=True)
+        paths = object_paths(commands(viewer.static_html()))
+    collisions = {f"/meshcat/robot/collisions/{g.name}" for g in panda.collision_model.geometryObjects}
+    assert collisions <= paths
+
+
+def test_camera_set_through_the_default_camera_properties(panda):
+    with Viewer(serve=False) as viewer:
+        viewer.set_camera([0.1, 0.2, 0.3], [1.1, -0.8, 0.8])
+        cmds = commands(viewer.static_html())
+    T = transforms(cmds)["/Cameras/default"]
+    np.testing.assert_allclose(T[:3, 3], [0.1, 0.2, 0.3], atol=1e-15)
+    props = [c for c in cmds if c["type"] == "set_property" and c["path"].endswith("rotated/<object>")]
+    # y-up camera frame: world offset (1, -1, 0.5) -> (x, z, -y)
+    np.testing.assert_allclose(props[-1]["value"], [1.0, 0.5, 1.0], atol=1e-15)
+
+
+def test_bad_robot_and_configuration_are_refused(panda):
+    with Viewer(serve=False) as viewer:
+        with pytest.raises(mbkin.InputError, match="robot"):
+            viewer.show_robot(object())
+        with pytest.raises(mbkin.MbkinError, match="show a robot"):
+            viewer.display(np.zeros(9))
+        viewer.show_robot(panda)
+        with pytest.raises(mbkin.InputError, match=r"q: expected shape \(nq,\) with nq=9"):
+            viewer.display(np.zeros(7))
+        with pytest.raises(mbkin.InputError, match="html: directory"):
+            viewer.save_html("/nonexistent-dir-mbkin/x.html")
+
+
+# ---------------------------------------------------------------------------- overlays
+
+
+def test_arrows_have_the_lengths_the_scales_imply():
+    rng = np.random.default_rng(2)
+    pm = point_motion(rng)
+    scales = {"velocity": 0.5, "acceleration": 0.1, 3: 0.02}  # snap: automatic
+    with Viewer(serve=False) as viewer:
+        used = viewer.show_point(pm, "tcp", scales=scales, radius=0.004)
+        cmds = commands(viewer.static_html())
+    expected = [0.5, 0.1, 0.02, AUTO_LENGTH / np.linalg.norm(pm.derivatives[3])]
+    np.testing.assert_allclose([used[o] for o in ORDER_NAMES], expected, rtol=1e-14)
+    placed = transforms(cmds)
+    for k, order in enumerate(ORDER_NAMES):
+        M = placed[f"/meshcat/overlays/tcp/{order}"]
+        # the arrow is drawn along its local +y from 0 to 1: tip - tail == scale * derivative
+        np.testing.assert_allclose(M[:3, 3], pm.position, atol=1e-15)
+        np.testing.assert_allclose(M[:3, 1], expected[k] * pm.derivatives[k], atol=1e-14)
+        np.testing.assert_allclose(np.linalg.norm(M[:3, [0, 2]], axis=0), 1.0, atol=1e-14)
+    # the legend names colour and scale of each order
+    legend = {c["path"].rsplit("/", 1)[1] for c in cmds if "/legend/" in c["path"]}
+    assert "velocity (green, 0.5 s)" in legend
+    assert "jerk (orange, 0.02 s^3)" in legend
+    assert len(legend) == 4
+
+
+def test_path_and_sample_markers_follow_the_trajectory():
+    rng = np.random.default_rng(3)
+    T = 40
+    pm = point_motion(rng, T, n=2)
+    with Viewer(serve=False) as viewer:
+        viewer.show_point(pm, "p", index=7, samples=5)
+        cmds = commands(viewer.static_html())
+    objs = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
+    line = objs["/meshcat/overlays/p/path"]
+    pts = float32s(line["geometries"][0]["data"]["attributes"]["position"]["array"])
+    np.testing.assert_allclose(pts.reshape(-1, 3), pm.position, atol=1e-6)
+    marks = objs["/meshcat/overlays/p/samples"]
+    mpts = float32s(marks["geometries"][0]["data"]["attributes"]["position"]["array"])
+    np.testing.assert_allclose(mpts.reshape(-1, 3), pm.position[[0, 10, 20, 29, 39]], atol=1e-6)
+    M = transforms(cmds)["/meshcat/overlays/p/acceleration"]
+    np.testing.assert_allclose(M[:3, 3], pm.position[7], atol=1e-15)
+    peak = np.linalg.norm(pm.derivatives[:, 1], axis=-1).max()
+    np.testing.assert_allclose(M[:3, 1], AUTO_LENGTH / peak * pm.derivatives[7, 1], atol=1e-14)
+    assert "/meshcat/overlays/p/jerk" not in objs  # order 2 only
+
+
+def test_bad_overlay_input_is_refused():
+    rng = np.random.default_rng(4)
+    with Viewer(serve=False) as viewer:
+        with pytest.raises(mbkin.InputError, match="scales"):
+            viewer.show_point(point_motion(rng), scales={"speed": 1.0})
+        with pytest.raises(mbkin.InputError, match="scales"):
+            viewer.show_point(point_motion(rng), scales=[-1.0])
+        with pytest.raises(mbkin.InputError, match="motion.derivatives"):
+            viewer.show_point(_Bad())
+        with pytest.raises(mbkin.InputError, match="index"):
+            viewer.show_point(point_motion(rng, 5), index=5)
+
+
+class _Bad:
+    position = np.zeros(3)
+    derivatives = np.zeros((5, 3))
+
+
+# ---------------------------------------------------------------------------- animation
+
+
+def test_robot_animation_tracks_pinocchio_placements(panda):
+    rng = np.random.default_rng(5)
+    T = 12
+    times = np.sort(rng.uniform(0.0, 2.0, T))  # non-uniform on purpose [s]
+    q = panda.q0 + 0.2 * rng.normal(size=(T, panda.model.nq))
+    pm = point_motion(rng, T)
+    with Viewer(serve=False) as viewer:
+        viewer.show_robot(panda)
+        assert viewer.animate(q, times, fps=25, points={"tcp": pm}, scales=[0.3, 0.1, 0.01, 0.001]) == T
+        cmds = commands(viewer.static_html())
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    data, gdata = panda.model.createData(), panda.visual_model.createData()
+    g = panda.visual_model.getGeometryId("panda_link7_0")
+    clip = clips["/meshcat/robot/visuals/panda_link7_0"]
+    tracks = {tr["name"]: tr["keys"] for tr in clip["tracks"]}
+    assert clip["fps"] == 25
+    np.testing.assert_allclose([k["time"] for k in tracks[".position"]], 25 * (times - times[0]), atol=1e-12)
+    for t in range(T):
+        pin.forwardKinematics(panda.model, data, q[t])
+        pin.updateGeometryPlacements(panda.model, data, panda.visual_model, gdata)
+        np.testing.assert_allclose(tracks[".position"][t]["value"], gdata.oMg[g].translation, atol=1e-12)
+        x, y, z, w = tracks[".quaternion"][t]["value"]
+        R = mtf.quaternion_matrix([w, x, y, z])[:3, :3]
+        np.testing.assert_allclose(R, gdata.oMg[g].rotation, atol=1e-12)
+    # overlay arrows move along: tip - tail = scale * derivative at every frame
+    for k, (order, scale) in enumerate(zip(ORDER_NAMES, [0.3, 0.1, 0.01, 0.001], strict=True)):
+        tr = {x["name"]: x["keys"] for x in clips[f"/meshcat/overlays/tcp/{order}"]["tracks"]}
+        assert len(tr[".scale"]) == T
+        for t in range(T):
+            x, y, z, w = tr[".quaternion"][t]["value"]
+            axis = mtf.quaternion_matrix([w, x, y, z])[:3, 1] * tr[".scale"][t]["value"][1]
+            np.testing.assert_allclose(axis, scale * pm.derivatives[t, k], atol=1e-12)
+            np.testing.assert_allclose(tr[".position"][t]["value"], pm.position[t], atol=1e-15)
+
+
+def test_animation_refuses_bad_times(panda):
+    with Viewer(serve=False) as viewer:
+        with pytest.raises(mbkin.MbkinError, match="show a robot"):
+            viewer.animate(np.zeros((3, 9)))
+        viewer.show_robot(panda)
+        with pytest.raises(mbkin.InputError, match="times"):
+            viewer.animate(np.tile(panda.q0, (3, 1)), [0.0, 0.2, 0.1])
+        with pytest.raises(mbkin.InputError, match=r"q: expected shape \(T, nq\)"):
+            viewer.animate(panda.q0)
+
+
+# ---------------------------------------------------------------------------- mechanisms
+
+
+class _Joint:
+    def __init__(self, name, kind, body_i, body_j, point_i, point_j):
+        self.name, self.kind, self.body_i, self.body_j = name, kind, body_i, body_j
+        self.point_i, self.point_j = np.asarray(point_i, float), np.asarray(point_j, float)
+
+
+class _DoublePendulum:
+    """The read-only interface the viewer uses: body_names, joints (indices, -1 = ground)."""
+
+    body_names = ["upper", "lower"]
+    joints = [
+        _Joint("hip", "revolute", -1, 0, [0, 0, 1.0], [0, 0, 0.25]),
+        _Joint("knee", "spherical", 0, 1, [0, 0, -0.25], [0, 0, 0.2]),
+    ]
+
+
+def _pendulum_q(rng):
+    ep = rng.normal(size=(2, 4))
+    ep /= np.linalg.norm(ep, axis=-1, keepdims=True)
+    return np.concatenate([rng.normal(size=(2, 3)), ep], axis=-1).ravel(), ep
+
+
+def test_mechanism_bodies_and_joint_markers_are_placed_at_q():
+    rng = np.random.default_rng(6)
+    q, ep = _pendulum_q(rng)
+    with Viewer(serve=False) as viewer:
+        viewer.show_mechanism(_DoublePendulum(), q)
+        cmds = commands(viewer.static_html())
+    placed = transforms(cmds)
+    A = mbkin.ep_to_rotation(ep)
+    r = q.reshape(2, 7)[:, :3]
+    for b, name in enumerate(_DoublePendulum.body_names):
+        M = placed[f"/meshcat/mechanism/bodies/{name}"]
+        np.testing.assert_allclose(M[:3, :3], A[b], atol=1e-14)
+        np.testing.assert_allclose(M[:3, 3], r[b], atol=1e-14)
+    expected = {
+        "hip/i": [0, 0, 1.0],
+        "hip/j": r[0] + A[0] @ [0, 0, 0.25],
+        "knee/i": r[0] + A[0] @ [0, 0, -0.25],
+        "knee/j": r[1] + A[1] @ [0, 0, 0.2],
+    }
+    for key, pos in expected.items():
+        np.testing.assert_allclose(placed[f"/meshcat/mechanism/joints/{key}"][:3, 3], pos, atol=1e-14)
+    # the upper body is a bar between its two joint points (length 0.5 m)
+    objs = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
+    bar = objs["/meshcat/mechanism/bodies/upper/bar0"]["geometries"][0]
+    assert bar["type"] == "CylinderGeometry"
+    assert abs(bar["height"] - 0.5) < 1e-14
+
+
+def test_mechanism_animation_and_display():
+    rng = np.random.default_rng(7)
+    qs = np.stack([_pendulum_q(rng)[0] for _ in range(6)])
+    with Viewer(serve=False) as viewer:
+        viewer.show_mechanism(_DoublePendulum(), qs[0])
+        viewer.display(qs[3])
+        assert viewer.animate(qs, fps=10) == 6
+        cmds = commands(viewer.static_html())
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    keys = {t["name"]: t["keys"] for t in clips["/meshcat/mechanism/joints/knee/j"]["tracks"]}
+    r = qs.reshape(6, 2, 7)[:, 1, :3]
+    A = mbkin.ep_to_rotation(qs.reshape(6, 2, 7)[:, 1, 3:])
+    np.testing.assert_allclose([k["value"] for k in keys[".position"]], r + A @ [0, 0, 0.2], atol=1e-14)
+    np.testing.assert_allclose([k["time"] for k in keys[".position"]], np.arange(6), atol=1e-12)
+    with pytest.raises(mbkin.InputError, match=r"q: expected shape \(14,\)"):
+        Viewer(serve=False).show_mechanism(_DoublePendulum(), np.zeros(7))
+
+
+def test_real_mechanism_from_a_model_file():
+    path = os.path.join(os.path.dirname(__file__), "..", "models", "fourbar.toml")
+    if not os.path.exists(path):
+        pytest.fail("models/fourbar.toml is missing")
+    m = mbkin.load_mechanism(path)
+    q = m.q0()
+    with Viewer(serve=False) as viewer:
+        viewer.show_mechanism(m, q)
+        cmds = commands(viewer.static_html())
+    placed = transforms(cmds)
+    names = list(m.body_names)
+    qb = q.reshape(len(names), 7)
+    for b, name in enumerate(names):
+        np.testing.assert_allclose(placed[f"/meshcat/mechanism/bodies/{name}"][:3, 3], qb[b, :3], atol=1e-14)
+    joints = m.joints.values() if isinstance(m.joints, dict) else m.joints
+    for j in joints:
+        assert f"/meshcat/mechanism/joints/{j.name}/i" in placed
+
+
+# ---------------------------------------------------------------------------- the server
+
+
+def test_server_listens_on_loopback_only_and_stops(panda):
+    port = free_port()
+    viewer = Viewer(port=port)
+    try:
+        assert viewer.url == f"http://127.0.0.1:{port}/static/"
+        zmq_port = int(viewer.server.zmq_url.rsplit(":", 1)[1])
+        for p in (port, zmq_port):
+            addrs = listening(p)
+            assert addrs == ["0100007F"], (p, addrs)  # 127.0.0.1, and no other interface
+        viewer.show_robot(panda)  # commands go through the server
+        html = viewer.static_html()
+        assert {f"/meshcat/robot/visuals/{g.name}" for g in panda.visual_model.geometryObjects} <= object_paths(
+            commands(html)
+        )
+        proc = viewer.server.process
+    finally:
+        viewer.close()
+    assert proc.poll() is not None
+    assert listening(port) == []
+
+
+def test_port_in_use_takes_the_next_free_one():
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        with Viewer(port=port) as viewer:
+            assert viewer.server.port > port
+            assert viewer.note == f"port {port} is in use; serving on port {viewer.server.port}"
+            assert listening(viewer.server.port) == ["0100007F"]
+
+
+def test_offline_and_live_scenes_send_the_same_commands(panda):
+    rng = np.random.default_rng(8)
+    pm = point_motion(rng, 5)
+
+    def scene(viewer):
+        viewer.show_robot(panda)
+        viewer.animate(np.tile(panda.q0, (5, 1)), points={"p": pm})
+        return sorted((c["type"], c["path"]) for c in commands(viewer.static_html()))
+
+    with Viewer(serve=False) as offline:
+        a = scene(offline)
+    with Viewer(port=free_port()) as live:
+        b = scene(live)
+    assert a == b
+    assert len(a) > 40
+
+
+# ---------------------------------------------------------------------------- command line
+
+
+def run_cli(capsys, *argv):
+    code = main(["view", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path):
+    cases = [
+        (["models/nope.toml"], "does not exist"),
+        ([tmp_path / "missing" / "robot.urdf"], "does not exist"),
+        (["panda", "--html", tmp_path / "no-such-dir" / "x.html"], "--html: directory"),
+        (["panda", "--html", tmp_path / "x.html", "--point", "no_such_frame", 0, 0, 0], "unknown frame"),
+        (["panda", "--html", tmp_path / "x.html", "--point", "panda_hand", "a", 0, 0], "--point"),
+    ]
+    for argv, message in cases:
+        code, out, err = run_cli(capsys, *argv)
+        assert code == 2, (argv, err)
+        assert message in err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_cli_writes_html_with_point_and_animation(capsys, tmp_path):
+    out_file = tmp_path / "panda.html"
+    code, out, err = run_cli(
+        capsys, "panda", "--html", out_file, "--point", "panda_hand", 0, 0, 0.1, "--animate", "--frames", 9
+    )
+    assert code == 0, err
+    assert "wrote" in out
+    cmds = commands(out_file.read_text(encoding="utf-8"))
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    tracks = {t["name"]: t["keys"] for t in clips["/meshcat/overlays/panda_hand/velocity"]["tracks"]}
+    assert len(tracks[".position"]) == 9
+    # the point is 0.1 m along the hand's z axis, on the demonstration trajectory
+    import example_robot_data as erd
+
+    robot = erd.load("panda")
+    q, _ = demo_trajectory(robot.model, np.linspace(0, 2.0, 9), 2.0)
+    fid = robot.model.getFrameId("panda_hand")
+    for t in (0, 4, 8):
+        pin.framesForwardKinematics(robot.model, robot.data, q[t])
+        M = robot.data.oMf[fid]
+        np.testing.assert_allclose(tracks[".position"][t]["value"], M.act(np.array([0, 0, 0.1])), atol=1e-12)
+
+
+def test_cli_model_file_html(capsys, tmp_path):
+    path = os.path.join(os.path.dirname(__file__), "..", "models", "fourbar.toml")
+    code, out, err = run_cli(capsys, path, "--html", tmp_path / "fourbar.html")
+    assert code == 0, err
+    paths = object_paths(commands((tmp_path / "fourbar.html").read_text(encoding="utf-8")))
+    assert any(p.startswith("/meshcat/mechanism/bodies/") for p in paths)
+
+
+def test_cli_live_prints_url_and_stops_the_server(tmp_path):
+    port = free_port()
+    proc = subprocess.run(
+        [sys.executable, "-m", "mbkin", "view", "panda", "--port", str(port), "--no-wait"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == f"http://127.0.0.1:{port}/static/"
+    assert listening(port) == []
+
+
+def test_cli_reports_a_taken_port(capsys):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        code, out, err = run_cli(capsys, "panda", "--port", port, "--no-wait")
+    assert code == 0, err
+    assert f"port {port} is in use" in err
+    assert out.strip().startswith("http://127.0.0.1:")
+    assert not out.strip().endswith(f":{port}/static/")
+
+
+def test_example_writes_html(tmp_path):
+    example = os.path.join(os.path.dirname(__file__), "..", "examples", "view_robot_html.py")
+    out_file = tmp_path / "example.html"
+    proc = subprocess.run([sys.executable, example, str(out_file)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert out_file.stat().st_size > 5e6
+    cmds = commands(out_file.read_text(encoding="utf-8"))
+    assert any(c["type"] == "set_animation" for c in cmds)
