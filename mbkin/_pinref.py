@@ -1,0 +1,217 @@
+r"""Pinocchio references for the kinematics of points of a robot, to snap (private).
+
+- position, rotation: ``data.oMf`` of frames added at the tested points;
+- velocity: ``pin.getFrameVelocity`` (LOCAL_WORLD_ALIGNED);
+- acceleration: ``pin.getFrameClassicalAcceleration`` (LOCAL_WORLD_ALIGNED);
+- jerk: Pinocchio's analytic derivatives after
+  ``computeForwardKinematicsDerivatives(model, data, q, v, a)``:
+  linear ``a_dq v + a_dv a + a_da jerk`` of ``getPointClassicAccelerationDerivatives``,
+  angular the same with the angular rows of ``getJointAccelerationDerivatives``;
+- snap: central difference, with Richardson extrapolation, of that analytic jerk
+  along the path whose tangent velocity is
+  :math:`v(t) = v + a t + j t^2/2 + s t^3/6`, integrated on the configuration
+  manifold: :math:`q(t) = q \oplus w(t)` with
+  :math:`\dot w = (\partial (q\oplus w)/\partial w)^{-1} v(t)` by RK4.
+
+Used by ``mbkin verify`` and the tests; one sample at a time (it is a reference,
+not a kernel).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+LEVELS = ("position", "velocity", "acceleration", "jerk", "snap")
+TOLERANCES = {"position": 1e-11, "velocity": 1e-11, "acceleration": 1e-11, "jerk": 1e-10,
+              "snap": 1e-6}
+# with the finite-difference jerk reference (see needs_fd_jerk)
+TOLERANCES_FD = dict(TOLERANCES, jerk=1e-8, snap=1e-5)
+
+
+def random_state(model, rng, batch=(), scale=1.0):
+    """Random q (on the manifold), v, a, jerk, snap of shapes batch + (nq,) / (nv,)."""
+    import pinocchio as pin
+
+    n = int(np.prod(batch, dtype=int))
+    q0 = pin.neutral(model)
+    q = np.array([pin.integrate(model, q0, rng.normal(size=model.nv)) for _ in range(n)])
+    q = q.reshape(tuple(batch) + (model.nq,))
+    d = [scale * rng.normal(size=tuple(batch) + (model.nv,)) for _ in range(4)]
+    return (q, *d)
+
+
+class Points:
+    """Points to test: (joint id, placement in the joint frame), as added frames."""
+
+    def __init__(self, model, points):
+        import pinocchio as pin
+
+        self.model = model.copy()
+        self.points = [(int(j), M) for j, M in points]
+        self.fids = []
+        for k, (j, M) in enumerate(self.points):
+            self.fids.append(self.model.addFrame(
+                pin.Frame(f"_mbkin_ref_{k}", j, M, pin.FrameType.OP_FRAME)))
+        self.data = self.model.createData()
+
+
+def _jerk(model, data, pts, q, v, a, j):
+    import pinocchio as pin
+
+    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
+    out = np.empty((len(pts), 6))
+    for k, (jid, M) in enumerate(pts):
+        _, a_dq, a_dv, a_da = pin.getPointClassicAccelerationDerivatives(model, data, jid, M, LWA)
+        out[k, :3] = a_dq @ v + a_dv @ a + a_da @ j
+        _, A_dq, A_dv, A_da = pin.getJointAccelerationDerivatives(model, data, jid, LWA)
+        out[k, 3:] = A_dq[3:] @ v + A_dv[3:] @ a + A_da[3:] @ j
+    return out
+
+
+def _path_q(model, q, v, a, j, s, t, substeps=4):
+    # q(t) = q (+) w(t), w' = dIntegrate_dv(q, w)^-1 v(t), RK4
+    import pinocchio as pin
+
+    def vel(tau):
+        return v + a * tau + j * tau ** 2 / 2 + s * tau ** 3 / 6
+
+    def rhs(tau, w):
+        J = pin.dIntegrate(model, q, w, pin.ArgumentPosition.ARG1)
+        return np.linalg.solve(J, vel(tau))
+
+    w = np.zeros(model.nv)
+    h = t / substeps
+    tau = 0.0
+    for _ in range(substeps):
+        k1 = rhs(tau, w)
+        k2 = rhs(tau + h / 2, w + h / 2 * k1)
+        k3 = rhs(tau + h / 2, w + h / 2 * k2)
+        k4 = rhs(tau + h, w + h * k3)
+        w = w + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        tau += h
+    return pin.integrate(model, q, w)
+
+
+def _acc(model, data, fids, q, v, a):
+    import pinocchio as pin
+
+    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    pin.forwardKinematics(model, data, q, v, a)
+    return np.array([np.concatenate([pin.getFrameClassicalAcceleration(model, data, f, LWA).linear,
+                                     pin.getFrameAcceleration(model, data, f, LWA).angular])
+                     for f in fids])
+
+
+def _path(model, q, v, a, j, s, t):
+    # state (q, v, a, jerk) at time t along the path of the class docstring
+    qt = _path_q(model, q, v, a, j, s, t)
+    return (qt, v + a * t + j * t ** 2 / 2 + s * t ** 3 / 6, a + j * t + s * t ** 2 / 2, j + s * t)
+
+
+def needs_fd_jerk(model):
+    """Joints whose motion subspace depends on q, where Pinocchio's kinematic derivatives
+    disagree with a finite difference of its own acceleration (Pinocchio 4.1)."""
+    bad = ("JointModelUniversal", "JointModelSphericalZYX", "JointModelComposite")
+    return [model.names[i] for i in range(1, model.njoints) if model.joints[i].shortname() in bad]
+
+
+def reference(pts, q, v, a=None, j=None, s=None, h=2e-3, jerk="analytic"):
+    """Reference motion of the points at one state.
+
+    Returns a dict level -> ndarray: position (P, 12) = [r, A.ravel()],
+    velocity .. snap (P, 6) = [linear, angular] world, up to the order given.
+    ``jerk="fd"`` takes jerk and snap as Richardson-extrapolated central first and
+    second differences of Pinocchio's classical acceleration along the path (for
+    joints that :func:`needs_fd_jerk` lists).
+    """
+    import pinocchio as pin
+
+    model, data = pts.model, pts.data
+    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    out = {}
+    args = [x for x in (v, a) if x is not None]
+    pin.forwardKinematics(model, data, q, *args)
+    pin.updateFramePlacements(model, data)
+    out["position"] = np.array([np.concatenate([data.oMf[f].translation, data.oMf[f].rotation.ravel()])
+                                for f in pts.fids])
+    if v is not None:
+        out["velocity"] = np.array([pin.getFrameVelocity(model, data, f, LWA).vector
+                                    for f in pts.fids])
+    if a is not None:
+        out["acceleration"] = _acc(model, data, pts.fids, q, v, a)
+    if j is None:
+        return out
+    s0 = np.zeros_like(j) if s is None else s
+    if jerk == "fd":
+        f = {t: _acc(model, data, pts.fids, *_path(model, q, v, a, j, s0, t)[:3])
+             for t in (-2 * h, -h, h, 2 * h)}
+        d1 = (f[h] - f[-h]) / (2 * h)
+        d2 = (f[2 * h] - f[-2 * h]) / (4 * h)
+        out["jerk"] = (4 * d1 - d2) / 3
+        if s is not None:
+            c1 = (f[h] - 2 * out["acceleration"] + f[-h]) / h ** 2
+            c2 = (f[2 * h] - 2 * out["acceleration"] + f[-2 * h]) / (4 * h ** 2)
+            out["snap"] = (4 * c1 - c2) / 3
+        return out
+    out["jerk"] = _jerk(model, data, pts.points, q, v, a, j)
+    if s is not None:
+        J = {t: _jerk(model, data, pts.points, *_path(model, q, v, a, j, s, t))
+             for t in (-2 * h, -h, h, 2 * h)}
+        d1 = (J[h] - J[-h]) / (2 * h)
+        d2 = (J[2 * h] - J[-2 * h]) / (4 * h)
+        out["snap"] = (4 * d1 - d2) / 3
+    return out
+
+
+def ours(mo, pts):
+    """The same quantities from an mbkin RobotMotion with batch shape (S,): level -> (S, P, ·)."""
+    from .kinematics import _vector_derivatives
+
+    out = {lvl: [] for lvl in LEVELS[:mo.order + 1]}
+    for jid, M in pts.points:
+        body = mo.body(jid)
+        p, R = np.array(M.translation), np.array(M.rotation)
+        u = np.einsum("...ij,j->...i", body.rotation, p)
+        r = body.position + u
+        A = body.rotation @ R
+        lin = body.linear + _vector_derivatives(u, body.angular)
+        out["position"].append(np.concatenate([r, A.reshape(A.shape[:-2] + (9,))], axis=-1))
+        for k in range(mo.order):
+            out[LEVELS[k + 1]].append(np.concatenate([lin[..., k, :], body.angular[..., k, :]],
+                                                     axis=-1))
+    return {k: np.stack(v, axis=-2) for k, v in out.items()}
+
+
+def compare(robot, samples=20, seed=0, points=None, order=4):
+    """Worst errors of mbkin against Pinocchio over random states.
+
+    Returns a list of rows (level, worst abs, worst rel, tolerance, ok); rel is
+    per sample the worst absolute error over the points divided by the largest
+    reference magnitude at that level. Models with the joints of
+    :func:`needs_fd_jerk` use the finite-difference jerk and snap references and
+    ``TOLERANCES_FD``.
+    """
+    import pinocchio as pin
+
+    model = robot.model
+    if points is None:
+        points = [(j, pin.SE3.Identity()) for j in range(1, model.njoints)]
+    pts = Points(model, points)
+    rng = np.random.default_rng(seed)
+    q, *d = random_state(model, rng, (samples,))
+    d = d[:order]
+    mo = robot.motion(q, *d)
+    mine = ours(mo, pts)
+    rows = []
+    mode = "fd" if needs_fd_jerk(model) else "analytic"
+    tol = TOLERANCES_FD if mode == "fd" else TOLERANCES
+    refs = [reference(pts, q[i], *[x[i] for x in d], jerk=mode) for i in range(samples)]
+    for lvl in LEVELS[:order + 1]:
+        ref = np.stack([r[lvl] for r in refs])  # (S, P, .)
+        err = np.abs(mine[lvl] - ref)
+        worst_abs = float(err.max())
+        scale = np.maximum(np.abs(ref).max(axis=(1, 2)), np.finfo(float).tiny)
+        worst_rel = float((err.max(axis=(1, 2)) / scale).max())
+        rows.append((lvl, worst_abs, worst_rel, tol[lvl], worst_rel <= tol[lvl]))
+    return rows

@@ -1,0 +1,448 @@
+r"""URDF and MJCF robots through Pinocchio: forward kinematics of every body to snap.
+
+Pinocchio loads the model and gives position, velocity and acceleration; the
+jerk and snap levels are mbkin's own, built from the body-fixed-vector
+recursion of :mod:`mbkin.kinematics` (a child joint's origin is a point fixed on
+its parent; a joint axis is a vector fixed on both), see :mod:`mbkin._tree`.
+
+.. code-block:: python
+
+    robot = mbkin.load_robot("panda")
+    mo = robot.motion(q, v, a, jerk, snap)       # q (..., nq), v.. (..., nv)
+    mo.point("panda_hand", [0, 0, 0.1]).snap     # (..., 3) [m/s^4], world frame
+
+Pinocchio's conventions are kept for the inputs: ``q`` stores quaternions as
+``[x, y, z, w]``, ``v`` of a free-flyer is its body-frame twist (linear first),
+and ``a``, ``jerk``, ``snap`` are the plain time derivatives of ``v``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from . import _tree
+from ._validate import EP_TOLERANCE, as_array, broadcast_batch
+from .errors import InputError, MbkinError
+from .kinematics import BodyMotion, PointMotion, _angular_to_local, _matvec, _vector_derivatives
+from .rotation import _rotation_to_ep
+
+__all__ = ["load_robot", "Robot", "RobotMotion"]
+
+_ORDER_NAMES = ("v", "a", "jerk", "snap")
+
+
+def robot_names():
+    """Names of the example-robot-data robots (``example_robot_data.robots_loader.ROBOTS``)."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return sorted(ROBOTS)
+
+
+def load_robot(name_or_path):
+    """Load a robot: an example-robot-data name, a ``.urdf`` path or an MJCF ``.xml`` path.
+
+    Parameters
+    ----------
+    name_or_path : str or os.PathLike
+        ``"panda"``, ``"talos"``, ... (the free-flyer root that the loaders add is
+        kept), or a file path. MJCF equality constraints are kept on the robot
+        (``constraint_models``, ``equalities``).
+
+    Returns
+    -------
+    Robot
+
+    Raises
+    ------
+    MbkinError
+        Unknown name (the message lists the closest valid names), a file that
+        Pinocchio cannot parse (Pinocchio's message and the path), a loader
+        that fails.
+    UnsupportedJointError
+        The model has a joint type mbkin cannot treat.
+    """
+    text = os.fspath(name_or_path)
+    low = text.lower()
+    if low.endswith(".urdf"):
+        return _load_urdf(text)
+    if low.endswith(".xml") or low.endswith(".mjcf"):
+        return _load_mjcf(text)
+    return _load_example(text)
+
+
+def _load_example(name):
+    from example_robot_data.robots_loader import ROBOTS
+
+    if name not in ROBOTS:
+        close = difflib.get_close_matches(name, ROBOTS, n=6, cutoff=0.5) or sorted(ROBOTS)[:8]
+        raise MbkinError(f"unknown robot {name!r}: not an example-robot-data name nor a .urdf/.xml "
+                         f"path; closest names: {', '.join(close)}")
+    try:
+        wrapper = ROBOTS[name]().robot
+    except Exception as exc:  # loaders raise ImportError, ValueError, RuntimeError, ...
+        raise MbkinError(f"robot {name!r}: example-robot-data cannot load it with the installed "
+                         f"Pinocchio ({type(exc).__name__}: {exc})") from None
+    q0 = getattr(wrapper, "q0", None)
+    return Robot(wrapper.model, wrapper.visual_model, wrapper.collision_model, name=name,
+                 q0=None if q0 is None else np.array(q0, dtype=float))
+
+
+def _check_file(path):
+    if not os.path.isfile(path):
+        raise MbkinError(f"robot file {path!r} does not exist")
+
+
+def _load_urdf(path):
+    import pinocchio as pin
+
+    _check_file(path)
+    try:
+        model = pin.buildModelFromUrdf(path)
+    except Exception as exc:
+        raise MbkinError(f"Pinocchio cannot parse the URDF {path!r}: {exc}") from None
+    visual, collision = _geometry(pin, model, path, pin.buildGeomFromUrdf)
+    return Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
+                 source=path)
+
+
+def _geometry(pin, model, path, build):
+    # meshes are optional: a model whose meshes cannot be found still has kinematics
+    pkg = [os.path.dirname(os.path.abspath(path))]
+    out = []
+    for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+        try:
+            out.append(build(model, path, kind, package_dirs=pkg))
+        except Exception:
+            try:
+                out.append(build(model, path, kind))
+            except Exception:
+                out.append(pin.GeometryModel())
+    return out[0], out[1]
+
+
+def _load_mjcf(path):
+    import pinocchio as pin
+
+    _check_file(path)
+    try:
+        model, constraint_models = pin.buildModelAndConstraintsFromMJCF(path)[:2]
+    except Exception as exc:
+        raise MbkinError(f"Pinocchio cannot parse the MJCF {path!r}: {exc}") from None
+    visual, collision = _geometry(pin, model, path, pin.buildGeomFromMJCF)
+    return Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
+                 source=path, constraint_models=list(constraint_models),
+                 equalities=parse_mjcf_equalities(path))
+
+
+def _floats(text):
+    return None if text is None else [float(x) for x in text.split()]
+
+
+def parse_mjcf_equalities(path):
+    """The ``<equality>`` elements of an MJCF file as plain dictionaries.
+
+    Each has ``name`` (None when unnamed), ``kind`` (the tag: ``connect``, ``weld``,
+    ``joint``, ...), ``body1``, ``body2``, ``anchor`` (list of 3 floats or None),
+    ``relpose`` (list of 7 floats, MuJoCo's ``[x y z qw qx qy qz]``, or None) and
+    ``attrib`` (every attribute as given).
+    """
+    root = ET.parse(path).getroot()
+    out = []
+    for eq in root.iter("equality"):
+        for el in eq:
+            if not isinstance(el.tag, str):
+                continue
+            a = dict(el.attrib)
+            out.append({"name": a.get("name"), "kind": el.tag, "body1": a.get("body1"),
+                        "body2": a.get("body2"), "anchor": _floats(a.get("anchor")),
+                        "relpose": _floats(a.get("relpose")), "attrib": a})
+    return out
+
+
+class Robot:
+    """A Pinocchio model with mbkin's batched kinematics to snap.
+
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+    visual_model, collision_model : pinocchio.GeometryModel
+        Empty when the meshes could not be loaded.
+    name : str
+    source : str or None
+        The file the robot came from, when loaded from a path.
+    bodies : list of str
+        Names of the moving bodies (Pinocchio joints), ``model.names[1:]``; body b
+        is Pinocchio joint ``b + 1``.
+    q0 : ndarray, shape (nq,)
+        Reference configuration (the loader's, else ``pinocchio.neutral``).
+    constraint_models : list
+        Pinocchio constraint models parsed from an MJCF's ``<equality>`` section by
+        ``pinocchio.buildModelAndConstraintsFromMJCF`` (empty for URDF and names).
+    equalities : list of dict
+        The same ``<equality>`` elements as plain dictionaries, from the XML
+        (see :func:`parse_mjcf_equalities`): name, kind, body1, body2, anchor,
+        relpose, attrib.
+    """
+
+    def __init__(self, model, visual_model=None, collision_model=None, name=None, source=None,
+                 q0=None, constraint_models=(), equalities=()):
+        import pinocchio as pin
+
+        self.model = model
+        self.data = model.createData()
+        self.visual_model = visual_model if visual_model is not None else pin.GeometryModel()
+        self.collision_model = (collision_model if collision_model is not None
+                                else pin.GeometryModel())
+        self.name = name or model.name
+        self.source = source
+        self.bodies = list(model.names)[1:]
+        self.q0 = np.array(pin.neutral(model) if q0 is None else q0, dtype=float)
+        self.constraint_models = list(constraint_models)
+        self.equalities = list(equalities)
+        self._steps, self._nslots = _tree.compile_model(model)
+        self._norm_checks = _norm_checks(self._steps)
+
+    @classmethod
+    def from_model(cls, model, visual_model=None, collision_model=None, name=None):
+        """Wrap a :class:`pinocchio.Model` built by hand (e.g. with ``addJoint``)."""
+        return cls(model, visual_model, collision_model, name=name)
+
+    @property
+    def nq(self):
+        return self.model.nq
+
+    @property
+    def nv(self):
+        return self.model.nv
+
+    def mechanism(self):
+        """The robot as a :class:`mbkin.Mechanism` in absolute coordinates (+ MJCF loop closures)."""
+        from . import _robot_mechanism
+
+        return _robot_mechanism.build(self)
+
+    def motion(self, q, v=None, a=None, jerk=None, snap=None):
+        r"""Forward kinematics of every body up to the order given.
+
+        Parameters
+        ----------
+        q : array-like, shape (..., nq)
+            Configurations (Pinocchio's: quaternions ``[x, y, z, w]``, unit norm
+            within 1e-6; continuous joints ``[cos, sin]``).
+        v, a, jerk, snap : array-like, shape (..., nv), optional
+            Tangent velocity and its time derivatives, in Pinocchio's sense. The
+            order is the number given (they must be given in sequence).
+
+        Returns
+        -------
+        RobotMotion
+            Batch shape: the broadcast leading dimensions of the inputs.
+        """
+        qa = as_array(q, "q")
+        if qa.ndim == 0 or qa.shape[-1] != self.nq:
+            raise InputError(f"q: expected shape (..., nq={self.nq}), got {qa.shape}")
+        derivs = []
+        for nm, x in zip(_ORDER_NAMES, (v, a, jerk, snap)):
+            if x is None:
+                break
+            xa = as_array(x, nm)
+            if xa.ndim == 0 or xa.shape[-1] != self.nv:
+                raise InputError(f"{nm}: expected shape (..., nv={self.nv}), got {xa.shape}")
+            derivs.append(xa)
+        given = [nm for nm, x in zip(_ORDER_NAMES, (v, a, jerk, snap)) if x is not None]
+        if given != list(_ORDER_NAMES[:len(derivs)]):
+            raise InputError(f"derivatives: give them in sequence v, a, jerk, snap; got {given}")
+        arrs, batch = broadcast_batch([("q", qa, 1)] + [(nm, x, 1) for nm, x in
+                                                         zip(_ORDER_NAMES, derivs)])
+        N = int(np.prod(batch, dtype=int))
+        qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
+        self._check_norms(qf)
+        V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
+        pos, rot, lin, ang = _tree.forward(self._steps, self._nslots, qf, V)
+        return RobotMotion(self, batch, pos, rot, lin, ang)
+
+    def _check_norms(self, qf):
+        for name, iq, kind in self._norm_checks:
+            nrm = np.linalg.norm(qf[:, iq:iq + (4 if kind == "quaternion" else 2)], axis=1)
+            err = np.abs(nrm - 1.0)
+            if err.size and err.max() > EP_TOLERANCE:
+                raise InputError(f"q: the {kind} of joint {name!r} (q[{iq}:{iq + (4 if kind == 'quaternion' else 2)}]) "
+                                 f"must have unit norm within {EP_TOLERANCE:g}, got norm "
+                                 f"{nrm.flat[np.argmax(err)]:.9g}; normalise it first "
+                                 "(pinocchio.normalize)")
+
+    def frame_names(self):
+        return [f.name for f in self.model.frames]
+
+    def __repr__(self):
+        return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, bodies={len(self.bodies)}, "
+                f"frames={len(self.model.frames)})")
+
+
+def _norm_checks(steps):
+    # (joint name, q index, kind) of every quaternion and (cos, sin) pair in q
+    out = []
+    for st in steps:
+        if st.kind in (_tree.FREE, _tree.SPHERICAL):
+            out.append((st.name, st.iq + (3 if st.kind == _tree.FREE else 0), "quaternion"))
+        elif st.kind == _tree.PLANAR:
+            out.append((st.name, st.iq + 2, "(cos, sin) pair"))
+        elif st.kind == _tree.SCREW and st.unbounded:
+            out.append((st.name, st.iq, "(cos, sin) pair"))
+    return out
+
+
+def _unknown(kind, name, names):
+    close = difflib.get_close_matches(str(name), names, n=6, cutoff=0.4)
+    hint = f"closest: {', '.join(close)}" if close else f"known: {', '.join(names[:10])}..."
+    return InputError(f"{kind}: unknown name {name!r}; {hint}")
+
+
+class RobotMotion:
+    """Motion of every body of a robot over a batch of samples, world frame.
+
+    Produced by :meth:`Robot.motion`. Bodies are Pinocchio joint frames
+    (``data.oMi``); frames and points fixed in them follow the seed's point
+    formula.
+    """
+
+    def __init__(self, robot, batch, pos, rot, lin, ang):
+        self.robot = robot
+        self.batch_shape = tuple(batch)
+        nj = robot.model.njoints
+        # slot arrays (S, N, ...); slots 1..nj-1 are the bodies
+        self._pos, self._rot, self._lin, self._ang = pos[:nj], rot[:nj], lin[:nj], ang[:nj]
+
+    @property
+    def order(self):
+        return self._lin.shape[1]
+
+    def _slot_motion(self, i):
+        b = self.batch_shape
+        n = self.order
+        return BodyMotion._trusted(self._pos[i].reshape(b + (3,)), self._rot[i].reshape(b + (3, 3)),
+                                   np.moveaxis(self._lin[i], 0, 1).reshape(b + (n, 3)),
+                                   np.moveaxis(self._ang[i], 0, 1).reshape(b + (n, 3)))
+
+    def _joint_id(self, name_or_joint_id):
+        model = self.robot.model
+        if isinstance(name_or_joint_id, (int, np.integer)):
+            j = int(name_or_joint_id)
+            if not 1 <= j < model.njoints:
+                raise InputError(f"name_or_joint_id: expected a joint id in 1..{model.njoints - 1}, "
+                                 f"got {j}")
+            return j
+        return None
+
+    def body(self, name_or_joint_id):
+        """Motion of a body.
+
+        Parameters
+        ----------
+        name_or_joint_id : str or int
+            A joint name or id (the joint frame, ``data.oMi``), or a link name
+            (its BODY frame, which is the joint frame for a joint's child link).
+
+        Returns
+        -------
+        BodyMotion, batch shape (...)
+        """
+        j = self._joint_id(name_or_joint_id)
+        if j is not None:
+            return self._slot_motion(j)
+        model = self.robot.model
+        name = str(name_or_joint_id)
+        if name in self.robot.bodies:
+            return self._slot_motion(model.getJointId(name))
+        body_frames = [f.name for f in model.frames if f.type == _body_type()]
+        if name in body_frames:
+            return self.frame(name)
+        raise _unknown("body", name, self.robot.bodies + body_frames)
+
+    def _frame_parts(self, frame_name):
+        model = self.robot.model
+        if not isinstance(frame_name, str) or not model.existFrame(frame_name):
+            raise _unknown("frame", frame_name, self.robot.frame_names())
+        f = model.frames[model.getFrameId(frame_name)]
+        return f.parentJoint, np.array(f.placement.translation), np.array(f.placement.rotation)
+
+    def frame(self, frame_name):
+        """Motion of a Pinocchio frame (placement fixed on its parent joint).
+
+        Returns
+        -------
+        BodyMotion, batch shape (...)
+            Origin and orientation of the frame (``data.oMf``) and derivatives.
+        """
+        j, p, R = self._frame_parts(frame_name)
+        body = self._slot_motion(j)
+        u = _matvec(body.rotation, p)  # frame origin offset, world
+        return BodyMotion._trusted(body.position + u, body.rotation @ R,
+                                   body.linear + _vector_derivatives(u, body.angular), body.angular)
+
+    def point(self, frame_name, offset=(0.0, 0.0, 0.0)):
+        """Motion of a point fixed in a frame.
+
+        Parameters
+        ----------
+        frame_name : str
+            A Pinocchio frame (or body/joint) name.
+        offset : array-like, shape (..., 3)
+            The point in that frame, [m].
+
+        Returns
+        -------
+        PointMotion
+            position (..., 3) [m], derivatives (..., n, 3) [m/s^k], world frame.
+        """
+        j, p, R = self._frame_parts(frame_name)
+        s = as_array(offset, "offset", (3,))
+        body = self._slot_motion(j)
+        s_body = p + s @ R.T  # offset in the joint frame
+        (A, ang, s_body), _ = broadcast_batch([("body", body.rotation, 2), ("body", body.angular, 2),
+                                               ("offset", s_body, 1)])
+        u = _matvec(A, s_body)
+        return PointMotion(body.position + u, body.linear + _vector_derivatives(u, ang))
+
+    @property
+    def bodies(self):
+        """BodyMotion of all bodies with batch shape (..., nb), in ``robot.bodies`` order."""
+        b, n = self.batch_shape, self.order
+        nb = self._pos.shape[0] - 1
+        pos = np.moveaxis(self._pos[1:], 0, 1).reshape(b + (nb, 3))
+        rot = np.moveaxis(self._rot[1:], 0, 1).reshape(b + (nb, 3, 3))
+        lin = np.transpose(self._lin[1:], (2, 0, 1, 3)).reshape(b + (nb, n, 3))
+        ang = np.transpose(self._ang[1:], (2, 0, 1, 3)).reshape(b + (nb, n, 3))
+        return BodyMotion._trusted(pos, rot, lin, ang)
+
+    def cartesian(self):
+        """Absolute coordinates of all bodies for :meth:`Robot.mechanism`.
+
+        Returns
+        -------
+        q_abs : ndarray, shape (..., 7 nb)
+            ``[r_b, ep_b]`` body after body (Euler parameters scalar first, e0 >= 0).
+        x : ndarray, shape (..., nb, n, 6)
+            ``x[..., b, k, :] = [r_b^(k+1), omega_local_b^(k)]``: world linear
+            derivatives and the plain time derivatives of the body-frame angular
+            velocity.
+        """
+        bm = self.bodies
+        q_abs = np.concatenate([bm.position, _rotation_to_ep(bm.rotation)], axis=-1)
+        q_abs = q_abs.reshape(self.batch_shape + (-1,))
+        x = np.concatenate([bm.linear, _angular_to_local(bm.rotation, bm.angular)], axis=-1)
+        return q_abs, x
+
+    def __repr__(self):
+        return (f"RobotMotion({self.robot.name!r}, batch_shape={self.batch_shape}, "
+                f"order={self.order})")
+
+
+def _body_type():
+    import pinocchio as pin
+
+    return pin.FrameType.BODY
