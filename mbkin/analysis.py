@@ -1,0 +1,577 @@
+r"""Kinematic analysis of mechanisms in absolute coordinates: position by Newton, then velocity to snap.
+
+Position analysis (:func:`assemble`) solves :math:`\Phi(q, t) = 0` by Newton–Raphson in
+the virtual rotations π' (Haug): each iteration solves
+
+.. math:: \Phi_\pi(q)\, \delta x = -\Phi(q, t), \qquad
+          r_b \leftarrow r_b + \delta r_b, \quad A_b \leftarrow A_b \exp(\widetilde{\delta\pi'_b})
+
+so the Euler parameters stay unit (``Mechanism.integrate``). The derivative levels then
+follow from one factorisation of :math:`\Phi_\pi` at the converged configuration
+(:func:`analyze`):
+
+.. math:: \Phi_\pi\, x^{(k)} = \text{rhs}_k(q, x^{(1)}, \dots, x^{(k-1)}, t), \qquad k = 1 \dots 4.
+
+Redundant constraints (a planar linkage modelled with revolute joints only gives more
+equations than coordinates, yet moves) are found once by a rank-revealing (column-pivoted)
+QR factorisation of the Jacobian; mbkin warns once naming them
+(:class:`RedundantConstraintWarning`). Such a system (m > 6 nb rows of full column rank) is
+solved at every order by least squares on all rows, through a sparse LU of the normal
+matrix :math:`J^T J` (the solution is the exact one when the rows are consistent), and the
+residual of every row is checked at every order, so that inconsistent (not merely
+redundant) constraints raise. A fully driven mechanism without redundancy has a square
+Jacobian, factorised sparsely (SuperLU of J itself) with no dense step. Rows and columns
+are equilibrated (scaled to unit max-norm) before factorising.
+
+Tolerances (documented defaults, overridable per call):
+
+- :data:`TOLERANCE` = 1e-11: Newton stops when :math:`\max_i |\Phi_i| \le` tol (rows in
+  [m] for point equations, dimensionless for dot products, [rad] for angle drivers:
+  meant for mechanisms sized in metres);
+- :data:`MAX_ITERATIONS` = 25 Newton iterations;
+- :data:`SINGULAR_RCOND` = 1e-11: a (row- and column-equilibrated) square Jacobian whose
+  estimated reciprocal 1-norm condition number is below it is singular (1e-7 for the
+  normal-equations path of redundant systems, whose condition number is squared);
+- :data:`RANK_RTOL` = 1e-9: relative size of a pivot of the QR below which a row is
+  dependent on the others.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ._validate import as_array
+from .errors import AssemblyError, InputError, MbkinError, SingularConfigurationError
+from .kinematics import BodyMotion, _angular_to_world, point_motion
+from .rotation import _ep_to_rotation
+
+__all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
+           "TOLERANCE", "MAX_ITERATIONS", "SINGULAR_RCOND", "RANK_RTOL"]
+
+TOLERANCE = 1e-11        # max |Phi_i| at convergence
+MAX_ITERATIONS = 25      # Newton iterations per position analysis
+SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below which J is singular
+RANK_RTOL = 1e-9         # relative QR pivot below which a row is dependent
+DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
+_NAMES_SHOWN = 12
+
+
+class RedundantConstraintWarning(UserWarning):
+    """Some constraint rows are redundant (dependent on the others); the analysis goes on."""
+
+
+def _names_text(names, limit=_NAMES_SHOWN):
+    names = list(names)
+    more = len(names) - limit
+    return ", ".join(names[:limit]) + (f", ... ({more} more)" if more > 0 else "")
+
+
+class _Factor:
+    """Sparse LU of the row- and column-equilibrated Jacobian J (m, n), m >= n.
+
+    Square J: LU of J. More rows than columns (redundant constraints): LU of the normal
+    matrix N = Js^T Js, whose solution is the least-squares one, exact for consistent
+    right-hand sides, so the redundant rows are used consistently at every order.
+    """
+
+    def __init__(self, J):
+        J = sp.csr_matrix(J)
+        rmax = abs(J).max(axis=1).toarray().ravel()
+        dr = 1.0 / np.where(rmax > 0, rmax, 1.0)
+        Js = sp.diags(dr) @ J
+        cmax = abs(Js).max(axis=0).toarray().ravel()
+        dc = 1.0 / np.where(cmax > 0, cmax, 1.0)
+        self.Js = (Js @ sp.diags(dc)).tocsc()
+        self.dr, self.dc = dr, dc
+        self.normal = J.shape[0] != J.shape[1]
+        self.JsT = self.Js.T.tocsc() if self.normal else None
+        self.M = (self.JsT @ self.Js).tocsc() if self.normal else self.Js
+        self.lu = spla.splu(self.M)  # RuntimeError when exactly singular
+        d = np.abs(self.lu.U.diagonal())
+        if d.size and (not np.all(np.isfinite(d)) or d.min() == 0.0):
+            raise RuntimeError("Factor is exactly singular")
+
+    def solve(self, b):
+        """x with J x = b (least squares, exact when consistent), b (m,) -> (n,)."""
+        rhs = self.dr * b
+        if self.normal:
+            rhs = self.JsT @ rhs
+        return self.dc * self.lu.solve(rhs)
+
+    def rcond(self):
+        """Estimated reciprocal 1-norm condition number of the equilibrated J (sqrt of N's)."""
+        n = self.M.shape[0]
+        if n == 0:
+            return 1.0
+        if n <= 4:
+            norm_inv = np.abs(self.lu.solve(np.eye(n))).sum(axis=0).max()
+        else:
+            inv = spla.LinearOperator((n, n), matvec=self.lu.solve, dtype=float,
+                                      rmatvec=lambda v: self.lu.solve(v, trans="T"))
+            norm_inv = spla.onenormest(inv)
+        norm = abs(self.M).sum(axis=0).max()
+        rc = 1.0 / (norm * norm_inv) if norm_inv > 0 else 0.0
+        return math.sqrt(rc) if self.normal else rc
+
+
+def _equilibrated_dense(J):
+    A = J.toarray() if sp.issparse(J) else np.array(J, dtype=float)
+    rmax = np.abs(A).max(axis=1) if A.size else np.zeros(A.shape[0])
+    A = A / np.where(rmax > 0, rmax, 1.0)[:, None]
+    cmax = np.abs(A).max(axis=0) if A.size else np.zeros(A.shape[1])
+    return A / np.where(cmax > 0, cmax, 1.0)[None, :]
+
+
+def _rank_revealing(J):
+    """Column-pivoted QR of the equilibrated J^T: (rank, dependent rows, sorted)."""
+    m, n = J.shape
+    if n > DENSE_LIMIT:
+        raise MbkinError(f"the constraint Jacobian ({m} x {n}) has more rows than columns, and "
+                         f"finding its redundant rows takes a dense rank-revealing factorisation: "
+                         f"mechanisms with redundant constraints are supported up to 6 nb = "
+                         f"{DENSE_LIMIT} coordinates")
+    if m == 0:
+        return 0, np.zeros(0, int)
+    R, P = sla.qr(_equilibrated_dense(J).T, mode="r", pivoting=True)
+    d = np.abs(np.diag(R))
+    rank = int(np.sum(d > RANK_RTOL * d[0])) if d.size and d[0] > 0 else 0
+    return rank, np.sort(P[rank:])
+
+
+class _Solver:
+    """Factorisations, Newton iterations and derivative levels for one mechanism."""
+
+    def __init__(self, m, tol=TOLERANCE, max_iter=MAX_ITERATIONS):
+        _check_mechanism(m)
+        self.m = m
+        self.names = list(m.constraint_names())
+        self.nrows = len(self.names)
+        self.n = 6 * m.n_bodies
+        self.tol = float(tol)
+        self.max_iter = int(max_iter)
+        self.redundant = np.zeros(0, dtype=int)   # rows found dependent (reported, kept)
+        self.structured = False                   # redundancy checked at an assembled q
+        if self.nrows < self.n:
+            raise MbkinError(
+                f"the mechanism is not fully driven: {self.nrows} constraint equations (joints "
+                f"and drivers) for {self.n} coordinates (6 x {m.n_bodies} bodies), so at least "
+                f"{self.n - self.nrows} degree(s) of freedom remain; add drivers (Mechanism."
+                "add_driver) until the mechanism cannot move")
+
+    # -- linear algebra -------------------------------------------------------------------
+
+    @staticmethod
+    def factor(J):
+        """_Factor of J, or None when it is exactly singular."""
+        try:
+            return _Factor(J)
+        except RuntimeError:
+            return None
+
+    def newton_step(self, J, phi, F=None):
+        """Newton correction dx (6 nb,) from J (sparse) and the residual phi."""
+        if F is None:
+            F = self.factor(J)
+        if F is not None:
+            dx = F.solve(-phi)
+            if np.all(np.isfinite(dx)):
+                return dx
+        # exactly singular (a loop that cannot close, a singular point): minimum-norm step
+        if self.n > DENSE_LIMIT:
+            raise MbkinError(f"Newton step: the Jacobian is singular and the mechanism too large "
+                             f"({self.n} coordinates > {DENSE_LIMIT}) for a dense least-squares step")
+        dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
+        return dx
+
+    def factor_checked(self, J, t):
+        """Factor J at an assembled configuration; detect redundancy once; raise when singular."""
+        m, n = J.shape
+        if not self.structured:
+            self.structured = True
+            if m > n:
+                rank, drop = _rank_revealing(J)
+                if rank < n:
+                    raise self._singular(J, t, rank)
+                self.redundant = drop
+                warnings.warn(
+                    f"{len(drop)} redundant constraint row(s) ({m} equations of rank {rank} on "
+                    f"{n} coordinates): {_names_text(self.names[i] for i in drop)}; the "
+                    "mechanism is analysed with all rows by least squares (exact for "
+                    "consistent constraints), and every order is checked for consistency",
+                    RedundantConstraintWarning, stacklevel=4)
+        F = self.factor(J)
+        limit = SINGULAR_RCOND if m == n else max(SINGULAR_RCOND, 1e-7)
+        if F is None or F.rcond() < limit:
+            raise self._singular(J, t, None)
+        return F
+
+    def _singular(self, J, t, rank):
+        m, n = J.shape
+        names = []
+        if n <= DENSE_LIMIT:
+            A = _equilibrated_dense(J)
+            U, s, _ = np.linalg.svd(A)
+            if rank is None:
+                rank = int(np.sum(s > max(m, n) * np.finfo(float).eps * 1e3 * s[0])) \
+                    if s.size and s[0] > 0 else 0
+            # the left singular vectors of the small singular values beyond the redundancy
+            # (for the square case: the last one) tell the rows involved in the rank loss
+            k = min(n, m) - 1
+            u = np.abs(U[:, k])
+            sel = np.flatnonzero(u > 1e-3 * u.max())
+            names = [self.names[i] for i in sel[np.argsort(-u[sel])]]
+        when = f" at t = {t:.9g} s" if t is not None else ""
+        if rank is not None and rank < n:
+            rank_text = f"rank {rank} < {n} coordinates"
+            dof = n - rank
+        else:
+            rank_text = "numerically singular"
+            dof = 1
+        msg = (f"singular configuration{when}: the constraint Jacobian is rank-deficient "
+               f"({rank_text}); the configuration is singular (a dead centre, a change "
+               f"point) or {dof} degree(s) of freedom are not driven"
+               + (f"; rows involved: {_names_text(names)}" if names else ""))
+        return SingularConfigurationError(msg, constraints=names, time=t)
+
+    # -- position -------------------------------------------------------------------------
+
+    def newton(self, q, t, F=None):
+        """Newton iterations from q; F: a factorisation to reuse (chord steps) while it converges.
+
+        Returns (q, iterations). Raises AssemblyError when it does not converge.
+        """
+        m = self.m
+        phi = m.residual(q, t)
+        norm = float(np.max(np.abs(phi))) if phi.size else 0.0
+        it = 0
+        while norm > self.tol:
+            if it >= self.max_iter or not math.isfinite(norm):
+                raise self._not_converged(q, t, phi, it)
+            if F is not None:
+                dx = F.solve(-phi)
+            else:
+                dx = self.newton_step(m.jacobian(q, "pi"), phi)
+            q = m.integrate(q, dx)
+            phi = m.residual(q, t)
+            new = float(np.max(np.abs(phi)))
+            if F is not None and not new <= 0.25 * norm:
+                F = None  # the chord (previous Jacobian) converges too slowly: full Newton
+            norm = new
+            it += 1
+        return q, it
+
+    def _not_converged(self, q, t, phi, it):
+        a = np.abs(phi)
+        a = np.where(np.isfinite(a), a, np.inf)
+        worst = [self.names[i] for i in np.argsort(-a)[:5]]
+        norm = float(np.max(a)) if a.size else 0.0
+        return AssemblyError(
+            f"position analysis did not converge at t = {t:.9g} s: max |Phi| = {norm:.3g} "
+            f"after {it} Newton iterations (tolerance {self.tol:g}); worst rows: "
+            f"{', '.join(worst)}. The constraints may be impossible to satisfy (a link too "
+            "short to close the loop, a driver beyond reach, contradictory constraints) or "
+            "the initial guess too far", residual_norm=norm, iterations=it, worst=worst)
+
+    def _inconsistent(self, res, t, order):
+        a = np.abs(res)
+        idx = np.argsort(-a)
+        worst = [self.names[i] for i in idx[:5]]
+        level = ("position", "velocity", "acceleration", "jerk", "snap")[order]
+        return AssemblyError(
+            f"inconsistent constraints at t = {t:.9g} s ({level} level): rows "
+            f"{', '.join(worst)} cannot hold together (violated by up to {float(a.max()):.3g}); "
+            "the constraints are contradictory, not merely redundant",
+            residual_norm=float(a.max()), iterations=0, worst=worst)
+
+    # -- derivative levels ----------------------------------------------------------------
+
+    def derivatives(self, q, J, F, t, order):
+        """x (nb, order, 6) from the factorisation F of J at q: velocity .. snap."""
+        nb = self.m.n_bodies
+        x = np.zeros((nb, order, 6))
+        for k in range(1, order + 1):
+            b = self.m.rhs(q, x[:, :k - 1] if k > 1 else None, k, t)
+            xk = F.solve(b)
+            x[:, k - 1] = xk.reshape(nb, 6)
+            if F.normal:  # redundant rows: the least-squares solution must satisfy all rows
+                res = J @ xk - b
+                scale = 1.0 + float(np.max(np.abs(b))) + float(np.max(np.abs(xk)))
+                if float(np.max(np.abs(res))) > 1e-8 * scale:
+                    raise self._inconsistent(res, t, k)
+        return x
+
+
+def _check_mechanism(m):
+    for attr in ("residual", "jacobian", "rhs", "integrate", "q0", "constraint_names", "n_bodies"):
+        if not hasattr(m, attr):
+            raise InputError(f"m: expected a mbkin.Mechanism, got {type(m).__name__} "
+                             f"(no attribute {attr!r})")
+
+
+def _q_start(m, q_guess):
+    if q_guess is None:
+        return np.asarray(m.q0(), dtype=float)
+    q = as_array(q_guess, "q_guess", ())
+    if q.shape != (7 * m.n_bodies,):
+        raise InputError(f"q_guess: expected shape ({7 * m.n_bodies},) = 7 x {m.n_bodies} "
+                         f"bodies [r_b, ep_b], got {q.shape}")
+    return m.integrate(q, np.zeros(6 * m.n_bodies))  # normalised Euler parameters
+
+
+def _solve_position(solver, q, t, F=None):
+    q, it = solver.newton(q, t, F)
+    J = solver.m.jacobian(q, "pi")
+    return q, it, J, solver.factor_checked(J, t)
+
+
+def assemble(m, q_guess=None, t=0.0, *, tol=TOLERANCE, max_iter=MAX_ITERATIONS):
+    r"""Position analysis: the configuration q with :math:`\Phi(q, t) = 0`, by Newton–Raphson.
+
+    Newton iterations in the virtual rotations π' (:math:`\Phi_\pi \delta x = -\Phi`,
+    rotations updated by :math:`A \leftarrow A \exp(\widetilde{\delta\pi'})`, so the Euler
+    parameters stay unit), on a sparse LU of the Jacobian. Redundant rows are detected
+    (column-pivoted QR) and reported by a :class:`RedundantConstraintWarning`; the
+    system is then solved in the least-squares sense on all rows (exact when consistent).
+
+    Parameters
+    ----------
+    m : Mechanism
+        A fully driven mechanism (as many independent equations as 6 nb).
+    q_guess : array-like, shape (7 nb,), optional
+        Starting configuration ``[r_b, ep_b]`` (default ``m.q0()``, the initial poses).
+    t : float
+        Time of the drivers, [s].
+    tol : float
+        Convergence: ``max |Phi_i| <= tol`` (default :data:`TOLERANCE` = 1e-11).
+    max_iter : int
+        Newton iteration limit (default :data:`MAX_ITERATIONS` = 25).
+
+    Returns
+    -------
+    ndarray, shape (7 nb,)
+        The assembled configuration, unit Euler parameters.
+
+    Raises
+    ------
+    AssemblyError
+        Newton did not converge (carries ``residual_norm``, ``iterations`` and the
+        ``worst`` constraint names), or the constraints contradict each other.
+    SingularConfigurationError
+        The Jacobian at the solution is rank-deficient (names the rows involved).
+    MbkinError
+        The mechanism is not fully driven (fewer equations than coordinates).
+    """
+    t = float(as_array(t, "t", ()))
+    solver = _Solver(m, tol, max_iter)
+    q, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
+    return q
+
+
+def _predict(m, q, x, h):
+    # Taylor predictor: r += sum h^(k+1)/(k+1)! r^(k+1); rotation vector from omega_local levels
+    n = x.shape[1]
+    if n == 0 or h == 0.0:
+        return q
+    c = np.array([h ** (k + 1) / math.factorial(k + 1) for k in range(n)])
+    dx = np.einsum("k,bkc->bc", c, x)   # (nb, 6) [dr, dpi']
+    if n >= 2:  # second Magnus term of A' = A L: h^3/12 (w' x w'_dot)
+        dx[:, 3:] += h ** 3 / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
+    return m.integrate(q, dx.ravel())
+
+
+def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATIONS,
+            progress=None):
+    r"""Kinematic analysis over time: positions, then velocity, acceleration, jerk and snap.
+
+    At each time the position is found by Newton, warm-started by a Taylor predictor from
+    the previous step (positions and ``order`` derivative levels); the Jacobian at the
+    converged configuration is factorised once and gives every derivative level
+    :math:`\Phi_\pi x^{(k)} = \text{rhs}_k`, k = 1 .. `order`. While it converges fast,
+    Newton reuses the previous step's factorisation (chord iterations), so a step costs
+    one factorisation.
+
+    Parameters
+    ----------
+    m : Mechanism
+        A fully driven mechanism.
+    times : array-like, shape (T,)
+        Strictly increasing times, [s].
+    order : int
+        Derivative levels carried, 0 .. 4 (4: to snap).
+    q0 : array-like, shape (7 nb,), optional
+        Starting guess at ``times[0]`` (default ``m.q0()``).
+    tol, max_iter :
+        As in :func:`assemble`.
+    progress : bool, optional
+        Show a tqdm progress bar; default: when stderr is a terminal and the run lasts
+        more than a second.
+
+    Returns
+    -------
+    Solution
+
+    Raises
+    ------
+    AssemblyError
+        Newton did not converge at some time (the message gives the time).
+    SingularConfigurationError
+        The mechanism reaches a singular configuration (the time is in the message and in
+        ``error.time``).
+    """
+    t_arr = as_array(times, "times", ())
+    if t_arr.ndim != 1 or t_arr.size == 0:
+        raise InputError(f"times: expected a non-empty 1-D array of times [s], got shape "
+                         f"{t_arr.shape}")
+    if t_arr.size > 1 and not np.all(np.diff(t_arr) > 0):
+        raise InputError("times: expected strictly increasing times")
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 0 <= order <= 4:
+        raise InputError(f"order: expected an integer 0 .. 4 (4: to snap), got {order!r}")
+    order = int(order)
+    solver = _Solver(m, tol, max_iter)
+    nb, T = m.n_bodies, t_arr.size
+    Q = np.empty((T, 7 * nb))
+    X = np.empty((T, nb, order, 6))
+    res = np.empty(T)
+    its = np.empty(T, dtype=int)
+
+    from tqdm.auto import tqdm
+
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = tqdm(total=T, disable=not show, mininterval=1.0, delay=0.0 if progress else 1.0,
+               desc="mbkin analyze", unit="step", file=sys.stderr, leave=False)
+    q = _q_start(m, q0)
+    F = None
+    x = np.zeros((nb, order, 6))
+    try:
+        for i, t in enumerate(t_arr):
+            t = float(t)
+            if i:
+                q = _predict(m, q, x, t - float(t_arr[i - 1]))
+            q, it, J, F = _solve_position(solver, q, t, F)
+            x = solver.derivatives(q, J, F, t, order)
+            Q[i], X[i], its[i] = q, x, it
+            res[i] = float(np.max(np.abs(m.residual(q, t)))) if solver.nrows else 0.0
+            bar.update(1)
+    finally:
+        bar.close()
+    return Solution(m, t_arr.copy(), Q, X, res, its,
+                    [solver.names[i] for i in solver.redundant])
+
+
+class Solution:
+    """Result of :func:`analyze`: positions and derivative levels of every body over time.
+
+    Attributes
+    ----------
+    times : ndarray, shape (T,)
+        [s].
+    q : ndarray, shape (T, 7 nb)
+        ``[r_b, ep_b]`` per body.
+    x : ndarray, shape (T, nb, order, 6)
+        ``x[:, b, k] = [r_b^(k+1), omega_local_b^(k)]`` (world linear, body-frame angular).
+    residual : ndarray, shape (T,)
+        max |Phi_i| of all rows (joints and drivers) at the solution.
+    iterations : ndarray of int, shape (T,)
+        Newton iterations at each time.
+    redundant : list of str
+        Names of constraint rows found redundant (dependent on the others; empty when none).
+    order : int
+    body_names : tuple of str
+    mechanism : Mechanism
+    """
+
+    def __init__(self, mechanism, times, q, x, residual, iterations, redundant=()):
+        self.mechanism = mechanism
+        self.times, self.q, self.x = times, q, x
+        self.residual, self.iterations = residual, iterations
+        self.redundant = list(redundant)
+        self.body_names = tuple(mechanism.body_names)
+
+    @property
+    def order(self):
+        return self.x.shape[2]
+
+    def __len__(self):
+        return self.times.size
+
+    def __repr__(self):
+        return (f"Solution({len(self)} times {self.times[0]:g}..{self.times[-1]:g} s, "
+                f"{len(self.body_names)} bodies, order {self.order})")
+
+    def _index(self, name):
+        if isinstance(name, (int, np.integer)) and not isinstance(name, bool) \
+                and 0 <= name < len(self.body_names):
+            return int(name)
+        if name == "ground":
+            return -1
+        if name in self.body_names:
+            return self.body_names.index(name)
+        raise InputError(f"body: unknown body {name!r}; bodies: "
+                         f"{', '.join(('ground',) + self.body_names)}")
+
+    def body(self, name):
+        """Motion of a body over time (BodyMotion of batch shape (T,), world frame).
+
+        Parameters
+        ----------
+        name : str or int
+            Body name or index (``"ground"``: the fixed frame).
+
+        Returns
+        -------
+        BodyMotion
+            position (T, 3) [m]; rotation (T, 3, 3); linear (T, order, 3) [m/s^k];
+            angular (T, order, 3) world [rad/s^k], converted from the body-frame
+            levels ``omega_local^(k)`` (:func:`mbkin.angular_to_world`).
+        """
+        b = self._index(name)
+        T, n = len(self), self.order
+        if b < 0:
+            z = np.zeros((T, n, 3))
+            return BodyMotion._trusted(np.zeros((T, 3)), np.broadcast_to(np.eye(3), (T, 3, 3)).copy(),
+                                       z, z.copy())
+        r = self.q[:, 7 * b:7 * b + 3]
+        A = _ep_to_rotation(self.q[:, 7 * b + 3:7 * b + 7])
+        lin = self.x[:, b, :, :3]
+        ang = _angular_to_world(A, self.x[:, b, :, 3:])
+        return BodyMotion._trusted(r.copy(), A, lin.copy(), ang)
+
+    def point(self, body, s_local=None):
+        """Motion of a point fixed in a body over time.
+
+        Parameters
+        ----------
+        body : str or int
+            Body name or index, or, with `s_local` omitted, the name of a named point of
+            the model file the mechanism came from.
+        s_local : array-like, shape (3,), optional
+            The point in the body frame, [m].
+
+        Returns
+        -------
+        PointMotion
+            position (T, 3) [m], derivatives (T, order, 3) [m/s^k], world frame.
+        """
+        if s_local is None:
+            pts = self.points()
+            if body not in pts:
+                raise InputError(f"s_local: missing; {body!r} is not a named point of the model"
+                                 + (f" (named points: {', '.join(pts)})" if pts else ""))
+            body, s_local = pts[body]
+        s = as_array(s_local, "s_local", (3,))
+        bm = self.body(body)
+        return point_motion(bm, s)
+
+    def points(self):
+        """Named points of the model file, ``{name: (body, s_local)}`` (empty without a model)."""
+        model = getattr(self.mechanism, "model", None)
+        if model is None:
+            return {}
+        return {n: (p.body, p.s_local) for n, p in model.points.items()}

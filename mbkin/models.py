@@ -1,0 +1,479 @@
+r"""The model-file format of mbkin: absolute-coordinate mechanisms in TOML.
+
+A model file (``models/*.toml``, read with the standard library's :mod:`tomllib`)
+lists bodies with their initial poses, joints with points and axes in the
+bodies' own frames, drivers, and named points of interest. The format is
+described with examples in ``models/README.md``; in short::
+
+    name = "fourbar"
+    description = "Planar crank-rocker four-bar"
+
+    [[body]]
+    name = "crank"
+    position = [0.0, 0.0, 0.0]                 # [m], world, initial pose
+    rotation = { axis = [0, 0, 1], angle_deg = 30.0 }   # or  ep = [e0, e1, e2, e3]
+
+    [[joint]]
+    name = "A"
+    type = "revolute"      # spherical revolute universal cylindrical prismatic weld distance
+    body_i = "ground"
+    point_i = [0.0, 0.0, 0.0]                  # [m], body_i frame
+    axis_i = [0.0, 0.0, 1.0]                   # body_i frame
+    body_j = "crank"
+    point_j = [0.0, 0.0, 0.0]
+    axis_j = [0.0, 0.0, 1.0]
+
+    [[driver]]
+    joint = "A"
+    polynomial = [0.0, 6.283185307179586]      # [rad], [rad/s], ... (value = sum c_k t^k)
+    # or  sine = { amplitude = 0.1, frequency = 0.5, phase = 0.0, offset = 0.0 }
+
+    [[point]]
+    name = "crank_pin"
+    body = "crank"
+    position = [0.1, 0.0, 0.0]                 # [m], body frame
+
+    [analysis]                                 # defaults of ``mbkin analyze``
+    duration = 1.0                             # [s]
+    steps = 200
+    point = "crank_pin"
+
+:func:`load_mechanism` builds a :class:`mbkin.Mechanism` through its public
+``add_*`` methods, and attaches the model's named points and analysis defaults.
+Every mistake in a file raises :class:`~mbkin.MbkinError` naming the file, the
+line and table, and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, MbkinError, UnsupportedJointError
+
+try:
+    import tomllib  # Python >= 3.11
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["load_mechanism", "Model", "NamedPoint", "model_path", "available_models",
+           "MODELS_DIR", "JOINT_FIELDS"]
+
+#: The shipped model library (the repository's ``models/`` folder); the environment
+#: variable ``MBKIN_MODELS`` overrides it.
+MODELS_DIR = Path(os.environ.get("MBKIN_MODELS", Path(__file__).resolve().parent.parent / "models"))
+
+# joint type -> (required fields, optional fields) besides name/type/body_i/body_j
+JOINT_FIELDS = {
+    "spherical": (("point_i", "point_j"), ()),
+    "revolute": (("point_i", "axis_i", "point_j", "axis_j"), ()),
+    "universal": (("point_i", "axis_i", "point_j", "axis_j"), ()),
+    "cylindrical": (("point_i", "axis_i", "point_j", "axis_j"), ()),
+    "prismatic": (("point_i", "axis_i", "point_j", "axis_j"), ()),
+    "weld": (("point_i", "point_j"), ("frame_i", "frame_j")),
+    "distance": (("point_i", "point_j"), ("length",)),
+}
+_TOP_KEYS = {"name", "description", "body", "joint", "driver", "point", "analysis"}
+_BODY_KEYS = {"name", "position", "ep", "rotation"}
+_DRIVER_KEYS = {"joint", "polynomial", "sine"}
+_POINT_KEYS = {"name", "body", "position"}
+_ANALYSIS_KEYS = {"duration", "steps", "point", "order"}
+_SINE_KEYS = {"amplitude", "frequency", "phase", "offset"}
+
+
+@dataclass(frozen=True)
+class NamedPoint:
+    """A point of interest: `body` name and its offset `s_local` (3,) in the body frame, [m]."""
+
+    name: str
+    body: str
+    s_local: np.ndarray
+
+
+@dataclass
+class Model:
+    """What a model file holds besides the mechanism itself.
+
+    Attributes
+    ----------
+    name : str
+    description : str
+    path : Path
+    points : dict of str -> NamedPoint
+        Named points of interest, in file order.
+    analysis : dict
+        Defaults for ``mbkin analyze``: ``duration`` [s], ``steps``, ``point``, ``order``.
+    """
+
+    name: str
+    description: str
+    path: Path
+    points: dict = field(default_factory=dict)
+    analysis: dict = field(default_factory=dict)
+
+
+class _Where:
+    """Locates tables and fields of a TOML text for error messages (file:line: table: field)."""
+
+    def __init__(self, path, text):
+        self.path = path
+        self.lines = text.splitlines()
+
+    def _header_line(self, table, index):
+        # 1-based line of the index-th "[[table]]" header (or "[table]" when index is None)
+        pat = re.compile(r"^\s*\[\[\s*" + table + r"\s*\]\]" if index is not None
+                         else r"^\s*\[\s*" + table + r"\s*\]")
+        count = -1
+        for n, line in enumerate(self.lines, 1):
+            if pat.match(line):
+                count += 1
+                if index is None or count == index:
+                    return n
+        return None
+
+    def line(self, table, index=None, key=None):
+        start = self._header_line(table, index)
+        if start is None:
+            return None
+        if key is None:
+            return start
+        pat = re.compile(r"^\s*" + re.escape(key) + r"\s*=")
+        for n in range(start, len(self.lines)):  # the lines after the header (0-based n)
+            if re.match(r"^\s*\[", self.lines[n]):
+                break
+            if pat.match(self.lines[n]):
+                return n + 1
+        return start
+
+    def error(self, table, index, label, key, message, cls=InputError, **kw):
+        line = self.line(table, index, key)
+        where = f"{self.path}:{line}" if line else f"{self.path}"
+        tab = f"[[{table}]] #{index + 1}" if index is not None else f"[{table}]"
+        if label:
+            tab += f" {label!r}"
+        fld = f": field '{key}'" if key else ""
+        return cls(f"{where}: {tab}{fld}: {message}", **kw)
+
+
+def model_path(name_or_path):
+    """Resolve a model file: an existing path, or the name of a shipped model (``"fourbar"``).
+
+    Raises
+    ------
+    MbkinError
+        When neither exists; lists the shipped models.
+    """
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    for cand in (MODELS_DIR / f"{name_or_path}", MODELS_DIR / f"{name_or_path}.toml"):
+        if cand.is_file() and cand.suffix == ".toml":
+            return cand
+    raise MbkinError(f"model {str(name_or_path)!r}: no such file, and not a shipped model "
+                     f"(shipped in {MODELS_DIR}: {', '.join(available_models()) or 'none'})")
+
+
+def available_models():
+    """Names of the shipped models (``models/*.toml``), sorted."""
+    if not MODELS_DIR.is_dir():
+        return []
+    return sorted(p.stem for p in MODELS_DIR.glob("*.toml"))
+
+
+def _vector(where, table, index, label, key, value, n):
+    if (not isinstance(value, list) or len(value) != n
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        got = (f"{len(value)} value(s)" if isinstance(value, list) else type(value).__name__)
+        raise where.error(table, index, label, key, f"expected a list of {n} numbers, got {got}"
+                          + (f" {value!r}" if isinstance(value, list) and len(value) < 10 else ""))
+    a = np.array(value, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise where.error(table, index, label, key, f"expected finite numbers, got {value!r}")
+    return a
+
+
+def _number(where, table, index, label, key, value, positive=False):
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise where.error(table, index, label, key, f"expected a number, got {value!r}")
+    if positive and value <= 0:
+        raise where.error(table, index, label, key, f"expected a positive number, got {value!r}")
+    return float(value)
+
+
+def _string(where, table, index, label, key, value):
+    if not isinstance(value, str) or not value:
+        raise where.error(table, index, label, key, f"expected a non-empty string, got {value!r}")
+    return value
+
+
+def _tables(where, doc, key):
+    v = doc.get(key, [])
+    if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+        raise where.error(key, None, None, None,
+                          f"expected an array of tables [[{key}]], got {type(v).__name__}")
+    return v
+
+
+def _check_keys(where, table, index, label, t, allowed):
+    for k in t:
+        if k not in allowed:
+            raise where.error(table, index, label, k,
+                              f"unknown field (expected one of {', '.join(sorted(allowed))})")
+
+
+def _body_ep(where, i, label, t):
+    if "ep" in t and "rotation" in t:
+        raise where.error("body", i, label, "rotation", "give either 'ep' or 'rotation', not both")
+    if "ep" in t:
+        p = _vector(where, "body", i, label, "ep", t["ep"], 4)
+        n = np.linalg.norm(p)
+        if abs(n - 1.0) > 1e-6:
+            raise where.error("body", i, label, "ep",
+                              f"expected unit Euler parameters [e0, e1, e2, e3], got norm {n:.9g}")
+        return p / n
+    if "rotation" in t:
+        r = t["rotation"]
+        if not isinstance(r, dict) or set(r) != {"axis", "angle_deg"}:
+            raise where.error("body", i, label, "rotation",
+                              "expected an inline table { axis = [x, y, z], angle_deg = a }, "
+                              f"got {r!r}")
+        axis = _vector(where, "body", i, label, "rotation", r["axis"], 3)
+        n = np.linalg.norm(axis)
+        if n < 1e-12:
+            raise where.error("body", i, label, "rotation", "axis has zero length")
+        half = 0.5 * math.radians(_number(where, "body", i, label, "rotation", r["angle_deg"]))
+        return np.concatenate([[math.cos(half)], math.sin(half) * axis / n])
+    return np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _sine(amplitude, frequency, phase, offset):
+    w = 2.0 * math.pi * frequency
+
+    def motion(t, k):
+        # k-th derivative of offset + amplitude sin(w t + phase)
+        v = amplitude * w**k * math.sin(w * t + phase + 0.5 * k * math.pi)
+        return v + offset if k == 0 else v
+
+    return motion
+
+
+def _driver_motion(where, i, label, t):
+    if ("polynomial" in t) == ("sine" in t):
+        raise where.error("driver", i, label, "polynomial",
+                          "expected exactly one of 'polynomial = [c0, c1, ...]' or "
+                          "'sine = { amplitude, frequency, phase, offset }'")
+    if "polynomial" in t:
+        c = t["polynomial"]
+        if not isinstance(c, list) or not c:
+            raise where.error("driver", i, label, "polynomial",
+                              f"expected a non-empty list of coefficients, got {c!r}")
+        return _vector(where, "driver", i, label, "polynomial", c, len(c)).tolist()
+    s = t["sine"]
+    if not isinstance(s, dict) or not {"amplitude", "frequency"} <= set(s) or set(s) - _SINE_KEYS:
+        raise where.error("driver", i, label, "sine",
+                          "expected { amplitude = A, frequency = f [Hz], phase = rad, offset = c } "
+                          f"(phase and offset optional), got {s!r}")
+    vals = {k: _number(where, "driver", i, label, "sine", s.get(k, 0.0)) for k in _SINE_KEYS}
+    return _sine(vals["amplitude"], vals["frequency"], vals["phase"], vals["offset"])
+
+
+def load_mechanism(path, return_model=False):
+    """Build a :class:`mbkin.Mechanism` from a model file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.toml`` model file, or the name of a shipped model (``"fourbar"``,
+        see :func:`available_models`).
+    return_model : bool
+        Also return the :class:`Model` (named points, analysis defaults).
+
+    Returns
+    -------
+    Mechanism, or (Mechanism, Model) when `return_model`
+        The mechanism also carries the model as ``mechanism.model`` when it can.
+
+    Raises
+    ------
+    MbkinError
+        Missing file, bad TOML, a missing or unknown body, an unknown joint type, a
+        vector of the wrong length, ...: the message names the file, the line and
+        table, and the field.
+    """
+    from .mechanism import Mechanism
+
+    p = model_path(path)
+    text = p.read_text(encoding="utf-8")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MbkinError(f"{p}: invalid TOML: {exc}") from None
+    where = _Where(p, text)
+    for k in doc:
+        if k not in _TOP_KEYS:
+            raise MbkinError(f"{p}: unknown top-level field {k!r} "
+                             f"(expected {', '.join(sorted(_TOP_KEYS))})")
+
+    m = Mechanism()
+    bodies = ["ground"]
+    for i, t in enumerate(_tables(where, doc, "body")):
+        name = _string(where, "body", i, None, "name", t.get("name"))
+        _check_keys(where, "body", i, name, t, _BODY_KEYS)
+        if name in bodies:
+            raise where.error("body", i, name, "name", f"body {name!r} is defined twice"
+                              + (" ('ground' is the fixed frame)" if name == "ground" else ""))
+        r = _vector(where, "body", i, name, "position", t.get("position", [0.0, 0.0, 0.0]), 3)
+        ep = _body_ep(where, i, name, t)
+        _call(where, "body", i, name, None, m.add_body, name, position=r, ep=ep)
+        bodies.append(name)
+
+    joints = {}
+    for i, t in enumerate(_tables(where, doc, "joint")):
+        label = t.get("name")
+        kind = t.get("type")
+        if kind not in JOINT_FIELDS:
+            raise where.error("joint", i, label, "type",
+                              f"unknown joint type {kind!r} (expected one of "
+                              f"{', '.join(JOINT_FIELDS)})", cls=UnsupportedJointError,
+                              joint=label, joint_type=kind)
+        required, optional = JOINT_FIELDS[kind]
+        _check_keys(where, "joint", i, label, t,
+                    {"name", "type", "body_i", "body_j", *required, *optional})
+        if label is not None:
+            label = _string(where, "joint", i, None, "name", label)
+            if label in joints:
+                raise where.error("joint", i, label, "name", f"joint {label!r} is defined twice")
+        args = {}
+        for side in ("i", "j"):
+            key = f"body_{side}"
+            b = t.get(key)
+            if b is None:
+                raise where.error("joint", i, label, key, "missing (the name of a body or 'ground')")
+            if b not in bodies:
+                raise where.error("joint", i, label, key,
+                                  f"unknown body {b!r} (bodies: {', '.join(bodies)})")
+            args[key] = b
+        for key in required:
+            if key not in t:
+                raise where.error("joint", i, label, key, f"missing (a {kind} joint needs "
+                                  f"{', '.join(required)})")
+            args[key] = _vector(where, "joint", i, label, key, t[key], 3)
+        kw = {"name": label}
+        if kind == "weld":
+            for key in ("frame_i", "frame_j"):
+                if key in t:
+                    rows = t[key]
+                    if not isinstance(rows, list) or len(rows) != 3:
+                        raise where.error("joint", i, label, key,
+                                          f"expected 3 rows of 3 numbers, got {rows!r}")
+                    kw[key] = np.array([_vector(where, "joint", i, label, key, row, 3)
+                                        for row in rows])
+        bi, bj = args["body_i"], args["body_j"]
+        if kind == "spherical" or kind == "weld":
+            pos = (bi, args["point_i"], bj, args["point_j"])
+        elif kind == "distance":
+            length = t.get("length")
+            if length is None:
+                length = _initial_distance(m, bi, args["point_i"], bj, args["point_j"])
+            else:
+                length = _number(where, "joint", i, label, "length", length, positive=True)
+            pos = (bi, args["point_i"], bj, args["point_j"], length)
+        else:
+            pos = (bi, args["point_i"], args["axis_i"], bj, args["point_j"], args["axis_j"])
+        name = _call(where, "joint", i, label, None, getattr(m, f"add_{kind}"), *pos, **kw)
+        joints[name] = kind
+
+    for i, t in enumerate(_tables(where, doc, "driver")):
+        jn = t.get("joint")
+        _check_keys(where, "driver", i, jn, t, _DRIVER_KEYS)
+        if jn not in joints:
+            raise where.error("driver", i, jn, "joint",
+                              f"unknown joint {jn!r} (joints: {', '.join(joints) or 'none'})")
+        if joints[jn] not in ("revolute", "prismatic"):
+            raise where.error("driver", i, jn, "joint",
+                              f"joint {jn!r} is {joints[jn]}; only revolute and prismatic "
+                              "joints can be driven")
+        motion = _driver_motion(where, i, jn, t)
+        _call(where, "driver", i, jn, None, m.add_driver, jn, motion)
+
+    points = {}
+    for i, t in enumerate(_tables(where, doc, "point")):
+        name = _string(where, "point", i, None, "name", t.get("name"))
+        _check_keys(where, "point", i, name, t, _POINT_KEYS)
+        if name in points:
+            raise where.error("point", i, name, "name", f"point {name!r} is defined twice")
+        b = t.get("body")
+        if b not in bodies:
+            raise where.error("point", i, name, "body",
+                              f"unknown body {b!r} (bodies: {', '.join(bodies)})")
+        s = _vector(where, "point", i, name, "position", t.get("position"), 3)
+        points[name] = NamedPoint(name, b, s)
+
+    analysis = {"duration": 1.0, "steps": 200, "order": 4,
+                "point": next(iter(points), None)}
+    a = doc.get("analysis", {})
+    if not isinstance(a, dict):
+        raise where.error("analysis", None, None, None, f"expected a table, got {a!r}")
+    _check_keys(where, "analysis", None, None, a, _ANALYSIS_KEYS)
+    if "duration" in a:
+        analysis["duration"] = _number(where, "analysis", None, None, "duration", a["duration"],
+                                       positive=True)
+    for key, lo in (("steps", 1), ("order", 0)):
+        if key in a:
+            v = a[key]
+            if not isinstance(v, int) or isinstance(v, bool) or v < lo or (key == "order" and v > 4):
+                raise where.error("analysis", None, None, key,
+                                  f"expected an integer >= {lo}" + (" and <= 4" if key == "order"
+                                                                    else "") + f", got {v!r}")
+            analysis[key] = v
+    if "point" in a:
+        if a["point"] not in points:
+            raise where.error("analysis", None, None, "point",
+                              f"unknown point {a['point']!r} (points: {', '.join(points)})")
+        analysis["point"] = a["point"]
+
+    name = doc.get("name", p.stem)
+    model = Model(name=str(name), description=str(doc.get("description", "")), path=p,
+                  points=points, analysis=analysis)
+    try:
+        m.model = model
+    except AttributeError:  # a Mechanism with __slots__
+        pass
+    return (m, model) if return_model else m
+
+
+def _call(where, table, index, label, key, fn, *args, **kw):
+    # run a Mechanism method; its MbkinError gets the file and table in front
+    try:
+        return fn(*args, **kw)
+    except MbkinError as exc:
+        raise where.error(table, index, label, key, str(exc)) from None
+
+
+def _initial_distance(m, bi, si, bj, sj):
+    # distance of two body-fixed points at the initial poses (for a distance joint without length)
+    from .rotation import _ep_to_rotation
+
+    q0 = np.asarray(m.q0(), dtype=float)
+    names = list(_body_names(m))
+
+    def world(b, s):
+        if b == "ground":
+            return s
+        k = names.index(b)
+        r, ep = q0[7 * k:7 * k + 3], q0[7 * k + 3:7 * k + 7]
+        return r + _ep_to_rotation(ep) @ s
+
+    return float(np.linalg.norm(world(bj, sj) - world(bi, si)))
+
+
+def _body_names(m):
+    names = getattr(m, "body_names", None)
+    if names is None:
+        raise MbkinError("Mechanism.body_names is missing")
+    return names() if callable(names) else names
