@@ -170,7 +170,7 @@ def ours(mo, pts):
 
     out = {lvl: [] for lvl in LEVELS[:mo.order + 1]}
     for jid, M in pts.points:
-        body = mo.body(jid)
+        body = mo._slot_motion(jid)  # joint 0: the world frame
         p, R = np.array(M.translation), np.array(M.rotation)
         u = np.einsum("...ij,j->...i", body.rotation, p)
         r = body.position + u

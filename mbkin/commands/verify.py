@@ -1,0 +1,52 @@
+"""``mbkin verify [ROBOT] [--samples N] [--seed S]``: mbkin against Pinocchio, every body, to snap.
+
+Random states (q on the configuration manifold, v, a, jerk, snap standard
+normal); for every body (Pinocchio joint frame) the position and rotation, and
+the linear and angular velocity .. snap (world) are compared with Pinocchio:
+``getFrameVelocity``, ``getFrameClassicalAcceleration`` (LOCAL_WORLD_ALIGNED),
+the analytic kinematic derivatives for the jerk, and a Richardson central
+difference of that jerk along the manifold path for the snap. Exit 0 when all
+orders are within tolerance, 1 otherwise, 2 for a usage error.
+"""
+
+from __future__ import annotations
+
+HELP = "check mbkin's kinematics of every body, position to snap, against Pinocchio"
+
+
+def add_arguments(parser):
+    parser.add_argument("robot", nargs="?", default="panda",
+                        help="example-robot-data name or .urdf / .xml path (default: panda)")
+    parser.add_argument("--samples", type=int, default=20, metavar="N",
+                        help="number of random states (default: 20)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
+
+
+def format_table(robot, rows, samples, seed, fd_joints=()):
+    """The verify report as text lines (one header, one row per order, a verdict)."""
+    lines = [f"# mbkin verify {robot.name}: {len(robot.bodies)} bodies, nq={robot.nq}, "
+             f"nv={robot.nv}, {samples} samples, seed {seed}"]
+    if fd_joints:
+        lines.append("# jerk/snap reference: finite differences of Pinocchio's acceleration "
+                     f"(its kinematic derivatives do not cover joints {', '.join(fd_joints)})")
+    lines.append(f"{'order':<13} {'worst_abs':>10} {'worst_rel':>10} {'tolerance':>10}  result")
+    for lvl, ab, rel, tol, ok in rows:
+        lines.append(f"{lvl:<13} {ab:10.2e} {rel:10.2e} {tol:10.0e}  {'pass' if ok else 'FAIL'}")
+    ok = all(r[4] for r in rows)
+    lines.append("all orders within tolerance" if ok else "FAILED: some orders exceed their tolerance")
+    return lines, ok
+
+
+def run(args):
+    from .. import _pinref
+    from ..errors import InputError
+    from ..robot import load_robot
+
+    if args.samples < 1:
+        raise InputError(f"--samples: expected a positive integer, got {args.samples}")
+    robot = load_robot(args.robot)
+    rows = _pinref.compare(robot, samples=args.samples, seed=args.seed)
+    lines, ok = format_table(robot, rows, args.samples, args.seed,
+                             _pinref.needs_fd_jerk(robot.model))
+    print("\n".join(lines))
+    return 0 if ok else 1
