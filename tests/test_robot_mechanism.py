@@ -272,3 +272,31 @@ def test_mjcf_weld_frames_match_pinocchio_frame_anchor():
         Jw = m.jacobian(qa).toarray()[rows] @ T
         assert np.linalg.matrix_rank(Jw, tol=1e-9) == np.linalg.matrix_rank(Jf, tol=1e-9) == 3
         assert np.linalg.matrix_rank(np.vstack([Jw, Jf]), tol=1e-9) == 3
+
+
+def test_close_loop_example(capsys):
+    # the example closes a loop on the UR5 (URDF) with a revolute joint to the ground and
+    # analyses it to snap: the tool point stays on the hinge
+    import runpy
+
+    path = os.path.join(os.path.dirname(__file__), "..", "examples", "close_loop_on_urdf.py")
+    ns = runpy.run_path(path, run_name="__main__")
+    out = capsys.readouterr().out
+    assert float(out.split("max residual over the run: ")[1].split()[0]) < 1e-10
+    assert float(out.split("drift from the hinge [m]: ")[1].split()[0]) < 1e-10
+    sol, m = ns["sol"], ns["m"]
+    # the tool's velocity .. snap vanish (it sits on a fixed hinge axis point) and the
+    # flange's hinge axis stays fixed in the world
+    tool = ns["tool"]
+    np.testing.assert_allclose(tool.derivatives, 0.0, atol=1e-8)
+    b = m.body_index(ns["wrist"])
+    A = _ep_to_rotation(sol.q[:, 7 * b + 3: 7 * b + 7])
+    np.testing.assert_allclose(A @ ns["y_local"], np.broadcast_to(ns["axis_world"], (len(sol.q), 3)),
+                               atol=1e-10)
+    # the driven pan angle follows the driver: Pinocchio's q of the pan joint from the poses
+    pan_body = m.body_index("shoulder_pan_joint")
+    Ap = _ep_to_rotation(sol.q[:, 7 * pan_body + 3: 7 * pan_body + 7])
+    A0 = _ep_to_rotation(m.q0()[7 * pan_body + 3: 7 * pan_body + 7])
+    rel = np.swapaxes(A0, -1, -2) @ Ap                 # rotation about the pan axis (local z)
+    ang = np.arctan2(rel[:, 1, 0], rel[:, 0, 0])
+    np.testing.assert_allclose(ang, [ns["pan"](t, 0) for t in sol.times], atol=1e-10)
