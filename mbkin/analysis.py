@@ -32,6 +32,10 @@ Tolerances (documented defaults, overridable per call):
 - :data:`SINGULAR_RCOND` = 1e-11: a (row- and column-equilibrated) square Jacobian whose
   estimated reciprocal 1-norm condition number is below it is singular (1e-7 for the
   normal-equations path of redundant systems, whose condition number is squared);
+- along a motion (:func:`analyze`), a step where the reciprocal condition falls below
+  :data:`DROP_RCOND` = 1e-6 and by a factor of more than 1e4 (:data:`DROP_RATIO`) from
+  the previous step is singular too: Newton converges only about sqrt(tol) close to an
+  isolated singular point, where the condition is finite but collapses;
 - :data:`RANK_RTOL` = 1e-9: relative size of a pivot of the QR below which a row is
   dependent on the others.
 """
@@ -53,12 +57,14 @@ from .kinematics import BodyMotion, _angular_to_world, point_motion
 from .rotation import _ep_to_rotation
 
 __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
-           "TOLERANCE", "MAX_ITERATIONS", "SINGULAR_RCOND", "RANK_RTOL"]
+           "TOLERANCE", "MAX_ITERATIONS", "SINGULAR_RCOND", "DROP_RCOND", "DROP_RATIO", "RANK_RTOL"]
 
 TOLERANCE = 1e-11        # max |Phi_i| at convergence
 MAX_ITERATIONS = 25      # Newton iterations per position analysis
 SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below which J is singular
 RANK_RTOL = 1e-9         # relative QR pivot below which a row is dependent
+DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ...
+DROP_RATIO = 1e-4        # ... by more than this factor in one time step
 DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
 _NAMES_SHOWN = 12
 
@@ -158,6 +164,7 @@ class _Solver:
         self.max_iter = int(max_iter)
         self.redundant = np.zeros(0, dtype=int)   # rows found dependent (reported, kept)
         self.structured = False                   # redundancy checked at an assembled q
+        self.rcond = None                         # of the last accepted factorisation
         if self.nrows < self.n:
             raise MbkinError(
                 f"the mechanism is not fully driven: {self.nrows} constraint equations (joints "
@@ -190,8 +197,14 @@ class _Solver:
         dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
         return dx
 
-    def factor_checked(self, J, t):
-        """Factor J at an assembled configuration; detect redundancy once; raise when singular."""
+    def factor_checked(self, J, t, prev_rcond=None):
+        """Factor J at an assembled configuration; detect redundancy once; raise when singular.
+
+        Singular: the estimated reciprocal condition is below the limit, or (along a
+        motion, `prev_rcond` given) it fell below :data:`DROP_RCOND` by a factor of more
+        than :data:`DROP_RATIO` in one step: Newton lands only ~sqrt(tol) close to an
+        isolated singular point, so the condition there is finite but collapses.
+        """
         m, n = J.shape
         if not self.structured:
             self.structured = True
@@ -208,11 +221,14 @@ class _Solver:
                     RedundantConstraintWarning, stacklevel=4)
         F = self.factor(J)
         limit = SINGULAR_RCOND if m == n else max(SINGULAR_RCOND, 1e-7)
-        if F is None or F.rcond() < limit:
-            raise self._singular(J, t, None)
+        rc = F.rcond() if F is not None else 0.0
+        if rc < limit or (prev_rcond is not None and rc < DROP_RCOND
+                          and rc < DROP_RATIO * prev_rcond):
+            raise self._singular(J, t, None, rc)
+        self.rcond = rc
         return F
 
-    def _singular(self, J, t, rank):
+    def _singular(self, J, t, rank, rc=None):
         m, n = J.shape
         names = []
         if n <= DENSE_LIMIT:
@@ -232,7 +248,7 @@ class _Solver:
             rank_text = f"rank {rank} < {n} coordinates"
             dof = n - rank
         else:
-            rank_text = "numerically singular"
+            rank_text = "numerically: reciprocal condition " + (f"{rc:.2g}" if rc else "0")
             dof = 1
         msg = (f"singular configuration{when}: the constraint Jacobian is rank-deficient "
                f"({rank_text}); the configuration is singular (a dead centre, a change "
@@ -325,10 +341,10 @@ def _q_start(m, q_guess):
     return m.integrate(q, np.zeros(6 * m.n_bodies))  # normalised Euler parameters
 
 
-def _solve_position(solver, q, t, F=None):
+def _solve_position(solver, q, t, F=None, prev_rcond=None):
     q, it = solver.newton(q, t, F)
     J = solver.m.jacobian(q, "pi")
-    return q, it, J, solver.factor_checked(J, t)
+    return q, it, J, solver.factor_checked(J, t, prev_rcond)
 
 
 def assemble(m, q_guess=None, t=0.0, *, tol=TOLERANCE, max_iter=MAX_ITERATIONS):
@@ -454,7 +470,7 @@ def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATION
             t = float(t)
             if i:
                 q = _predict(m, q, x, t - float(t_arr[i - 1]))
-            q, it, J, F = _solve_position(solver, q, t, F)
+            q, it, J, F = _solve_position(solver, q, t, F, solver.rcond if i else None)
             x = solver.derivatives(q, J, F, t, order)
             Q[i], X[i], its[i] = q, x, it
             res[i] = float(np.max(np.abs(m.residual(q, t)))) if solver.nrows else 0.0
