@@ -33,8 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import UnsupportedJointError
-from .kinematics import _cross
-from .rotation import _ep_to_rotation, _skew
+from .rotation import _skew
 
 _BINOM = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
 
@@ -61,8 +60,8 @@ SUPPORTED_TYPES = tuple(sorted(_SCREW_TYPES | set(_OTHER_TYPES)
 class Step:
     """One elementary joint step, with its constants precomputed at load."""
 
-    __slots__ = ("kind", "parent", "out", "iq", "iv", "nq", "nv", "p", "R_P", "K",
-                 "has_rot", "k_w", "k_v", "unbounded", "C_w", "C_v", "has_d", "name")
+    __slots__ = ("kind", "parent", "out", "iq", "iv", "nq", "nv", "p", "R_P", "KT",
+                 "has_rot", "k_w", "k_v", "unbounded", "terms_w", "terms_v", "has_d", "name")
 
     def __init__(self, kind, parent, out, iq, iv, nq, nv, placement, name):
         self.kind, self.parent, self.out, self.name = kind, parent, out, name
@@ -99,29 +98,34 @@ def _make_screw(parent, out, iq, iv, nq, placement, S, name):
     st.has_d = st.k_v != 0.0
     R = st.R_P
     Ra = R @ a
-    # constant columns: [p | R_P a | R_P | R_P a~ | R_P a a^T]; A_c = c R_P + s R_P a~ + (1-c) R_P a a^T
-    st.K = np.concatenate([st.p[:, None], Ra[:, None], R, R @ _skew(a), np.outer(Ra, a)], axis=1)
+    # constant columns [p | R_P a | R_P a a^T | R_P (I - a a^T) | R_P a~] (Rodrigues:
+    # A_c = A_P (a a^T + cos (I - a a^T) + sin a~)), or [p | R_P a | R_P] without rotation
+    if st.has_rot:
+        aa = np.outer(a, a)
+        K = np.concatenate([st.p[:, None], Ra[:, None], R @ aa, R @ (np.eye(3) - aa),
+                            R @ _skew(a)], axis=1)
+    else:
+        K = np.concatenate([st.p[:, None], Ra[:, None], R], axis=1)
+    st.KT = np.ascontiguousarray(K.T)
     return st
 
 
 def _make_other(kind, parent, out, iq, iv, nq, nv, placement, name):
+    # directions: the columns l of A_c; coefficient terms (l, row of the joint's v, factor)
     st = Step(kind, parent, out, iq, iv, nq, nv, placement, name)
     st.has_rot = kind != TRANSLATION
     st.has_d = kind != SPHERICAL
-    C_w = np.zeros((3, nv))
-    C_v = np.zeros((3, nv))
-    if kind == FREE:
-        C_v[:, :3], C_w[:, 3:] = np.eye(3), np.eye(3)
+    ident = [(0, 0, 1.0), (1, 1, 1.0), (2, 2, 1.0)]
+    if kind == FREE:  # v = [linear, angular], child frame
+        st.terms_v, st.terms_w = ident, [(0, 3, 1.0), (1, 4, 1.0), (2, 5, 1.0)]
     elif kind == SPHERICAL:
-        C_w[:, :] = np.eye(3)
+        st.terms_v, st.terms_w = [], ident
     elif kind == TRANSLATION:
-        C_v[:, :] = np.eye(3)
+        st.terms_v, st.terms_w = ident, []
     else:  # planar: v = [vx, vy, wz] in the child frame
-        C_v[0, 0] = C_v[1, 1] = 1.0
-        C_w[2, 2] = 1.0
-    st.C_w, st.C_v = C_w, C_v
+        st.terms_v, st.terms_w = [(0, 0, 1.0), (1, 1, 1.0)], [(2, 2, 1.0)]
     st.k_w = 1.0 if st.has_rot else 0.0
-    st.K = np.concatenate([st.p[:, None], st.R_P], axis=1)
+    st.KT = np.ascontiguousarray(np.concatenate([st.p[:, None], st.R_P], axis=1).T)
     return st
 
 
@@ -191,116 +195,189 @@ def _check_composite_indexes(model, steps):
                                         joint=st.name, joint_type="composite")
 
 
+def _cross_into(w, x, out):
+    # out = w x x, component-first arrays (3, ...); w broadcasts against x
+    np.multiply(w[1], x[2], out=out[0])
+    out[0] -= w[2] * x[1]
+    np.multiply(w[2], x[0], out=out[1])
+    out[1] -= w[0] * x[2]
+    np.multiply(w[0], x[1], out=out[2])
+    out[2] -= w[1] * x[0]
+    return out
+
+
 def _leibniz(w, F, k):
-    # sum_j C(k, j) w^(j) x F^(k - j); w list of (N, 3) (or (N, 1, 3)), F list of arrays
-    acc = _cross(w[0], F[k])
-    for j in range(1, k + 1):
-        acc = acc + _BINOM[k][j] * _cross(w[j], F[k - j])
-    return acc
-
-
-def _combine(D, c):
-    # sum_l D_l c_l : D (N, L, 3), c (N, L) -> (N, 3)
-    if D.shape[-2] == 1:
-        return D[:, 0, :] * c
-    return np.einsum("nlk,nl->nk", D, c)
+    # sum_j C(k, j) w^(j) x F^(k - j): the (k+1)-th derivative of vectors fixed in the frame of w
+    out = _cross_into(w[0], F[k], np.empty(F[k].shape))
+    if k:
+        tmp = np.empty(F[k].shape)
+        for j in range(1, k + 1):
+            _cross_into(w[j], F[k - j], tmp)
+            if _BINOM[k][j] != 1:
+                tmp *= _BINOM[k][j]
+            out += tmp
+    return out
 
 
 def forward(steps, nslots, q, V):
-    """Evaluate all frames. q (N, nq); V list of n arrays (N, nv) = [v, a, jerk, snap][:n].
+    """Evaluate all frames. q (N, nq); V list of n arrays (N, nv): v, a, jerk, snap (first n).
 
-    Returns pos (S, N, 3), rot (S, N, 3, 3), lin (S, n, N, 3), ang (S, n, N, 3) for S slots.
+    Returns component-first arrays with the samples last: pos (S, 3, N),
+    rot (S, 3, 3, N), lin (S, n, 3, N) holding r^(1..n), ang (S, n, 3, N) holding
+    w^(0..n-1), for the S slots.
     """
     N, n = q.shape[0], len(V)
-    pos = np.zeros((nslots, N, 3))
-    rot = np.empty((nslots, N, 3, 3))
-    rot[0] = np.eye(3)
-    lin = np.zeros((nslots, n, N, 3))
-    ang = np.zeros((nslots, n, N, 3))
+    qt = np.ascontiguousarray(q.T)  # (nq, N)
+    Vt = [np.ascontiguousarray(x.T) for x in V]  # (nv, N)
+    pos = np.empty((nslots, 3, N))
+    rot = np.empty((nslots, 3, 3, N))
+    lin = np.empty((nslots, n, 3, N))
+    ang = np.empty((nslots, n, 3, N))
+    pos[0] = 0.0
+    rot[0] = np.eye(3)[:, :, None]
+    lin[0] = 0.0
+    ang[0] = 0.0
     for st in steps:
-        _step(st, q, V, n, pos, rot, lin, ang)
+        _step(st, qt, Vt, n, pos, rot, lin, ang)
     return pos, rot, lin, ang
 
 
-def _step(st, q, V, n, pos, rot, lin, ang):
+def _rotation_from_quaternion(x, y, z, w):
+    # Pinocchio's unit quaternion [x, y, z, w] -> rotation matrix (3, 3, N)
+    R = np.empty((3, 3) + x.shape)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
+    R[0, 0] = 1.0 - 2.0 * (yy + zz)
+    R[1, 1] = 1.0 - 2.0 * (xx + zz)
+    R[2, 2] = 1.0 - 2.0 * (xx + yy)
+    R[0, 1] = 2.0 * (xy - zw)
+    R[1, 0] = 2.0 * (xy + zw)
+    R[0, 2] = 2.0 * (xz + yw)
+    R[2, 0] = 2.0 * (xz - yw)
+    R[1, 2] = 2.0 * (yz - xw)
+    R[2, 1] = 2.0 * (yz + xw)
+    return R
+
+
+def _matmul_into(A, B, out):
+    # out[:, k] = sum_j A[:, j] B[j, k], all (3, 3, N)
+    for k in range(3):
+        np.multiply(A[:, 0], B[0, k], out=out[:, k])
+        out[:, k] += A[:, 1] * B[1, k]
+        out[:, k] += A[:, 2] * B[2, k]
+
+
+def _step(st, qt, Vt, n, pos, rot, lin, ang):
     lam, c_ = st.parent, st.out
-    A_l = rot[lam]
-    N = A_l.shape[0]
-    w_l = [ang[lam, k] for k in range(n)]  # parent's w^(k), (N, 3)
-    K = (A_l.reshape(3 * N, 3) @ st.K).reshape(N, 3, st.K.shape[1])
-    s = K[:, :, 0]  # A_l p
+    K = np.matmul(st.KT, rot[lam])  # (3, ncols, N): A_l times the step's constant columns
+    s = K[:, 0]  # A_l p, (3, N)
+    A_c = rot[c_]
     if st.kind == SCREW:
         if st.unbounded:
-            co, si = q[:, st.iq], q[:, st.iq + 1]
-            th = np.arctan2(si, co)
+            co, si = qt[st.iq], qt[st.iq + 1]
+            th = np.arctan2(si, co) if st.has_d else None
         else:
-            th = q[:, st.iq]
-            co, si = np.cos(th), np.sin(th)
-        u = K[:, :, 1]  # joint axis, world: fixed on the parent (and on the child)
+            th = qt[st.iq]
+            co, si = (np.cos(th), np.sin(th)) if st.has_rot else (None, None)
         if st.has_rot:
-            rot[c_] = (co[:, None, None] * K[:, :, 2:5] + si[:, None, None] * K[:, :, 5:8]
-                       + (1.0 - co)[:, None, None] * K[:, :, 8:11])
+            np.multiply(K[:, 5:8], co, out=A_c)
+            A_c += K[:, 2:5]
+            A_c += K[:, 8:11] * si
         else:
-            rot[c_] = K[:, :, 2:5]
-        rows = [s, u] + ([u * (st.k_v * th)[:, None]] if st.has_d else [])
-        # coefficient derivatives c^(j) (N, 1): k_w qdot^(j), k_v qdot^(j)
-        qd = [Vk[:, st.iv:st.iv + 1] for Vk in V]
-        cw = [st.k_w * x for x in qd] if st.has_rot else None
-        cv = [st.k_v * x for x in qd] if st.has_d else None
-        child_dirs = False
+            A_c[...] = K[:, 2:5]
+        u = K[:, 1]  # joint axis, world: fixed on the parent (and on the child)
+        if st.has_d:  # rows s, d, u
+            F0 = np.empty((3, 3) + s.shape[1:])
+            F0[:, 0], F0[:, 2] = s, u
+            np.multiply(u, st.k_v * th, out=F0[:, 1])
+        else:  # rows s, u
+            F0 = K[:, 0:2]
     else:
-        A_P = K[:, :, 1:4]
-        Q = q[:, st.iq:st.iq + st.nq]
+        A_P = K[:, 1:4]
+        Q = qt[st.iq:st.iq + st.nq]
         if st.kind in (FREE, SPHERICAL):
-            qu = Q[:, 3:7] if st.kind == FREE else Q
-            R_J = _ep_to_rotation(np.concatenate([qu[:, 3:], qu[:, :3]], axis=1))
-            rot[c_] = A_P @ R_J
+            qu = Q[3:7] if st.kind == FREE else Q
+            _matmul_into(A_P, _rotation_from_quaternion(qu[0], qu[1], qu[2], qu[3]), A_c)
         elif st.kind == PLANAR:
-            co, si = Q[:, 2], Q[:, 3]
-            A = np.empty((N, 3, 3))
-            A[:, :, 0] = A_P[:, :, 0] * co[:, None] + A_P[:, :, 1] * si[:, None]
-            A[:, :, 1] = A_P[:, :, 1] * co[:, None] - A_P[:, :, 0] * si[:, None]
-            A[:, :, 2] = A_P[:, :, 2]
-            rot[c_] = A
+            co, si = Q[2], Q[3]
+            np.multiply(A_P[:, 0], co, out=A_c[:, 0])
+            A_c[:, 0] += A_P[:, 1] * si
+            np.multiply(A_P[:, 1], co, out=A_c[:, 1])
+            A_c[:, 1] -= A_P[:, 0] * si
+            A_c[:, 2] = A_P[:, 2]
         else:
-            rot[c_] = A_P
-        rows = [s]
-        if st.has_d:
-            t = Q[:, :3].copy() if st.kind != PLANAR else np.stack(
-                [Q[:, 0], Q[:, 1], np.zeros(N)], axis=1)
-            rows.append(np.einsum("nij,nj->ni", A_P, t))
-        Vj = [Vk[:, st.iv:st.iv + st.nv] for Vk in V]
-        cw = [x @ st.C_w.T for x in Vj] if st.has_rot else None
-        cv = [x @ st.C_v.T for x in Vj] if st.has_d else None
-        child_dirs = True
-    pos[c_] = pos[lam] + s + (rows[-1] if st.has_d else 0.0)
-    if n == 0:
-        return
-    # F: parent-fixed rows (s, [u], [d]) and their derivatives, F[k] (N, R, 3)
-    F = [np.stack(rows, axis=1)]
-    id_ = len(rows) - 1
-    wl_b = [w[:, None, :] for w in w_l]
-    if child_dirs:
-        D = [np.swapaxes(rot[c_], 1, 2)]  # child-fixed directions: columns of A_c, (N, 3, 3)
-    w_c = ang[c_]
+            A_c[...] = A_P
+        if st.has_d:  # rows s, d = A_P t
+            F0 = np.empty((3, 2) + s.shape[1:])
+            F0[:, 0] = s
+            d0 = F0[:, 1]
+            np.multiply(A_P[:, 0], Q[0], out=d0)
+            d0 += A_P[:, 1] * Q[1]
+            if st.kind != PLANAR:
+                d0 += A_P[:, 2] * Q[2]
+        else:  # row s
+            F0 = K[:, 0:1]
+    np.add(pos[lam], s, out=pos[c_])
+    if st.has_d:
+        pos[c_] += F0[:, 1]
+    if n:
+        _derivatives(st, Vt, n, F0, A_c, lin, ang)
+
+
+def _combine_terms(D, Vj, k, terms):
+    # sum_j C(k, j) sum_(l, r, f) f D_l^(k-j) v_r^(j)
+    acc = None
+    for j in range(k + 1):
+        Dm = D[k - j]
+        for l, r, f in terms:
+            g = f * _BINOM[k][j]
+            coef = Vj[j][r] if g == 1.0 else g * Vj[j][r]
+            if acc is None:
+                acc = Dm[:, l] * coef
+            else:
+                acc += Dm[:, l] * coef
+    return acc
+
+
+def _derivatives(st, Vt, n, F0, A_c, lin, ang):
+    # orders 1..n of the step's child frame from its parent's (see the module docstring)
+    lam, c_ = st.parent, st.out
+    w_l, w_c = ang[lam], ang[c_]
+    wl_b = [w_l[j][:, None, :] for j in range(n)]  # (3, 1, N) against F (3, R, N)
+    F = [F0]  # parent-fixed rows and their derivatives
+    screw = st.kind == SCREW
+    if screw:
+        qd = [x[st.iv] for x in Vt]  # (N,) joint rate and its derivatives
+        iu = F0.shape[1] - 1  # row of the axis
+    else:
+        D = [A_c]  # child-fixed directions: the columns of A_c, (3, 3, N)
+        Vj = [x[st.iv:st.iv + st.nv] for x in Vt]
+        wc_b = [w_c[j][:, None, :] for j in range(n)]
     for k in range(n):
-        if child_dirs and k >= 1:
-            D.append(_leibniz([w_c[j][:, None, :] for j in range(k)], D, k - 1))
-        Dk = (lambda m: D[m]) if child_dirs else (lambda m: F[m][:, 1:2, :])
-        # angular level k
-        if st.has_rot:
-            acc = _combine(Dk(k), cw[0])
+        if screw:
+            # acc = sum_j C(k, j) u^(k-j) qdot^(j); w_c = w_l + k_w acc, d source = k_v acc
+            acc = F[k][:, iu] * qd[0]
             for j in range(1, k + 1):
-                acc = acc + _BINOM[k][j] * _combine(Dk(k - j), cw[j])
-            w_c[k] = w_l[k] + acc
+                acc += F[k - j][:, iu] * (_BINOM[k][j] * qd[j])
+            if st.has_rot:
+                np.multiply(acc, st.k_w, out=w_c[k])
+                w_c[k] += w_l[k]
+            else:
+                w_c[k] = w_l[k]
+            src = acc * st.k_v if st.has_d else None
         else:
-            w_c[k] = w_l[k]
-        # parent-fixed rows, level k + 1
-        Fk1 = _leibniz(wl_b, F, k)
-        if st.has_d:
-            src = _combine(Dk(k), cv[0])
-            for j in range(1, k + 1):
-                src = src + _BINOM[k][j] * _combine(Dk(k - j), cv[j])
-            Fk1[:, id_, :] += src
+            if k >= 1:
+                D.append(_leibniz(wc_b, D, k - 1))
+            if st.has_rot:
+                np.add(w_l[k], _combine_terms(D, Vj, k, st.terms_w), out=w_c[k])
+            else:
+                w_c[k] = w_l[k]
+            src = _combine_terms(D, Vj, k, st.terms_v) if st.has_d else None
+        rows = F[0].shape[1] if k < n - 1 else (2 if st.has_d else 1)  # last level: s, [d]
+        Fk1 = _leibniz(wl_b, [f[:, :rows] for f in F], k)
+        if src is not None:
+            Fk1[:, 1] += src
         F.append(Fk1)
-        lin[c_, k] = lin[lam, k] + Fk1[:, 0, :] + (Fk1[:, id_, :] if st.has_d else 0.0)
+        np.add(lin[lam, k], Fk1[:, 0], out=lin[c_, k])
+        if st.has_d:
+            lin[c_, k] += Fk1[:, 1]

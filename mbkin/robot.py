@@ -319,14 +319,17 @@ class RobotMotion:
 
     @property
     def order(self):
+        """Number of time derivatives carried: 1 velocity .. 4 snap."""
         return self._lin.shape[1]
 
     def _slot_motion(self, i):
+        # slot arrays are component-first with the samples last: (3, N), (3, 3, N), (n, 3, N)
         b = self.batch_shape
         n = self.order
-        return BodyMotion._trusted(self._pos[i].reshape(b + (3,)), self._rot[i].reshape(b + (3, 3)),
-                                   np.moveaxis(self._lin[i], 0, 1).reshape(b + (n, 3)),
-                                   np.moveaxis(self._ang[i], 0, 1).reshape(b + (n, 3)))
+        return BodyMotion._trusted(self._pos[i].T.reshape(b + (3,)),
+                                   np.moveaxis(self._rot[i], -1, 0).reshape(b + (3, 3)),
+                                   np.moveaxis(self._lin[i], -1, 0).reshape(b + (n, 3)),
+                                   np.moveaxis(self._ang[i], -1, 0).reshape(b + (n, 3)))
 
     def _joint_id(self, name_or_joint_id):
         model = self.robot.model
@@ -413,10 +416,10 @@ class RobotMotion:
         """BodyMotion of all bodies with batch shape (..., nb), in ``robot.bodies`` order."""
         b, n = self.batch_shape, self.order
         nb = self._pos.shape[0] - 1
-        pos = np.moveaxis(self._pos[1:], 0, 1).reshape(b + (nb, 3))
-        rot = np.moveaxis(self._rot[1:], 0, 1).reshape(b + (nb, 3, 3))
-        lin = np.transpose(self._lin[1:], (2, 0, 1, 3)).reshape(b + (nb, n, 3))
-        ang = np.transpose(self._ang[1:], (2, 0, 1, 3)).reshape(b + (nb, n, 3))
+        pos = np.transpose(self._pos[1:], (2, 0, 1)).reshape(b + (nb, 3))
+        rot = np.transpose(self._rot[1:], (3, 0, 1, 2)).reshape(b + (nb, 3, 3))
+        lin = np.transpose(self._lin[1:], (3, 0, 1, 2)).reshape(b + (nb, n, 3))
+        ang = np.transpose(self._ang[1:], (3, 0, 1, 2)).reshape(b + (nb, n, 3))
         return BodyMotion._trusted(pos, rot, lin, ang)
 
     def cartesian(self):
