@@ -129,26 +129,23 @@ def rotation_to_ep(A):
     return _rotation_to_ep(as_rotation(A, "A"))
 
 
-def _ep_G(p):
-    # G = [-e, -e~ + e0 I]  (3 x 4): omega_local = 2 G p_dot
+def _ep_GE(p, sign):
+    # [-e, sign e~ + e0 I] (3 x 4): sign -1 gives G (omega_local = 2 G p_dot), +1 gives E (omega = 2 E p_dot)
     e0, e = p[..., 0], p[..., 1:]
-    G = np.empty(p.shape[:-1] + (3, 4))
-    G[..., :, 0] = -e
-    G[..., :, 1:] = -_skew(e)
+    M = np.empty(p.shape[:-1] + (3, 4))
+    M[..., :, 0] = -e
+    M[..., :, 1:] = sign * _skew(e)
     for i in range(3):
-        G[..., i, i + 1] += e0
-    return G
+        M[..., i, i + 1] += e0
+    return M
+
+
+def _ep_G(p):
+    return _ep_GE(p, -1.0)
 
 
 def _ep_E(p):
-    # E = [-e, e~ + e0 I]  (3 x 4): omega = 2 E p_dot
-    e0, e = p[..., 0], p[..., 1:]
-    E = np.empty(p.shape[:-1] + (3, 4))
-    E[..., :, 0] = -e
-    E[..., :, 1:] = _skew(e)
-    for i in range(3):
-        E[..., i, i + 1] += e0
-    return E
+    return _ep_GE(p, 1.0)
 
 
 def ep_G(ep):
