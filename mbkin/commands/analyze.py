@@ -1,0 +1,200 @@
+"""``mbkin analyze MODEL [--duration T] [--steps N] [--csv FILE] [--plot FILE] [--point NAME]``.
+
+Kinematic analysis of a model file (a ``.toml`` path, or the name of a shipped model such
+as ``fourbar``): positions, velocities, accelerations, jerks and snaps of every named point
+and body over ``steps + 1`` equally spaced times from 0 to ``duration``.
+
+- ``--csv FILE``: one row per time, labelled columns with units: ``t [s]``, then for each
+  named point ``P.x [m]`` .. ``P.vx [m/s]`` .. ``P.ax [m/s^2]`` .. ``P.jerk_x [m/s^3]`` ..
+  ``P.snap_x [m/s^4]``, and for each body its origin (``B.origin.x [m]`` ...), Euler
+  parameters (``B.e0 [-]`` ...) and world angular velocity and its derivatives
+  (``B.wx [rad/s]``, ``B.dwx [rad/s^2]``, ``B.d2wx [rad/s^3]``, ``B.d3wx [rad/s^4]``).
+- ``--plot FILE``: a PNG of position .. snap of one point (``--point``, default the model's
+  ``[analysis] point`` or its first named point; a body name plots its origin).
+- Neither: a short summary table.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+import warnings
+
+HELP = "kinematic analysis of a model (models/ name or .toml): CSV, plot or summary, to snap"
+
+_LEVELS = (("", "m"), ("v", "m/s"), ("a", "m/s^2"), ("jerk_", "m/s^3"), ("snap_", "m/s^4"))
+_ANG = (("w", "rad/s"), ("dw", "rad/s^2"), ("d2w", "rad/s^3"), ("d3w", "rad/s^4"))
+_TITLES = ("position [m]", "velocity [m/s]", "acceleration [m/s²]", "jerk [m/s³]", "snap [m/s⁴]")
+
+
+def add_arguments(parser):
+    parser.add_argument("model", metavar="MODEL",
+                        help="a .toml model file, or the name of a shipped model (e.g. fourbar)")
+    parser.add_argument("--duration", type=float, metavar="T",
+                        help="end time [s] (default: the model's [analysis] duration)")
+    parser.add_argument("--steps", type=int, metavar="N",
+                        help="number of time steps (default: the model's [analysis] steps)")
+    parser.add_argument("--order", type=int, choices=range(0, 5), metavar="K",
+                        help="derivative levels 0..4 (default 4: to snap)")
+    parser.add_argument("--csv", metavar="FILE", help="write the time series to a CSV file")
+    parser.add_argument("--plot", metavar="FILE",
+                        help="write a PNG of position..snap of --point over time")
+    parser.add_argument("--point", metavar="NAME",
+                        help="named point (or body) to plot and summarise")
+
+
+def _check_output(path, option):
+    from ..errors import InputError
+
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"{option}: directory {folder!r} does not exist")
+
+
+def _point_series(sol, model, name):
+    # PointMotion of a named point, or of a body's origin
+    if name in model.points:
+        return sol.point(name)
+    return sol.point(name, (0.0, 0.0, 0.0))
+
+
+def _columns(sol, model):
+    """(labels, arrays (T,) ...) of the CSV, in order."""
+    import numpy as np
+
+    labels, cols = ["t [s]"], [sol.times]
+    n = sol.order
+
+    def levels(prefix, pm):
+        for k in range(n + 1):
+            data = pm.position if k == 0 else pm.derivatives[:, k - 1]
+            tag, unit = _LEVELS[k]
+            for c, axis in enumerate("xyz"):
+                labels.append(f"{prefix}.{tag}{axis} [{unit}]")
+                cols.append(data[:, c])
+
+    for name in model.points:
+        levels(name, sol.point(name))
+    for b in sol.body_names:
+        bm = sol.body(b)
+        levels(f"{b}.origin", sol.point(b, (0.0, 0.0, 0.0)))
+        ep = bm.ep()
+        # rotation_to_ep gives e0 >= 0; keep the sign continuous along the run
+        flip = np.cumprod(np.where(np.einsum("ti,ti->t", ep[1:], ep[:-1]) < 0, -1.0, 1.0))
+        ep[1:] *= flip[:, None]
+        for c in range(4):
+            labels.append(f"{b}.e{c} [-]")
+            cols.append(ep[:, c])
+        for k in range(n):
+            tag, unit = _ANG[k]
+            for c, axis in enumerate("xyz"):
+                labels.append(f"{b}.{tag}{axis} [{unit}]")
+                cols.append(bm.angular[:, k, c])
+    return labels, cols
+
+
+def _write_csv(path, sol, model):
+    import numpy as np
+
+    labels, cols = _columns(sol, model)
+    np.savetxt(path, np.column_stack(cols), delimiter=",", fmt="%.15g",
+               header=",".join(labels), comments="")
+    return len(labels)
+
+
+def _write_plot(path, sol, model, name):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pm = _point_series(sol, model, name)
+    n = sol.order
+    fig, axes = plt.subplots(n + 1, 1, figsize=(8, 2.0 * (n + 1) + 0.6), sharex=True,
+                             squeeze=False)
+    for k in range(n + 1):
+        ax = axes[k, 0]
+        data = pm.position if k == 0 else pm.derivatives[:, k - 1]
+        for c, axis in enumerate("xyz"):
+            ax.plot(sol.times, data[:, c], label=axis)
+        ax.set_ylabel(_TITLES[k])
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", ncol=3, fontsize="small")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{model.name}: point {name!r}, world frame")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _summary(sol, model, m, elapsed, name):
+    import numpy as np
+
+    out = [f"model {model.name!r} ({model.path}): {model.description}".rstrip(": "),
+           f"  {m.n_bodies} bodies, {m.n_constraints} equations on {6 * m.n_bodies} "
+           f"coordinates, {len(sol.redundant)} redundant",
+           f"  {len(sol)} times 0 .. {sol.times[-1]:g} s, order {sol.order}: "
+           f"max |Phi| = {sol.residual.max():.2g}, Newton iterations "
+           f"{sol.iterations.mean():.2f} per step (max {sol.iterations.max()}), "
+           f"{elapsed:.2f} s"]
+    heads = ["|r| [m]", "|v| [m/s]", "|a| [m/s^2]", "|jerk| [m/s^3]", "|snap| [m/s^4]"]
+    names = list(model.points) or list(sol.body_names)
+    width = max(len(p) for p in names) + 2
+    out.append("  max over the run:")
+    out.append("  " + "point".ljust(width) + "".join(h.rjust(16) for h in heads[:sol.order + 1]))
+    for p in names:
+        pm = _point_series(sol, model, p)
+        vals = [np.linalg.norm(pm.position, axis=-1).max()]
+        vals += [np.linalg.norm(pm.derivatives[:, k], axis=-1).max() for k in range(sol.order)]
+        mark = " *" if p == name else ""
+        out.append("  " + p.ljust(width) + "".join(f"{v:16.6g}" for v in vals) + mark)
+    return "\n".join(out)
+
+
+def run(args):
+    import numpy as np
+
+    from ..analysis import RedundantConstraintWarning, analyze
+    from ..errors import InputError
+    from ..models import load_mechanism
+
+    m, model = load_mechanism(args.model, return_model=True)
+    duration = model.analysis["duration"] if args.duration is None else args.duration
+    steps = model.analysis["steps"] if args.steps is None else args.steps
+    order = model.analysis["order"] if args.order is None else args.order
+    if not duration > 0:
+        raise InputError(f"--duration: expected a positive time [s], got {duration}")
+    if steps < 1:
+        raise InputError(f"--steps: expected at least 1, got {steps}")
+    name = args.point or model.analysis["point"] or (m.body_names[0] if m.body_names else None)
+    if name not in model.points and name not in m.body_names:
+        raise InputError(f"--point: unknown point {name!r}; named points: "
+                         f"{', '.join(model.points) or '(none)'}; bodies: "
+                         f"{', '.join(m.body_names)}")
+    for path, option in ((args.csv, "--csv"), (args.plot, "--plot")):
+        if path is not None:
+            _check_output(path, option)
+
+    times = np.linspace(0.0, duration, steps + 1)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always", RedundantConstraintWarning)
+        sol = analyze(m, times, order=order)
+    elapsed = time.perf_counter() - t0
+    for w in rec:
+        if issubclass(w.category, RedundantConstraintWarning):
+            print(f"mbkin analyze: note: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+    if args.csv:
+        ncol = _write_csv(args.csv, sol, model)
+        print(f"wrote {args.csv}: {len(sol)} rows x {ncol} columns")
+    if args.plot:
+        _write_plot(args.plot, sol, model, name)
+        print(f"wrote {args.plot}: position..{('snap', 'velocity', 'acceleration', 'jerk', 'snap')[order]}"
+              f" of {name!r}")
+    if not args.csv and not args.plot:
+        print(_summary(sol, model, m, elapsed, name))
+    return 0

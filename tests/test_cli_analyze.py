@@ -1,0 +1,104 @@
+"""``mbkin analyze``: CSV columns and units, the PNG plot, the summary, and one-line errors."""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mbkin.cli import main
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_csv_has_labelled_columns_with_units_and_the_right_motion(tmp_path, capsys):
+    out = tmp_path / "fourbar.csv"
+    assert main(["analyze", "fourbar", "--duration", "0.5", "--steps", "50", "--csv", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "wrote" in captured.out and "redundant" in captured.err
+    head, data = _read_csv(out)
+    assert data.shape == (51, len(head))
+    col = {h: data[:, i] for i, h in enumerate(head)}
+    assert head[0] == "t [s]"
+    np.testing.assert_allclose(col["t [s]"], np.linspace(0, 0.5, 51), atol=1e-15)
+    for name in ("coupler_point", "crank_pin", "rocker_pin", "crank.origin", "rocker.origin"):
+        for label in ("x [m]", "vy [m/s]", "az [m/s^2]", "jerk_x [m/s^3]", "snap_z [m/s^4]"):
+            assert f"{name}.{label}" in col
+    for label in ("crank.e0 [-]", "coupler.wz [rad/s]", "coupler.dwz [rad/s^2]",
+                  "coupler.d2wz [rad/s^3]", "rocker.d3wz [rad/s^4]"):
+        assert label in col
+    # the crank pin turns on a circle of 0.1 m at 2 pi rad/s: |r| = 0.1, |v| = 0.2 pi,
+    # |a| = 0.1 (2 pi)^2, |jerk| = 0.1 (2 pi)^3, |snap| = 0.1 (2 pi)^4
+    w = 2 * math.pi
+    for tag, mag in (("", 0.1), ("v", 0.1 * w), ("a", 0.1 * w**2), ("jerk_", 0.1 * w**3),
+                     ("snap_", 0.1 * w**4)):
+        unit = {"": "m", "v": "m/s", "a": "m/s^2", "jerk_": "m/s^3", "snap_": "m/s^4"}[tag]
+        vec = np.stack([col[f"crank_pin.{tag}{a} [{unit}]"] for a in "xyz"], axis=1)
+        np.testing.assert_allclose(np.linalg.norm(vec, axis=1), mag, rtol=1e-10)
+    # crank angle 30 deg + 2 pi t, from its Euler parameters (rotation about z)
+    ang = 2 * np.arctan2(col["crank.e3 [-]"], col["crank.e0 [-]"])
+    np.testing.assert_allclose(np.unwrap(ang), math.radians(30) + w * col["t [s]"], atol=1e-10)
+    np.testing.assert_allclose(col["coupler.wx [rad/s]"], 0.0, atol=1e-10)
+
+
+def test_plot_is_a_png_of_five_panels(tmp_path, capsys):
+    import matplotlib.image as mpimg
+
+    out = tmp_path / "p.png"
+    assert main(["analyze", "slider_crank", "--steps", "40", "--plot", str(out),
+                 "--point", "rod_middle"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    img = mpimg.imread(out)
+    assert img.shape[0] > img.shape[1] > 500   # 5 stacked panels: taller than wide
+    assert "rod_middle" in capsys.readouterr().out
+
+
+def test_summary_without_outputs(capsys):
+    assert main(["analyze", "rssr", "--steps", "20", "--order", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "rssr" in text and "|a| [m/s^2]" in text and "|jerk|" not in text
+    assert "rocker_pin" in text and "max |Phi|" in text
+    # rocker pin: at 0.25 m from the rocker axis through (0.35, 0.05, 0.12)
+    line = next(s for s in text.splitlines() if s.strip().startswith("rocker_pin"))
+    r = float(line.split()[1])
+    assert 0.25 - 1e-9 <= r <= np.linalg.norm([0.35, 0.05, 0.12]) + 0.25 + 1e-9
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["analyze", "no_such_model"], "no such file"),
+    (["analyze", "fourbar", "--steps", "0"], "--steps"),
+    (["analyze", "fourbar", "--duration", "-1"], "--duration"),
+    (["analyze", "fourbar", "--point", "nowhere"], "--point: unknown point 'nowhere'"),
+    (["analyze", "fourbar", "--csv", "/no/such/dir/x.csv"], "--csv: directory"),
+])
+def test_user_mistakes_print_one_line_and_exit_2(argv, match, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0] and err[0].startswith("mbkin analyze: error:")
+
+
+def test_bad_toml_names_the_file(tmp_path, capsys):
+    p = tmp_path / "broken.toml"
+    p.write_text("[[body]\nname = 'x'\n")
+    assert main(["analyze", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "broken.toml" in err and "invalid TOML" in err and "line 1" in err
+
+
+def test_python_dash_m_runs_the_same_program(tmp_path):
+    out = tmp_path / "b.csv"
+    r = subprocess.run([sys.executable, "-m", "mbkin", "analyze", "bennett", "--steps", "8",
+                        "--order", "1", "--csv", str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    head, data = _read_csv(out)
+    assert data.shape == (9, len(head)) and "link2_mid.vx [m/s]" in head
+    assert "link2_mid.ax [m/s^2]" not in head
