@@ -1,0 +1,65 @@
+"""``mbkin bench [ROBOT] [--quick] [--samples T] [--sizes N ...]``: measured speed and memory.
+
+Prints the machine and library versions, then one table per section: trajectory
+kinematics (mbkin against Pinocchio, ns per body-sample, for panda, talos and
+ROBOT), constraint assembly (µs per joint, with Exudyn when installed) and memory
+(talos at order 4 over 10^6 samples, in a child process). See :mod:`mbkin.bench`.
+"""
+
+from __future__ import annotations
+
+HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
+
+_SECTIONS = ("trajectory", "assembly", "memory")
+
+
+def _positive(text):
+    value = int(text)
+    if value < 1:
+        import argparse
+
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
+    return value
+
+
+def add_arguments(parser):
+    parser.add_argument("robot", nargs="?", default=None,
+                        help="a robot to add to panda and talos (example-robot-data name or "
+                             ".urdf / .xml path)")
+    parser.add_argument("--quick", action="store_true",
+                        help="tiny sizes (T=50, chains of 10 and 100, 2000 memory samples): seconds")
+    parser.add_argument("--samples", type=_positive, metavar="T",
+                        help="trajectory samples (default 4000; --quick: 50)")
+    parser.add_argument("--sizes", type=_positive, nargs="+", metavar="N",
+                        help="bodies per chain / tree (default 10 100 1000 10000)")
+    parser.add_argument("--repeat", type=_positive, metavar="R", help="best of R (default 3)")
+    parser.add_argument("--memory-samples", type=_positive, metavar="S",
+                        help="samples of the memory section (default 1000000)")
+    parser.add_argument("--chunk", type=_positive, metavar="C",
+                        help="samples per robot.motion call in the memory section (default 50000)")
+    parser.add_argument("--pin-samples", type=_positive, metavar="P",
+                        help="time the per-sample Pinocchio routes on the first P samples only")
+    parser.add_argument("--only", choices=_SECTIONS, nargs="+", metavar="SECTION",
+                        help=f"run only these sections ({', '.join(_SECTIONS)})")
+    parser.add_argument("--no-exudyn", action="store_true", help="skip the Exudyn columns")
+    parser.add_argument("--verbose", action="store_true", help="print progress to stderr")
+
+
+def run(args):
+    import sys
+
+    from .. import bench
+
+    robots = list(bench.ROBOTS)
+    if args.robot and args.robot not in robots:
+        robots.append(args.robot)
+
+    def progress(msg):
+        print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+    bench.run(robots=robots, quick=args.quick, samples=args.samples,
+              sizes=tuple(args.sizes) if args.sizes else None, repeat=args.repeat,
+              exudyn=not args.no_exudyn, sections=tuple(args.only or _SECTIONS),
+              memory_samples=args.memory_samples, chunk=args.chunk,
+              pin_samples=args.pin_samples, progress=progress if args.verbose else None)
+    return 0

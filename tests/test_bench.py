@@ -1,0 +1,140 @@
+"""``mbkin bench --quick`` runs and prints its tables (no timing assertions).
+
+Besides the headers and rows, the numbers the tables print are checked for what
+does not depend on the machine: every cost is finite and positive, and mbkin's
+motion agrees with Pinocchio's routes (a), (b), (c) of the same samples, so the
+benchmark compares like with like.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import re
+
+import numpy as np
+import pytest
+
+from mbkin import bench
+from mbkin.cli import main
+
+HAS_EXUDYN = importlib.util.find_spec("exudyn") is not None
+
+
+@pytest.fixture(scope="module")
+def quick_output():
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["bench", "--quick"])
+    return code, buf.getvalue()
+
+
+def _section(text, number):
+    start = text.index(f"== {number}.")
+    end = text.find("\n== ", start + 1)
+    return text[start:] if end < 0 else text[start:end]
+
+
+def _rows(section, first_words):
+    lines = section.splitlines()
+    return [ln.split() for ln in lines if ln.split() and ln.split()[0] in first_words]
+
+
+def test_quick_exits_zero_and_prints_header(quick_output):
+    code, out = quick_output
+    assert code == 0
+    assert re.search(r"^machine: .+ \d+ logical cores", out, re.M)
+    versions = re.search(r"^versions: (.+)$", out, re.M).group(1)
+    for lib in ("python", "mbkin", "numpy", "scipy", "pin", "exudyn"):
+        assert f"{lib} " in versions
+    bw = float(re.search(r"write bandwidth \(ndarray.fill\): ([0-9.]+) GB/s", out).group(1))
+    assert bw > 0.0
+
+
+def test_quick_trajectory_table(quick_output):
+    _, out = quick_output
+    sec = _section(out, 1)
+    for col in ("robot", "nb", "mbkin o4", "pin (a)", "pin (b)", "pin (c)", "mbkin/(a)",
+                "mbkin/(b)", "mbkin/(c)", "|d| v,a", "|d| jerk", "rel snap"):
+        assert col in sec
+    rows = {r[0]: r for r in _rows(sec, ("panda", "talos"))}
+    assert set(rows) == {"panda", "talos"}
+    assert int(rows["panda"][1]) == 9 and int(rows["talos"][1]) == 33   # bodies
+    for r in rows.values():
+        costs = [float(x) for x in r[3:10]]   # ns per body-sample and ratios
+        assert all(math.isfinite(c) and c > 0.0 for c in costs)
+        # the ratio columns are the cost columns divided
+        assert float(r[7]) == pytest.approx(float(r[3]) / float(r[4]), rel=2e-2)
+        err_va, err_jerk, err_snap = (float(x) for x in r[10:13])
+        assert err_va < 1e-10          # velocity, acceleration vs route (a)
+        assert err_jerk < 1e-9         # jerk vs route (b), analytic
+        assert err_snap < 1e-4         # snap vs route (c), central difference (h = 1e-3)
+
+
+def test_quick_assembly_table(quick_output):
+    _, out = quick_output
+    sec = _section(out, 2)
+    for col in ("topology", "joint", "jacobian", "rhs o2", "rhs o4", "newton", "exu jac",
+                "exu newton"):
+        assert col in sec
+    rows = [r for r in _rows(sec, ("chain", "tree")) if r[2].isdigit()]   # not the flatness lines
+    got = {(r[0], r[1], int(r[2])) for r in rows}
+    assert got == {(t, j, n) for t in ("chain", "tree") for j in ("revolute", "spherical")
+                   for n in (10, 100)}
+    for r in rows:
+        mb = [float(x) for x in r[3:6]]
+        assert all(math.isfinite(c) and c > 0.0 for c in mb)
+        if r[1] == "revolute":
+            assert float(r[6]) > 0.0
+        else:
+            assert r[6] == "—"
+        if HAS_EXUDYN:
+            assert float(r[7]) > 0.0 and float(r[8]) > 0.0
+        else:
+            assert r[7] == "—"
+    assert ("exudyn: not installed" in sec) == (not HAS_EXUDYN)
+    assert "flatness" in sec
+
+
+def test_quick_memory_table(quick_output):
+    _, out = quick_output
+    sec = _section(out, 3)
+    assert "talos (33 bodies), 2000 samples" in sec
+    for col in ("peak RSS above baseline", "results per chunk", "ns/body-sample"):
+        assert col in sec
+    total = float(re.search(r"\s([0-9.]+) GiB\s+[0-9.]+ s", sec).group(1))
+    assert total == pytest.approx(2000 * 33 * bench.BYTES_PER_BODY_SAMPLE / 2**30, abs=0.006)
+
+
+def test_mechanisms_match_exudyn_systems():
+    # the two sides of the assembly table hold the same bodies and joints:
+    # Exudyn's algebraic equations = mbkin's constraint rows + one EP norm row per body
+    m = bench.build_mechanism(7, "revolute", tree=True)
+    q = m.q0()
+    assert np.abs(m.residual(q)).max() < 1e-14    # the initial poses close every joint
+    assert m.n_constraints == 5 * 7
+    if HAS_EXUDYN:
+        import exudyn as exu
+
+        _, mbs = bench.build_exudyn(7, "revolute", tree=True)
+        solver = exu.MainSolverStatic()
+        solver.InitializeSolver(mbs, bench._exudyn_settings())
+        assert solver.GetAEsize() == m.n_constraints + 7
+        assert solver.GetODE2size() == 7 * 7
+
+
+def test_best_time_and_table_format():
+    t = bench.best_time(lambda: sum(range(100)), repeat=2)
+    assert 0.0 < t < 1.0
+    text = bench.format_table(["a", "bb"], [["x", 1.5], ["yy", 10]])
+    lines = text.splitlines()
+    assert lines[0] == "a    bb" and lines[2] == "x   1.5" and lines[3] == "yy   10"
+
+
+def test_bad_sizes_exit_two(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", "--quick", "--sizes", "0"])
+    assert exc.value.code == 2
