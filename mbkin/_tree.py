@@ -35,6 +35,7 @@ import numpy as np
 from .errors import UnsupportedJointError
 from .rotation import _skew
 
+CHUNK = 2048  # samples evaluated together (cache-sized blocks)
 _BINOM = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
 
 SCREW, FREE, SPHERICAL, TRANSLATION, PLANAR = "screw", "free", "spherical", "translation", "planar"
@@ -207,15 +208,28 @@ def _cross_into(w, x, out):
 
 
 def _leibniz(w, F, k):
-    # sum_j C(k, j) w^(j) x F^(k - j): the (k+1)-th derivative of vectors fixed in the frame of w
-    out = _cross_into(w[0], F[k], np.empty(F[k].shape))
+    # sum_j C(k, j) w^(j) x F^(k - j): the (k+1)-th derivative of vectors fixed in the frame of w;
+    # w[k][j] is w^(j) already scaled by C(k, j)
+    out = _cross_into(w[k][0], F[k], np.empty(F[k].shape))
     if k:
         tmp = np.empty(F[k].shape)
         for j in range(1, k + 1):
-            _cross_into(w[j], F[k - j], tmp)
-            if _BINOM[k][j] != 1:
-                tmp *= _BINOM[k][j]
-            out += tmp
+            out += _cross_into(w[k][j], F[k - j], tmp)
+    return out
+
+
+def _scaled(w, n):
+    # [[C(k, j) w^(j) for j <= k] for k < n], broadcast as (3, 1, N); scaled copies made once
+    cache = {}
+    out = []
+    for k in range(n):
+        row = []
+        for j in range(k + 1):
+            c = _BINOM[k][j]
+            if (j, c) not in cache:
+                cache[j, c] = (w[j] if c == 1 else c * w[j])[:, None, :]
+            row.append(cache[j, c])
+        out.append(row)
     return out
 
 
@@ -237,8 +251,12 @@ def forward(steps, nslots, q, V):
     rot[0] = np.eye(3)[:, :, None]
     lin[0] = 0.0
     ang[0] = 0.0
-    for st in steps:
-        _step(st, qt, Vt, n, pos, rot, lin, ang)
+    for lo in range(0, N, CHUNK):  # blocks of samples stay in cache through the whole tree
+        sl = slice(lo, min(lo + CHUNK, N))
+        args = (qt[:, sl], [x[:, sl] for x in Vt], n, pos[..., sl], rot[..., sl], lin[..., sl],
+                ang[..., sl])
+        for st in steps:
+            _step(st, *args)
     return pos, rot, lin, ang
 
 
@@ -343,7 +361,7 @@ def _derivatives(st, Vt, n, F0, A_c, lin, ang):
     # orders 1..n of the step's child frame from its parent's (see the module docstring)
     lam, c_ = st.parent, st.out
     w_l, w_c = ang[lam], ang[c_]
-    wl_b = [w_l[j][:, None, :] for j in range(n)]  # (3, 1, N) against F (3, R, N)
+    wl_b = _scaled(w_l, n)  # (3, 1, N) against F (3, R, N)
     F = [F0]  # parent-fixed rows and their derivatives
     screw = st.kind == SCREW
     if screw:
@@ -352,7 +370,6 @@ def _derivatives(st, Vt, n, F0, A_c, lin, ang):
     else:
         D = [A_c]  # child-fixed directions: the columns of A_c, (3, 3, N)
         Vj = [x[st.iv:st.iv + st.nv] for x in Vt]
-        wc_b = [w_c[j][:, None, :] for j in range(n)]
     for k in range(n):
         if screw:
             # acc = sum_j C(k, j) u^(k-j) qdot^(j); w_c = w_l + k_w acc, d source = k_v acc
@@ -367,7 +384,7 @@ def _derivatives(st, Vt, n, F0, A_c, lin, ang):
             src = acc * st.k_v if st.has_d else None
         else:
             if k >= 1:
-                D.append(_leibniz(wc_b, D, k - 1))
+                D.append(_leibniz(_scaled(w_c, k), D, k - 1))
             if st.has_rot:
                 np.add(w_l[k], _combine_terms(D, Vj, k, st.terms_w), out=w_c[k])
             else:
