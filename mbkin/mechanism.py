@@ -37,7 +37,7 @@ from ._validate import as_array, as_ep, as_rotation
 from .constraints.joints import DRIVABLE, JOINT_ROWS
 from .constraints.joints import build as _build_joint
 from .constraints.joints import driver as _build_driver
-from .constraints.primitives import PRIMITIVES, BodyState
+from .constraints.primitives import PRIMITIVES, BodyState, Evaluation, VectorTable
 from .errors import InputError
 from .rotation import _ep_G, _ep_to_rotation
 
@@ -77,7 +77,7 @@ class Joint:
 
 
 class _Compiled:
-    """Primitive arrays and sparsity patterns for one state of the model."""
+    """Primitive arrays, shared vector tables and sparsity patterns for one state of the model."""
 
     def __init__(self, nb, m, specs):
         self.nb, self.m = nb, m
@@ -87,8 +87,15 @@ class _Compiled:
             s["bi"] = nb if s["bi"] < 0 else s["bi"]
             s["bj"] = nb if s["bj"] < 0 else s["bj"]
             by_kind[kind].append(s)
-        self.prims = [PRIMITIVES[k](v) for k, v in by_kind.items() if v]
+        self.dir_table, self.point_table = VectorTable(points=False), VectorTable(points=True)
+        self.prims = [PRIMITIVES[k](v, self.dir_table, self.point_table)
+                      for k, v in by_kind.items() if v]
+        self.dir_table.freeze()
+        self.point_table.freeze()
         self.patterns = {}
+
+    def evaluation(self, state, levels=False):
+        return Evaluation(state, self.dir_table, self.point_table, levels)
 
     def pattern(self, wrt, normalize):
         key = (wrt, normalize)
@@ -97,11 +104,11 @@ class _Compiled:
             rows, cols = [], []
             for P in self.prims:
                 R = P.rows
-                r = np.broadcast_to(P.row[:, None, None, None] + np.arange(R)[None, :, None, None],
-                                    (P.n, R, 2, w))
-                body = np.stack([P.bi, P.bj], axis=1)[:, None, :, None]          # (N, 1, 2, 1)
-                c = np.broadcast_to(w * body + np.arange(w), (P.n, R, 2, w))
-                c = np.where(np.broadcast_to(body, c.shape) == self.nb, -1, c)  # ground: dropped
+                shape = (R, 2, w, P.n)                                  # as the values
+                r = np.broadcast_to(P.row + np.arange(R)[:, None, None, None], shape)
+                body = np.stack([P.bi, P.bj])[None, :, None, :]          # (1, 2, 1, N)
+                c = np.broadcast_to(w * body + np.arange(w)[:, None], shape)
+                c = np.where(np.broadcast_to(body, shape) == self.nb, -1, c)   # ground: dropped
                 rows.append(r.ravel())
                 cols.append(c.ravel())
             m = self.m
@@ -120,6 +127,16 @@ class _Compiled:
             self.patterns[key] = (take, cols[take].astype(np.int32), indptr.astype(np.int32),
                                   (m, w * self.nb))
         return self.patterns[key]
+
+    def scatter(self, values):
+        # per-primitive row values ((N,) or (rows, N)) into one (m,) vector
+        out = np.empty(self.m)
+        for P, v in zip(self.prims, values):
+            if P.rows == 1:
+                out[P.row] = v
+            else:
+                out[P.row + np.arange(P.rows)[:, None]] = v
+        return out
 
 
 class Mechanism:
@@ -376,13 +393,8 @@ class Mechanism:
         ndarray, shape (m,) or (m + nb,)
         """
         c, st, Q = self._prepare(q)
-        out = np.zeros(c.m)
-        for P in c.prims:
-            v = P.residual(st, t)
-            if P.rows == 1:
-                out[P.row] = v
-            else:
-                out[P.row[:, None] + np.arange(P.rows)] = v
+        ev = c.evaluation(st)
+        out = c.scatter([P.residual(ev, t) for P in c.prims])
         if normalize:
             out = np.concatenate([out, np.einsum("ni,ni->n", Q[:, 3:], Q[:, 3:]) - 1.0])
         return out
@@ -414,17 +426,18 @@ class Mechanism:
             raise InputError("normalize: the Euler-parameter normalisation rows exist only in "
                              "the 7-coordinate form; use wrt='p'")
         c, st, Q = self._prepare(q)
-        vals = [P.jacobian(st) for P in c.prims]                    # (N, R, 2, 6) each
+        ev = c.evaluation(st)
+        vals = [P.jacobian(ev) for P in c.prims]                    # (R, 2, 6, N) each
         if wrt == "p":
             pn = np.linalg.norm(Q[:, 3:], axis=1)
-            G = np.zeros((c.nb + 1, 3, 4))
-            G[:-1] = 2.0 * _ep_G(Q[:, 3:] / pn[:, None]) / pn[:, None, None]
+            G = np.zeros((3, 4, c.nb + 1))
+            G[:, :, :-1] = (2.0 * _ep_G(Q[:, 3:] / pn[:, None]) / pn[:, None, None]).transpose(1, 2, 0)
             out = []
             for P, J in zip(c.prims, vals):
-                Gb = G[np.stack([P.bi, P.bj], axis=1)]              # (N, 2, 3, 4)
-                Jp = np.empty(J.shape[:3] + (7,))
-                Jp[..., :3] = J[..., :3]
-                Jp[..., 3:] = np.einsum("nrbc,nbcd->nrbd", J[..., 3:], Gb)
+                Gb = G[:, :, np.stack([P.bi, P.bj])]                # (3, 4, 2, N)
+                Jp = np.empty(J.shape[:2] + (7, P.n))
+                Jp[:, :, :3] = J[:, :, :3]
+                Jp[:, :, 3:] = np.einsum("rbcn,cdbn->rbdn", J[:, :, 3:], Gb)
                 out.append(Jp)
             vals = out
         flat = [v.ravel() for v in vals]
@@ -474,14 +487,8 @@ class Mechanism:
                                  f"order {order}, got {xa.shape}")
             X[:nb, :order - 1] = xa[:, :order - 1]
         c, st, _ = self._prepare(q, X)
-        out = np.zeros(c.m)
-        for P in c.prims:
-            v = P.rhs(st, order, t)
-            if P.rows == 1:
-                out[P.row] = v
-            else:
-                out[P.row[:, None] + np.arange(P.rows)] = v
-        return out
+        ev = c.evaluation(st, levels=True)
+        return c.scatter([P.rhs(ev, order, t) for P in c.prims])
 
     def constraint_names(self, normalize=False):
         """One label per row, ``"<joint>.<kind>[k]"``, drivers ``"<joint>.driver[0]"``.
