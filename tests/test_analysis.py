@@ -358,3 +358,16 @@ def test_under_driven_mechanisms_say_how_many_dofs_remain():
     m = _revolute_fourbar(drive=False)        # 20 equations of rank 17 on 18 coordinates
     with pytest.raises(mbkin.MbkinError, match=r"1 degree\(s\) of freedom are not driven"):
         assemble(m)
+
+
+def test_example_runs(capsys):
+    import runpy
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "fourbar_analysis.py"
+    runpy.run_path(str(path), run_name="__main__")
+    out = capsys.readouterr().out
+    assert "3 redundant" in out and "max |snap|" in out
+    # the example prints the residual of its run: below the tolerance
+    phi = float(out.split("max |Phi| =")[1].split()[0])
+    assert phi <= TOLERANCE

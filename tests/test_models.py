@@ -191,3 +191,34 @@ def test_mechanism_errors_get_the_file_and_table(tmp_path):
     text = GOOD.replace('type = "revolute"', 'type = "universal"')
     with pytest.raises(mbkin.MbkinError, match=r"model\.toml:\d+: \[\[joint\]\] #1 'A'.*perpendicular"):
         load_mechanism(_write(tmp_path, text))
+
+
+# --- MJCF versions through Pinocchio ------------------------------------------------------
+
+MJCF = {"fourbar": ("crank", 2 * np.pi), "slider_crank": ("crank", 2 * np.pi),
+        "bennett": ("link1", np.pi)}
+
+
+@pytest.mark.parametrize("name", sorted(MJCF))
+def test_mjcf_version_gives_the_same_motion(name):
+    # models/<name>.xml: a Pinocchio tree + <connect> closures, bodies named as in the .toml,
+    # closed at qpos = 0 at the .toml's initial poses; driven like the .toml
+    robot = mbkin.load_robot(str(model_path(name).with_suffix(".xml")))
+    m_xml = robot.mechanism()
+    joint, speed = MJCF[name]
+    m_xml.add_driver(joint, [0.0, speed])
+    m_toml, model = load_mechanism(name, return_model=True)
+    assert m_xml.body_names == m_toml.body_names
+    times = np.linspace(0.0, 1.0, 26)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RedundantConstraintWarning)
+        a, b = analyze(m_xml, times), analyze(m_toml, times)
+    assert a.residual.max() <= TOLERANCE
+    np.testing.assert_allclose(a.q, b.q, atol=1e-10)
+    for k in range(4):
+        scale = max(1.0, np.abs(b.x[:, :, k]).max())
+        np.testing.assert_allclose(a.x[:, :, k], b.x[:, :, k], atol=1e-9 * scale)
+    for p, pt in model.points.items():
+        pa, pb = a.point(pt.body, pt.s_local), b.point(p)
+        np.testing.assert_allclose(pa.position, pb.position, atol=1e-10)
+        np.testing.assert_allclose(pa.snap, pb.snap, atol=1e-9 * max(1.0, np.abs(pb.snap).max()))
