@@ -291,3 +291,17 @@ def test_driver_on_a_joint_that_cannot_take_one():
 
 def test_exported_from_package():
     assert mbkin.Mechanism is Mechanism
+
+
+def test_slider_crank_example(capsys):
+    # the hand-built slider-crank: every level of the slider against its closed form
+    import os
+    import runpy
+
+    path = os.path.join(os.path.dirname(__file__), "..", "examples", "slider_crank_by_hand.py")
+    ns = runpy.run_path(path, run_name="__main__")
+    assert "snap" in capsys.readouterr().out
+    i, x, q = ns["i"], ns["x"], ns["q"]
+    assert abs(q[7 * i] - ns["slider_x"](ns["t"])) < 1e-12
+    np.testing.assert_allclose(x[i, :, 0], ns["ref"], rtol=1e-7)
+    np.testing.assert_allclose(x[i, :, 1:], 0.0, atol=1e-12)      # the slider only slides
