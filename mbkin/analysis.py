@@ -89,12 +89,20 @@ class _Factor:
 
     def __init__(self, J):
         J = sp.csr_matrix(J)
-        rmax = abs(J).max(axis=1).toarray().ravel()
+        m, n = J.shape
+        # row scales 1 / max |J_i.|, then column scales 1 / max |(D J)_.j|, on the CSR arrays
+        counts = np.diff(J.indptr)
+        rmax = np.zeros(m)
+        nonempty = counts > 0
+        if J.nnz:
+            rmax[nonempty] = np.maximum.reduceat(np.abs(J.data), J.indptr[:-1][nonempty])
         dr = 1.0 / np.where(rmax > 0, rmax, 1.0)
-        Js = sp.diags(dr) @ J
-        cmax = abs(Js).max(axis=0).toarray().ravel()
+        data = J.data * np.repeat(dr, counts)
+        cmax = np.zeros(n)
+        np.maximum.at(cmax, J.indices, np.abs(data))
         dc = 1.0 / np.where(cmax > 0, cmax, 1.0)
-        self.Js = (Js @ sp.diags(dc)).tocsc()
+        data *= dc[J.indices]
+        self.Js = sp.csr_matrix((data, J.indices, J.indptr), shape=(m, n)).tocsc()
         self.dr, self.dc = dr, dc
         self.normal = J.shape[0] != J.shape[1]
         self.JsT = self.Js.T.tocsc() if self.normal else None

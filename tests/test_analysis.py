@@ -371,3 +371,11 @@ def test_example_runs(capsys):
     # the example prints the residual of its run: below the tolerance
     phi = float(out.split("max |Phi| =")[1].split()[0])
     assert phi <= TOLERANCE
+
+
+def test_progress_bar_when_asked(capsys):
+    m = load_mechanism("rssr")
+    analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=True)
+    assert "mbkin analyze" in capsys.readouterr().err
+    analyze(m, np.linspace(0.0, 0.1, 5), order=1)   # not a terminal: no bar
+    assert "mbkin analyze" not in capsys.readouterr().err

@@ -166,6 +166,8 @@ def test_a_small_model_file_loads_and_moves(tmp_path):
     ('point_j = [-0.5, 0.0, 0.0]\n', '', r"field 'point_j': missing"),
     ('polynomial = [0.0, 1.0]', 'polynomial = [0.0, 1.0]\nspeed = 2', r"field 'speed': unknown field"),
     ('[[driver]]', '[[driver]\n', r"model\.toml: invalid TOML: .*line 17"),
+    ('name = "link"\n', '', r"model\.toml:3: \[\[body\]\] #1: field 'name': expected a non-empty string"),
+    ('polynomial = [0.0, 1.0]', 'sine = { amplitude = 1.0 }', r"\[\[driver\]\] #1 'A': field 'sine'"),
 ])
 def test_malformed_model_files_name_file_line_table_and_field(tmp_path, old, new, match):
     assert old in GOOD
