@@ -59,6 +59,8 @@ from importlib import metadata
 
 import numpy as np
 
+from .errors import MbkinError
+
 __all__ = [
     "FULL",
     "QUICK",
@@ -701,7 +703,11 @@ def memory_text(r):
 def run(robots=ROBOTS, quick=False, samples=None, sizes=None, repeat=None, exudyn=True,
         sections=("trajectory", "assembly", "memory"), memory_samples=None, chunk=None,
         pin_samples=None, out=None, progress=None):
-    """Run the sections and print their tables to `out` (default sys.stdout); returns results."""
+    """Run the sections and print their tables to `out` (default sys.stdout).
+
+    Returns a dict of the results by section, with ``"failed"``: the sections that
+    raised (each printed as one "not available" line; the others still run).
+    """
     out = out or sys.stdout
     cfg = dict(QUICK if quick else FULL)
     for key, val in (("samples", samples), ("sizes", sizes), ("repeat", repeat),
@@ -718,33 +724,42 @@ def run(robots=ROBOTS, quick=False, samples=None, sizes=None, repeat=None, exudy
     emit(header_text(info, bw))
     results = {"machine": info, "write_bandwidth": bw}
 
-    if "trajectory" in sections:
-        emit()
+    def trajectory():
         traj = []
         for name in robots:
             if progress:
                 progress(f"trajectory: {name}")
             traj.append(trajectory_bench(name, cfg["samples"], cfg["repeat"],
                                          pin_samples=pin_samples))
-        results["trajectory"] = traj
-        emit(trajectory_text(traj))
+        return traj, trajectory_text(traj)
 
-    if "assembly" in sections:
-        emit()
+    def assembly():
         state = "ok" if exudyn and exudyn_available() else (
             "not installed (pip install 'mbkin[bench]')" if exudyn else "skipped (--no-exudyn)")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)
             rows = assembly_bench(cfg["sizes"], cfg["repeat"], exudyn=state == "ok",
                                   progress=progress)
-        results["assembly"] = rows
-        emit(assembly_text(rows, state))
+        return rows, assembly_text(rows, state)
 
-    if "memory" in sections:
-        emit()
+    def memory():
         if progress:
             progress("memory")
         mem = memory_bench(cfg["memory_robot"], cfg["memory_samples"], cfg["chunk"])
-        results["memory"] = mem
-        emit(memory_text(mem))
+        return mem, memory_text(mem)
+
+    results["failed"] = []
+    for number, (name, section) in enumerate(
+            (("trajectory", trajectory), ("assembly", assembly), ("memory", memory)), start=1):
+        if name not in sections:
+            continue
+        emit()
+        try:
+            results[name], text = section()
+        except MbkinError:
+            raise   # a user mistake (an unknown robot): one line from the CLI, exit 2
+        except Exception as exc:  # a module that has not landed or broke: say so, go on
+            results["failed"].append(name)
+            text = f"== {number}. {name}: not available: {type(exc).__name__}: {exc}"
+        emit(text)
     return results

@@ -57,9 +57,9 @@ def run(args):
     def progress(msg):
         print(f"[bench] {msg}", file=sys.stderr, flush=True)
 
-    bench.run(robots=robots, quick=args.quick, samples=args.samples,
+    results = bench.run(robots=robots, quick=args.quick, samples=args.samples,
               sizes=tuple(args.sizes) if args.sizes else None, repeat=args.repeat,
               exudyn=not args.no_exudyn, sections=tuple(args.only or _SECTIONS),
               memory_samples=args.memory_samples, chunk=args.chunk,
               pin_samples=args.pin_samples, progress=progress if args.verbose else None)
-    return 0
+    return 1 if results["failed"] else 0
