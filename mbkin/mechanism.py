@@ -514,7 +514,6 @@ class Mechanism:
         return a
 
     def _body(self, body, joint, arg):
-        known = ", ".join([GROUND] + self._body_names)
         if isinstance(body, str):
             if body == GROUND:
                 return -1
@@ -523,6 +522,7 @@ class Mechanism:
         elif isinstance(body, (int, np.integer)) and not isinstance(body, bool):
             if 0 <= body < self.n_bodies:
                 return int(body)
+        known = ", ".join([GROUND] + self._body_names)
         raise InputError(f"joint {joint!r}: {arg}: unknown body {body!r}; known bodies: {known} "
                          f"(or an index 0..{self.n_bodies - 1})")
 

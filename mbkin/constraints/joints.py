@@ -36,11 +36,13 @@ DRIVABLE = ("revolute", "prismatic")
 
 def perpendicular_pair(h):
     """Unit f, g with (f, g, h) right-handed orthonormal, for a unit h (3,)."""
-    e = np.zeros(3)
-    e[int(np.argmin(np.abs(h)))] = 1.0
-    f = np.cross(h, e)
+    # f = h x e / |h x e| with e the coordinate axis least aligned with h
+    x, y, z = (float(c) for c in h)
+    k = int(np.argmin(np.abs(h)))
+    f = (np.array([0.0, z, -y]), np.array([-z, 0.0, x]), np.array([y, -x, 0.0]))[k]
     f /= np.linalg.norm(f)
-    return f, np.cross(h, f)
+    g = np.array([y * f[2] - z * f[1], z * f[0] - x * f[2], x * f[1] - y * f[0]])
+    return f, g
 
 
 def _carried(Ai0, Aj0, v_i, h_j):
