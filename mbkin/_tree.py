@@ -233,30 +233,36 @@ def _scaled(w, n):
     return out
 
 
-def forward(steps, nslots, q, V):
-    """Evaluate all frames. q (N, nq); V list of n arrays (N, nv): v, a, jerk, snap (first n).
+def forward(steps, nslots, nbodies, q, V):
+    """Evaluate all bodies. q (N, nq); V list of n arrays (N, nv): v, a, jerk, snap (first n).
 
-    Returns component-first arrays with the samples last: pos (S, 3, N),
-    rot (S, 3, 3, N), lin (S, n, 3, N) holding r^(1..n), ang (S, n, 3, N) holding
-    w^(0..n-1), for the S slots.
+    Samples are evaluated in blocks of `CHUNK` through component-first work arrays
+    (slot, component, sample); each block's bodies (slots 1..nbodies) are then
+    written to the sample-major outputs
+
+    pos (N, nb, 3), rot (N, nb, 3, 3), lin (N, nb, n, 3) = r^(1..n),
+    ang (N, nb, n, 3) = w^(0..n-1), world frame.
     """
     N, n = q.shape[0], len(V)
-    qt = np.ascontiguousarray(q.T)  # (nq, N)
-    Vt = [np.ascontiguousarray(x.T) for x in V]  # (nv, N)
-    pos = np.empty((nslots, 3, N))
-    rot = np.empty((nslots, 3, 3, N))
-    lin = np.empty((nslots, n, 3, N))
-    ang = np.empty((nslots, n, 3, N))
-    pos[0] = 0.0
-    rot[0] = np.eye(3)[:, :, None]
-    lin[0] = 0.0
-    ang[0] = 0.0
-    for lo in range(0, N, CHUNK):  # blocks of samples stay in cache through the whole tree
-        sl = slice(lo, min(lo + CHUNK, N))
-        args = (qt[:, sl], [x[:, sl] for x in Vt], n, pos[..., sl], rot[..., sl], lin[..., sl],
-                ang[..., sl])
+    nb = nbodies
+    pos, rot = np.empty((N, nb, 3)), np.empty((N, nb, 3, 3))
+    lin, ang = np.empty((N, nb, n, 3)), np.empty((N, nb, n, 3))
+    B = max(1, min(CHUNK, N))
+    wpos, wrot = np.empty((nslots, 3, B)), np.empty((nslots, 3, 3, B))
+    wlin, wang = np.empty((nslots, n, 3, B)), np.empty((nslots, n, 3, B))
+    wpos[0], wrot[0], wlin[0], wang[0] = 0.0, np.eye(3)[:, :, None], 0.0, 0.0
+    for lo in range(0, N, B):  # blocks of samples stay in cache through the whole tree
+        hi = min(lo + B, N)
+        m = hi - lo
+        qt = np.ascontiguousarray(q[lo:hi].T)  # (nq, m)
+        Vt = [np.ascontiguousarray(x[lo:hi].T) for x in V]  # (nv, m)
+        work = (wpos[..., :m], wrot[..., :m], wlin[..., :m], wang[..., :m])
         for st in steps:
-            _step(st, *args)
+            _step(st, qt, Vt, n, *work)
+        pos[lo:hi] = np.moveaxis(work[0][1:nb + 1], -1, 0)
+        rot[lo:hi] = np.moveaxis(work[1][1:nb + 1], -1, 0)
+        lin[lo:hi] = np.transpose(work[2][1:nb + 1], (3, 0, 1, 2))
+        ang[lo:hi] = np.transpose(work[3][1:nb + 1], (3, 0, 1, 2))
     return pos, rot, lin, ang
 
 

@@ -262,7 +262,7 @@ class Robot:
         qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
         self._check_norms(qf)
         V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
-        pos, rot, lin, ang = _tree.forward(self._steps, self._nslots, qf, V)
+        pos, rot, lin, ang = _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V)
         return RobotMotion(self, batch, pos, rot, lin, ang)
 
     def _check_norms(self, qf):
@@ -311,25 +311,27 @@ class RobotMotion:
     """
 
     def __init__(self, robot, batch, pos, rot, lin, ang):
+        # sample-major arrays over the flattened batch: (N, nb, 3), (N, nb, 3, 3), (N, nb, n, 3)
         self.robot = robot
         self.batch_shape = tuple(batch)
-        nj = robot.model.njoints
-        # slot arrays (S, N, ...); slots 1..nj-1 are the bodies
-        self._pos, self._rot, self._lin, self._ang = pos[:nj], rot[:nj], lin[:nj], ang[:nj]
+        self._pos, self._rot, self._lin, self._ang = pos, rot, lin, ang
 
     @property
     def order(self):
         """Number of time derivatives carried: 1 velocity .. 4 snap."""
-        return self._lin.shape[1]
+        return self._lin.shape[-2]
 
     def _slot_motion(self, i):
-        # slot arrays are component-first with the samples last: (3, N), (3, 3, N), (n, 3, N)
-        b = self.batch_shape
-        n = self.order
-        return BodyMotion._trusted(self._pos[i].T.reshape(b + (3,)),
-                                   np.moveaxis(self._rot[i], -1, 0).reshape(b + (3, 3)),
-                                   np.moveaxis(self._lin[i], -1, 0).reshape(b + (n, 3)),
-                                   np.moveaxis(self._ang[i], -1, 0).reshape(b + (n, 3)))
+        # joint i's frame; i = 0 is the world (fixed)
+        b, n = self.batch_shape, self.order
+        if i == 0:
+            return BodyMotion._trusted(np.zeros(b + (3,)), np.broadcast_to(np.eye(3), b + (3, 3)),
+                                       np.zeros(b + (n, 3)), np.zeros(b + (n, 3)))
+        k = i - 1
+        return BodyMotion._trusted(self._pos[:, k].reshape(b + (3,)),
+                                   self._rot[:, k].reshape(b + (3, 3)),
+                                   self._lin[:, k].reshape(b + (n, 3)),
+                                   self._ang[:, k].reshape(b + (n, 3)))
 
     def _joint_id(self, name_or_joint_id):
         model = self.robot.model
@@ -415,12 +417,10 @@ class RobotMotion:
     def bodies(self):
         """BodyMotion of all bodies with batch shape (..., nb), in ``robot.bodies`` order."""
         b, n = self.batch_shape, self.order
-        nb = self._pos.shape[0] - 1
-        pos = np.transpose(self._pos[1:], (2, 0, 1)).reshape(b + (nb, 3))
-        rot = np.transpose(self._rot[1:], (3, 0, 1, 2)).reshape(b + (nb, 3, 3))
-        lin = np.transpose(self._lin[1:], (3, 0, 1, 2)).reshape(b + (nb, n, 3))
-        ang = np.transpose(self._ang[1:], (3, 0, 1, 2)).reshape(b + (nb, n, 3))
-        return BodyMotion._trusted(pos, rot, lin, ang)
+        nb = self._pos.shape[1]
+        return BodyMotion._trusted(self._pos.reshape(b + (nb, 3)), self._rot.reshape(b + (nb, 3, 3)),
+                                   self._lin.reshape(b + (nb, n, 3)),
+                                   self._ang.reshape(b + (nb, n, 3)))
 
     def cartesian(self):
         """Absolute coordinates of all bodies for :meth:`Robot.mechanism`.
