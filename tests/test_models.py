@@ -224,3 +224,34 @@ def test_mjcf_version_gives_the_same_motion(name):
         pa, pb = a.point(pt.body, pt.s_local), b.point(p)
         np.testing.assert_allclose(pa.position, pb.position, atol=1e-10)
         np.testing.assert_allclose(pa.snap, pb.snap, atol=1e-9 * max(1.0, np.abs(pb.snap).max()))
+
+
+def test_every_joint_type_loads_with_its_rows(tmp_path):
+    joints = {
+        "spherical": "point_i = [0.1, 0.0, 0.0]\npoint_j = [0.0, 0.0, 0.0]",
+        "revolute": "point_i = [0.1, 0.0, 0.0]\naxis_i = [0.0, 0.0, 1.0]\n"
+                    "point_j = [0.0, 0.0, 0.0]\naxis_j = [0.0, 0.0, 1.0]",
+        "universal": "point_i = [0.1, 0.0, 0.0]\naxis_i = [0.0, 0.0, 1.0]\n"
+                     "point_j = [0.0, 0.0, 0.0]\naxis_j = [1.0, 0.0, 0.0]",
+        "cylindrical": "point_i = [0.1, 0.0, 0.0]\naxis_i = [0.0, 0.0, 1.0]\n"
+                       "point_j = [0.0, 0.0, 0.0]\naxis_j = [0.0, 0.0, 1.0]",
+        "prismatic": "point_i = [0.1, 0.0, 0.0]\naxis_i = [0.0, 0.0, 1.0]\n"
+                     "point_j = [0.0, 0.0, 0.0]\naxis_j = [0.0, 0.0, 1.0]",
+        "weld": "point_i = [0.1, 0.0, 0.0]\npoint_j = [0.0, 0.0, 0.0]\n"
+                "frame_i = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
+        "distance": "point_i = [0.1, 0.0, 0.0]\npoint_j = [0.0, 0.3, 0.0]",   # length: initial
+    }
+    rows = {"spherical": 3, "revolute": 5, "universal": 4, "cylindrical": 4, "prismatic": 5,
+            "weld": 6, "distance": 1}
+    text = ""
+    for k, (kind, fields) in enumerate(joints.items()):
+        text += (f'[[body]]\nname = "b{k}"\nposition = [0.1, 0.0, 0.0]\n'
+                 f'rotation = {{ axis = [0.0, 0.0, 1.0], angle_deg = 0.0 }}\n\n')
+        text += (f'[[joint]]\nname = "{kind}"\ntype = "{kind}"\nbody_i = "ground"\n'
+                 f'body_j = "b{k}"\n{fields}\n\n')
+    m = load_mechanism(_write(tmp_path, text))
+    names = m.constraint_names()
+    for kind, n in rows.items():
+        assert sum(1 for s in names if s.startswith(f"{kind}.")) == n
+    # every joint holds at the initial poses, the distance at its default length (0.3 m here)
+    np.testing.assert_allclose(m.residual(m.q0()), 0.0, atol=1e-14)
