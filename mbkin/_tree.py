@@ -25,7 +25,9 @@ Screw steps (revolute, continuous, prismatic, helical) have one direction, the
 joint axis, which is fixed on both bodies (so it is carried with the parent's
 ω); free-flyer, spherical, translation and planar steps use the three columns of
 ``A_c`` (carried with the child's ω, one order behind). Loops run over steps and
-orders only; every array holds all samples.
+orders only (and over blocks of ``CHUNK`` samples); every array holds all the
+samples of a block, component-first with the samples last (``(3, N)``,
+``(3, 3, N)``) so that each arithmetic pass runs over contiguous rows.
 """
 
 from __future__ import annotations

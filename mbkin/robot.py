@@ -213,10 +213,12 @@ class Robot:
 
     @property
     def nq(self):
+        """Size of q (``model.nq``)."""
         return self.model.nq
 
     @property
     def nv(self):
+        """Size of v, a, jerk, snap (``model.nv``)."""
         return self.model.nv
 
     def mechanism(self):
@@ -266,16 +268,17 @@ class Robot:
         return RobotMotion(self, batch, pos, rot, lin, ang)
 
     def _check_norms(self, qf):
-        for name, iq, kind in self._norm_checks:
-            nrm = np.linalg.norm(qf[:, iq:iq + (4 if kind == "quaternion" else 2)], axis=1)
+        for name, iq, width, kind in self._norm_checks:
+            nrm = np.linalg.norm(qf[:, iq:iq + width], axis=1)
             err = np.abs(nrm - 1.0)
             if err.size and err.max() > EP_TOLERANCE:
-                raise InputError(f"q: the {kind} of joint {name!r} (q[{iq}:{iq + (4 if kind == 'quaternion' else 2)}]) "
-                                 f"must have unit norm within {EP_TOLERANCE:g}, got norm "
+                raise InputError(f"q: the {kind} of joint {name!r} (q[{iq}:{iq + width}]) must have "
+                                 f"unit norm within {EP_TOLERANCE:g}, got norm "
                                  f"{nrm.flat[np.argmax(err)]:.9g}; normalise it first "
                                  "(pinocchio.normalize)")
 
     def frame_names(self):
+        """Names of all Pinocchio frames, in ``model.frames`` order."""
         return [f.name for f in self.model.frames]
 
     def __repr__(self):
@@ -284,15 +287,15 @@ class Robot:
 
 
 def _norm_checks(steps):
-    # (joint name, q index, kind) of every quaternion and (cos, sin) pair in q
+    # (joint name, q index, width, kind) of every quaternion and (cos, sin) pair in q
     out = []
     for st in steps:
         if st.kind in (_tree.FREE, _tree.SPHERICAL):
-            out.append((st.name, st.iq + (3 if st.kind == _tree.FREE else 0), "quaternion"))
+            out.append((st.name, st.iq + (3 if st.kind == _tree.FREE else 0), 4, "quaternion"))
         elif st.kind == _tree.PLANAR:
-            out.append((st.name, st.iq + 2, "(cos, sin) pair"))
+            out.append((st.name, st.iq + 2, 2, "(cos, sin) pair"))
         elif st.kind == _tree.SCREW and st.unbounded:
-            out.append((st.name, st.iq, "(cos, sin) pair"))
+            out.append((st.name, st.iq, 2, "(cos, sin) pair"))
     return out
 
 

@@ -288,6 +288,9 @@ def test_bad_inputs():
     d = robot("double_pendulum")
     with pytest.raises(mbkin.InputError, match="nq=2"):
         d.motion(np.zeros(3), np.zeros(2))
+    c = mbkin.load_robot("double_pendulum_continuous")  # RUBX: q holds (cos, sin) pairs
+    with pytest.raises(mbkin.InputError, match=r"\(cos, sin\) pair of joint 'joint1'"):
+        c.motion([1.0, 0.1, 1.0, 0.0], [0.0, 0.0])
 
 
 def test_example_script_runs(capsys):
