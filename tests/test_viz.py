@@ -8,6 +8,7 @@ with the input arrays computed here.
 import base64
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -529,6 +530,25 @@ def test_cli_live_prints_url_and_stops_the_server(tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == f"http://127.0.0.1:{port}/static/"
+    assert listening(port) == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_cli_serves_until_interrupted_then_stops_the_server(sig):
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mbkin", "view", "panda", "--port", str(port)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stdout.readline().strip() == f"http://127.0.0.1:{port}/static/"
+        assert listening(port) == ["0100007F"]
+        proc.send_signal(sig)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert listening(port) == []
 
 

@@ -205,17 +205,28 @@ def run(args):
                 f"mbkin view: serving on {args.host}: reachable from the network", file=sys.stderr
             )
         build(viewer)
-        print(viewer.url, flush=True)
-        if args.no_wait:
-            return 0
-        print("serving; Ctrl-C to stop", file=sys.stderr, flush=True)
-        try:
-            import time
+        import signal
+        import time
 
+        def stop(signum, frame):
+            raise KeyboardInterrupt
+
+        try:  # a polite kill stops the server too (main thread only)
+            previous = signal.signal(signal.SIGTERM, stop)
+        except ValueError:
+            previous = None
+        try:
+            print(viewer.url, flush=True)
+            if args.no_wait:
+                return 0
+            print("serving; Ctrl-C to stop", file=sys.stderr, flush=True)
             while viewer.server.running:
-                time.sleep(0.5)
+                time.sleep(0.2)
         except KeyboardInterrupt:
             return 0
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
         raise MbkinError("the meshcat server stopped")
     finally:
         viewer.close()
