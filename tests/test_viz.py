@@ -17,7 +17,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
-from meshcat import transformations as mtf
 
 import mbkin
 from mbkin.cli import main
@@ -30,6 +29,10 @@ from mbkin.viz import (
     _js_quaternion,
     rest_configuration,
 )
+from mbkin.viz._window import import_meshcat
+
+mtf = import_meshcat().transformations  # meshcat, without its pyzmq DeprecationWarning
+FOURBAR = os.path.join(os.path.dirname(__file__), "..", "models", "fourbar.toml")
 
 # ---------------------------------------------------------------------------- helpers
 
@@ -396,10 +399,7 @@ def test_mechanism_animation_and_display():
 
 
 def test_real_mechanism_from_a_model_file():
-    path = os.path.join(os.path.dirname(__file__), "..", "models", "fourbar.toml")
-    if not os.path.exists(path):
-        pytest.fail("models/fourbar.toml is missing")
-    m = mbkin.load_mechanism(path)
+    m = mbkin.load_mechanism(FOURBAR)
     q = m.q0()
     with Viewer(serve=False) as viewer:
         viewer.show_mechanism(m, q)
@@ -514,12 +514,50 @@ def test_cli_writes_html_with_point_and_animation(capsys, tmp_path):
         np.testing.assert_allclose(tracks[".position"][t]["value"], M.act(np.array([0, 0, 0.1])), atol=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore:.*redundant constraint")
+def test_solution_animation_moves_bodies_and_overlays():
+    m = mbkin.load_mechanism(FOURBAR)
+    times = np.linspace(0.0, 0.5, 6)  # [s]
+    sol = mbkin.analyze(m, times, order=4)
+    s_local = np.array([0.35, 0.0, 0.0])  # coupler end [m]
+    with Viewer(serve=False) as viewer:
+        viewer.show_mechanism(m, sol.q[0])
+        assert viewer.animate_solution(sol, points={"pin": ("coupler", s_local)}, fps=20) == 6
+        cmds = commands(viewer.static_html())
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    b = list(m.body_names).index("coupler")
+    qb = sol.q.reshape(6, -1, 7)[:, b]
+    expected = qb[:, :3] + mbkin.ep_to_rotation(qb[:, 3:]) @ s_local  # r + A s'
+    keys = {t["name"]: t["keys"] for t in clips["/meshcat/overlays/pin/velocity"]["tracks"]}
+    np.testing.assert_allclose([k["value"] for k in keys[".position"]], expected, atol=1e-12)
+    np.testing.assert_allclose([k["time"] for k in keys[".position"]], 20 * times, atol=1e-12)
+    body = {t["name"]: t["keys"] for t in clips["/meshcat/mechanism/bodies/coupler"]["tracks"]}
+    np.testing.assert_allclose([k["value"] for k in body[".position"]], qb[:, :3], atol=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore:.*redundant constraint")
 def test_cli_model_file_html(capsys, tmp_path):
-    path = os.path.join(os.path.dirname(__file__), "..", "models", "fourbar.toml")
-    code, out, err = run_cli(capsys, path, "--html", tmp_path / "fourbar.html")
+    code, out, err = run_cli(capsys, FOURBAR, "--html", tmp_path / "fourbar.html")
     assert code == 0, err
     paths = object_paths(commands((tmp_path / "fourbar.html").read_text(encoding="utf-8")))
-    assert any(p.startswith("/meshcat/mechanism/bodies/") for p in paths)
+    m = mbkin.load_mechanism(FOURBAR)
+    assert {f"/meshcat/mechanism/bodies/{n}/origin" for n in m.body_names} <= paths
+    code, out, err = run_cli(
+        capsys, FOURBAR, "--html", tmp_path / "a.html", "--animate", "--point", "rocker", 0.25, 0, 0,
+        "--frames", 5, "--duration", 1.0,
+    )  # fmt: skip
+    assert code == 0, err
+    cmds = commands((tmp_path / "a.html").read_text(encoding="utf-8"))
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    keys = {t["name"]: t["keys"] for t in clips["/meshcat/overlays/rocker/jerk"]["tracks"]}
+    sol = mbkin.analyze(m, np.linspace(0.0, 1.0, 5), order=4)
+    qb = sol.q.reshape(5, -1, 7)[:, list(m.body_names).index("rocker")]
+    expected = qb[:, :3] + mbkin.ep_to_rotation(qb[:, 3:]) @ [0.25, 0, 0]
+    np.testing.assert_allclose([k["value"] for k in keys[".position"]], expected, atol=1e-9)
+    code, out, err = run_cli(capsys, FOURBAR, "--html", tmp_path / "b.html", "--point", "wheel", 0, 0, 0)
+    assert code == 2 and "unknown body 'wheel'" in err
 
 
 def test_cli_live_prints_url_and_stops_the_server(tmp_path):

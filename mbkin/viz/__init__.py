@@ -211,9 +211,9 @@ class Viewer:
     """
 
     def __init__(self, *, serve=True, host="127.0.0.1", port=7000, zmq_port=6000):
-        import meshcat
+        from ._window import RecordingWindow, connect, import_meshcat
 
-        from ._window import RecordingWindow, connect
+        meshcat = import_meshcat()
 
         self.server = None
         if serve:

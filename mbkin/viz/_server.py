@@ -145,6 +145,10 @@ def _main(argv=None):
     args = parser.parse_args(argv)
 
     import tornado.ioloop
+
+    from ._window import import_meshcat
+
+    import_meshcat()
     from meshcat.servers import zmqserver
 
     # meshcat searches upward from these for a free port

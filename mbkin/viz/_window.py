@@ -15,7 +15,7 @@ import os
 
 from ..errors import MbkinError
 
-__all__ = ["RecordingWindow", "connect", "scene_html"]
+__all__ = ["RecordingWindow", "connect", "scene_html", "import_meshcat"]
 
 _TIMEOUT_MS = 30_000
 
@@ -47,9 +47,22 @@ _HTML = """
 """
 
 
+def import_meshcat():
+    """``import meshcat`` without its pyzmq DeprecationWarning (zmq.eventloop.ioloop)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
+        import meshcat
+        import meshcat.servers.zmqserver  # noqa: F401
+    return meshcat
+
+
 def connect(zmq_url):
     """A meshcat ``ViewerWindow`` connected to the server at `zmq_url` (quietly)."""
     import zmq
+
+    import_meshcat()
     from meshcat.visualizer import ViewerWindow
 
     with contextlib.redirect_stdout(io.StringIO()):  # it prints the URL
@@ -61,6 +74,7 @@ def connect(zmq_url):
 
 def scene_html(tree, title="MeshCat"):
     """Self-contained HTML of a meshcat ``SceneTree`` (what the server's ``get_scene`` sends)."""
+    import_meshcat()
     from meshcat.servers.tree import walk
     from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
