@@ -64,9 +64,20 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 __all__ = ["load_mechanism", "Model", "NamedPoint", "model_path", "available_models",
            "MODELS_DIR", "JOINT_FIELDS"]
 
-#: The shipped model library (the repository's ``models/`` folder); the environment
-#: variable ``MBKIN_MODELS`` overrides it.
-MODELS_DIR = Path(os.environ.get("MBKIN_MODELS", Path(__file__).resolve().parent.parent / "models"))
+
+
+def _shipped_models_dir():
+    # the repository's models/ in a source checkout or editable install; the wheel ships
+    # the same files as the data package mbkin._models (pyproject's package-dir)
+    source = Path(__file__).resolve().parent.parent / "models"
+    if source.is_dir():
+        return source
+    return Path(__file__).resolve().parent / "_models"
+
+
+#: The shipped model library (the repository's ``models/`` folder, installed as
+#: ``mbkin/_models``); the environment variable ``MBKIN_MODELS`` overrides it.
+MODELS_DIR = Path(os.environ.get("MBKIN_MODELS", _shipped_models_dir()))
 
 # joint type -> (required fields, optional fields) besides name/type/body_i/body_j
 JOINT_FIELDS = {
