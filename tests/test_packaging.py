@@ -1,8 +1,9 @@
 """The wheel ships every subpackage and the model library (pyproject lists them explicitly)."""
 
-import tomllib
 from fnmatch import fnmatch
 from pathlib import Path
+
+import tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 
