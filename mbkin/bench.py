@@ -36,10 +36,11 @@ section in a child process, so that its peak is clean):
    by its iteration count (first load step, ``stabilizerODE2term`` = 1, since the
    chains are mechanisms with free degrees of freedom).
 
-3. **Memory.** Peak resident memory (``ru_maxrss``, above the level after loading
-   and one warm-up call) of ``robot.motion`` at order 4 for talos over 10⁶ samples,
-   evaluated by the bench in chunks (``robot.motion`` returns arrays: one call over
-   10⁶ talos samples would hold 36 floats x 33 bodies x 10⁶ = 9.5 GB of results).
+3. **Memory.** Peak resident memory (VmHWM reset before the loop, or ``ru_maxrss``,
+   above the RSS after loading and one warm-up call) of ``robot.motion`` at order 4
+   for talos over 10⁶ samples, evaluated by the bench in chunks (``robot.motion``
+   returns arrays: one call over 10⁶ talos samples would hold 36 floats x 33 bodies
+   x 10⁶ = 9.5 GB of results), and tracemalloc's peak of one chunk's call.
 
 Timing: :func:`best_time` (a warm-up call, then the best of N repeats with
 ``time.perf_counter``). Nothing here is a test: the figures depend on the machine.
@@ -78,7 +79,7 @@ ROBOTS = ("panda", "talos")
 # bytes written per body-sample at order 4: position 3 + rotation 9 + linear 4x3 + angular 4x3
 BYTES_PER_BODY_SAMPLE = 8 * (3 + 9 + 12 + 12)
 
-FULL = {"samples": 4000, "sizes": (10, 100, 1000, 10000), "repeat": 3,
+FULL = {"samples": 4000, "sizes": (10, 100, 1000, 10000), "repeat": 5,
         "memory_robot": "talos", "memory_samples": 1_000_000, "chunk": 50_000,
         "bandwidth_mib": 256}
 QUICK = {"samples": 50, "sizes": (10, 100), "repeat": 2,
@@ -520,13 +521,43 @@ def assembly_bench(sizes=(10, 100, 1000, 10000), repeat=3, exudyn=True, trees=Tr
 
 # --- 3. memory --------------------------------------------------------------------------------
 
+def _status_bytes(key):
+    # VmRSS / VmHWM of this process from /proc/self/status, in [bytes]; None off Linux
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def _reset_peak_rss():
+    # Linux: writing 5 to clear_refs resets VmHWM (the peak RSS) to the current RSS
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    except OSError:
+        return False
+    return _status_bytes("VmHWM") is not None
+
+
 def _maxrss_bytes():
     r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return r if sys.platform == "darwin" else r * 1024
 
 
 def _memory_child(robot_name, samples, chunk, seed=0):
-    """Run in a child process: peak RSS of robot.motion (order 4) over `samples`, in chunks."""
+    """Run in a child process: peak memory of robot.motion (order 4) over `samples`, in chunks.
+
+    Prints one JSON line. ``delta_bytes``: the peak RSS during the loop above the RSS
+    before it (the peak is reset first where Linux allows, else ``ru_maxrss``);
+    ``traced_peak_bytes``: tracemalloc's peak over one chunk's call (numpy's arrays).
+    """
+    import gc
+    import tracemalloc
+
     from .robot import load_robot
 
     robot = load_robot(robot_name)
@@ -535,7 +566,10 @@ def _memory_child(robot_name, samples, chunk, seed=0):
     q, v, a, j, s = random_trajectory(robot.model, chunk, rng)
     nb = len(robot.bodies)
     _ = robot.motion(q[:10], v[:10], a[:10], j[:10], s[:10]).bodies   # warm-up
-    base = _maxrss_bytes()
+    del _
+    gc.collect()
+    reset = _reset_peak_rss()
+    base = _status_bytes("VmRSS") if reset else _maxrss_bytes()
     done, t0 = 0, time.perf_counter()
     while done < samples:
         k = min(chunk, samples - done)
@@ -545,10 +579,17 @@ def _memory_child(robot_name, samples, chunk, seed=0):
         del mo, b
         done += k
     elapsed = time.perf_counter() - t0
-    peak = _maxrss_bytes()
+    peak = _status_bytes("VmHWM") if reset else _maxrss_bytes()
+    tracemalloc.start()
+    b = robot.motion(q, v, a, j, s).bodies
+    traced = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    del b
     print(json.dumps({
         "robot": robot_name, "nb": nb, "samples": done, "chunk": chunk,
         "base_bytes": base, "peak_bytes": peak, "delta_bytes": peak - base,
+        "peak_method": "VmHWM reset before the loop" if reset else "ru_maxrss",
+        "traced_peak_bytes": traced,
         "inputs_bytes": int(sum(x.nbytes for x in (q, v, a, j, s))),
         "results_per_chunk_bytes": BYTES_PER_BODY_SAMPLE * nb * chunk,
         "results_total_bytes": BYTES_PER_BODY_SAMPLE * nb * done,
@@ -680,22 +721,24 @@ def assembly_text(rows, exudyn_state):
 
 def memory_text(r):
     gib = 2.0**30
-    per_sample = r["delta_bytes"] / r["chunk"] if r["chunk"] else float("nan")
+    per_sample = r["traced_peak_bytes"] / r["chunk"]
     lines = [
         f"== 3. memory: robot.motion at order 4, {r['robot']} ({r['nb']} bodies), "
         f"{r['samples']} samples ==",
         format_table(
-            ["samples", "chunk", "peak RSS above baseline", "results per chunk", "results total",
-             "time", "ns/body-sample"],
+            ["samples", "chunk", "peak RSS above start", "traced peak / call", "results / chunk",
+             "results total", "time", "ns/body-sample"],
             [[r["samples"], r["chunk"], f"{r['delta_bytes'] / gib:.2f} GiB",
+              f"{r['traced_peak_bytes'] / gib:.2f} GiB",
               f"{r['results_per_chunk_bytes'] / gib:.2f} GiB",
               f"{r['results_total_bytes'] / gib:.2f} GiB",
               f"{r['seconds']:.1f} s", f"{r['ns_per_body_sample']:.1f}"]]),
-        f"baseline (after loading and a warm-up call): {r['base_bytes'] / gib:.2f} GiB RSS; "
-        f"inputs of one chunk (reused for every chunk): {r['inputs_bytes'] / gib:.2f} GiB;",
-        f"peak per sample of a chunk: {per_sample / 1024:.1f} KiB -> one call over "
-        f"{r['samples']} samples would need about {per_sample * r['samples'] / gib:.1f} GiB. "
-        "Target: within 4 GiB.",
+        f"robot.motion returns arrays: the bench calls it on chunks of {r['chunk']} samples (the "
+        f"inputs of one chunk, {r['inputs_bytes'] / gib:.2f} GiB, reused) and drops each result;",
+        f"peak RSS: {r['peak_method']}, above {r['base_bytes'] / gib:.2f} GiB after loading; "
+        f"traced: tracemalloc over one call on a chunk ({per_sample / 1024:.1f} KiB per sample:",
+        f"one call over {r['samples']} samples would need about "
+        f"{per_sample * r['samples'] / gib:.1f} GiB). Target: within 4 GiB.",
     ]
     return "\n".join(lines)
 

@@ -103,7 +103,7 @@ def test_quick_memory_table(quick_output):
     _, out = quick_output
     sec = _section(out, 3)
     assert "talos (33 bodies), 2000 samples" in sec
-    for col in ("peak RSS above baseline", "results per chunk", "ns/body-sample"):
+    for col in ("peak RSS above start", "traced peak / call", "results / chunk", "ns/body-sample"):
         assert col in sec
     total = float(re.search(r"\s([0-9.]+) GiB\s+[0-9.]+ s", sec).group(1))
     assert total == pytest.approx(2000 * 33 * bench.BYTES_PER_BODY_SAMPLE / 2**30, abs=0.006)
