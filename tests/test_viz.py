@@ -202,6 +202,8 @@ def test_bad_robot_and_configuration_are_refused(panda):
     with Viewer(serve=False) as viewer:
         with pytest.raises(mbkin.InputError, match="robot"):
             viewer.show_robot(object())
+        with pytest.raises(mbkin.InputError, match="visual model with geometry"):
+            viewer.show_robot(mbkin.Robot.from_model(panda.model))
         with pytest.raises(mbkin.MbkinError, match="show a robot"):
             viewer.display(np.zeros(9))
         viewer.show_robot(panda)
@@ -482,6 +484,7 @@ def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path):
         (["panda", "--html", tmp_path / "no-such-dir" / "x.html"], "--html: directory"),
         (["panda", "--html", tmp_path / "x.html", "--point", "no_such_frame", 0, 0, 0], "unknown frame"),
         (["panda", "--html", tmp_path / "x.html", "--point", "panda_hand", "a", 0, 0], "--point"),
+        ([FOURBAR.replace(".toml", ".xml"), "--html", tmp_path / "x.html", "--animate"], "loop closure"),
     ]
     for argv, message in cases:
         code, out, err = run_cli(capsys, *argv)

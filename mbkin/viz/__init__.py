@@ -316,6 +316,11 @@ class Viewer:
                 raise InputError(
                     f"robot: expected an object with .{attr}, got {type(robot).__name__}"
                 )
+        if robot.visual_model is None or robot.visual_model.ngeoms == 0:
+            raise InputError(
+                "robot: expected a visual model with geometry to show, got none "
+                "(draw it with show_mechanism(robot.mechanism(), q_abs) instead)"
+            )
         pv = MeshcatVisualizer(
             robot.model, robot.collision_model if collision else None, robot.visual_model
         )
