@@ -38,7 +38,9 @@ import os
 import numpy as np
 
 from ..errors import InputError, MbkinError
+from ._mechanism import _MechanismLayout
 from ._server import MeshcatServer
+from ._shapes import _frames_along, _homogeneous, _js_quaternion, _segment_transform
 
 __all__ = [
     "Viewer",
@@ -96,51 +98,6 @@ def rest_configuration(model):
             if np.isfinite(lo[i]) and np.isfinite(hi[i]) and hi[i] - lo[i] < 1e6:
                 q[i] = 0.5 * (lo[i] + hi[i])
     return q
-
-
-# --------------------------------------------------------------------------- geometry helpers
-
-
-def _frames_along(direction):
-    """Rotations whose y axis is the unit of `direction` (..., 3) -> (..., 3, 3), lengths (...)."""
-    d = np.asarray(direction, dtype=float)
-    length = np.linalg.norm(d, axis=-1)  # (...)
-    safe = np.where(length > 1e-12, length, 1.0)[..., None]
-    y = np.where(length[..., None] > 1e-12, d / safe, np.array([0.0, 0.0, 1.0]))  # (..., 3)
-    helper = np.where(
-        (np.abs(y[..., :1]) < 0.9), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
-    )
-    x = np.cross(helper, y)
-    x /= np.linalg.norm(x, axis=-1, keepdims=True)
-    z = np.cross(x, y)
-    return np.stack([x, y, z], axis=-1), length  # columns x, y, z
-
-
-def _homogeneous(rotation, translation, scale_y=None):
-    """(..., 4, 4) from rotation (..., 3, 3), translation (..., 3) and an optional y scale (...)."""
-    rotation = np.asarray(rotation, dtype=float)
-    batch = rotation.shape[:-2]
-    T = np.zeros((*batch, 4, 4))
-    T[..., :3, :3] = rotation
-    if scale_y is not None:
-        T[..., :3, 1] *= np.asarray(scale_y, dtype=float)[..., None]
-    T[..., :3, 3] = translation
-    T[..., 3, 3] = 1.0
-    return T
-
-
-def _js_quaternion(rotation):
-    """three.js quaternions [x, y, z, w] (..., 4) of rotations (..., 3, 3)."""
-    from ..rotation import _rotation_to_ep
-
-    ep = _rotation_to_ep(np.asarray(rotation, dtype=float))  # [e0, e1, e2, e3], e0 scalar
-    return np.concatenate([ep[..., 1:], ep[..., :1]], axis=-1)
-
-
-def _segment_transform(a, b):
-    """Transform placing a y-axis cylinder of height |b - a| centred between a and b."""
-    R, length = _frames_along(np.asarray(b, float) - np.asarray(a, float))
-    return _homogeneous(R, 0.5 * (np.asarray(a, float) + np.asarray(b, float))), float(length)
 
 
 def _as_scales(scales, n):
@@ -723,80 +680,3 @@ class Viewer:
         with open(path, "w", encoding="utf-8") as f:
             f.write(html)
         return len(html.encode("utf-8"))
-
-
-def _joint_point(joint, side):
-    """Body-frame attachment point of a joint; `point_i`/`point_j`, else the Joint's private params."""
-    point = getattr(joint, f"point_{side}", None)
-    if point is None:  # mbkin.mechanism.Joint keeps them in _params["si"/"sj"]
-        point = (getattr(joint, "_params", None) or {}).get(f"s{side}")
-    if point is None:
-        raise InputError(f"mechanism: joint {getattr(joint, 'name', joint)!r} has no point_{side}")
-    return point
-
-
-class _MechanismLayout:
-    """What the viewer reads of a Mechanism: body names, joints and their points."""
-
-    def __init__(self, mechanism):
-        names = getattr(mechanism, "body_names", None)
-        if names is None:
-            bodies = getattr(mechanism, "bodies", None)
-            if bodies is None:
-                raise InputError("mechanism: expected an object with .body_names and .joints")
-            names = [getattr(b, "name", b) for b in bodies]
-        self.body_names = [str(n) for n in names]
-        index = {n: b for b, n in enumerate(self.body_names)}
-        joints = getattr(mechanism, "joints", None)
-        if joints is None:
-            raise InputError("mechanism: expected an object with .joints")
-        if isinstance(joints, dict):
-            joints = joints.values()
-
-        def body_index(b):
-            if isinstance(b, str):
-                return -1 if b == "ground" else index[b]
-            return int(b)
-
-        self.joints = []
-        self.body_points = [[] for _ in self.body_names]
-        for k, j in enumerate(joints):
-            name = str(getattr(j, "name", None) or f"joint{k}")
-            kind = str(getattr(j, "kind", type(j).__name__)).lower()
-            bi, bj = body_index(j.body_i), body_index(j.body_j)
-            si = np.asarray(_joint_point(j, "i"), dtype=float).reshape(3)
-            sj = np.asarray(_joint_point(j, "j"), dtype=float).reshape(3)
-            self.joints.append((name, kind, bi, bj, si, sj))
-            for b, s in ((bi, si), (bj, sj)):
-                if b >= 0 and not any(np.allclose(s, p) for p in self.body_points[b]):
-                    self.body_points[b].append(s)
-
-    def check_q(self, q, batch=False):
-        n = 7 * len(self.body_names)
-        q = np.asarray(q, dtype=float)
-        if q.ndim != (2 if batch else 1) or q.shape[-1] != n:
-            expected = f"(T, {n})" if batch else f"({n},)"
-            raise InputError(f"q: expected shape {expected} (7 per body), got {q.shape}")
-        if not np.all(np.isfinite(q)):
-            raise InputError("q: expected finite values")
-        return q
-
-    def poses(self, q):
-        """Positions (..., nb, 3) and rotations (..., nb, 3, 3) from q (..., 7 nb)."""
-        from ..rotation import _ep_to_rotation
-
-        qb = q.reshape(*q.shape[:-1], len(self.body_names), 7)
-        ep = qb[..., 3:] / np.linalg.norm(qb[..., 3:], axis=-1, keepdims=True)
-        return qb[..., :3], _ep_to_rotation(ep)
-
-    def marker_positions(self, r, A):
-        """(joint name, side, world position (..., 3)) of every joint marker."""
-        out = []
-        for name, _kind, bi, bj, si, sj in self.joints:
-            for side, b, s in (("i", bi, si), ("j", bj, sj)):
-                if b < 0:
-                    pos = np.broadcast_to(s, r.shape[:-2] + (3,))
-                else:
-                    pos = r[..., b, :] + np.einsum("...ij,j->...i", A[..., b, :, :], s)
-                out.append((name, side, np.asarray(pos)))
-        return out
