@@ -33,8 +33,10 @@ section in a child process, so that its peak is clean):
    its constraint Jacobian is timed as ``ComputeJacobianODE2RHS`` +
    ``ComputeJacobianAE`` of a ``MainSolverStatic`` after ``InitializeSolver``
    (``EigenSparse``), and a Newton iteration as ``MainSolverStatic.Newton`` divided
-   by its iteration count (first load step, ``stabilizerODE2term`` = 1, since the
-   chains are mechanisms with free degrees of freedom).
+   by its iteration count (at most 4, in the first of two load steps, from initial
+   coordinates perturbed by 1e-3; ``stabilizerODE2term`` = 1, since the chains are
+   mechanisms with free degrees of freedom and its static Jacobian is otherwise
+   singular).
 
 3. **Memory.** Peak resident memory (VmHWM reset before the loop, or ``ru_maxrss``,
    above the RSS after loading and one warm-up call) of ``robot.motion`` at order 4
