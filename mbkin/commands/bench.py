@@ -52,6 +52,9 @@ def run(args):
 
     robots = list(bench.ROBOTS)
     if args.robot and args.robot not in robots:
+        from ..robot import load_robot
+
+        load_robot(args.robot)   # an unknown name fails here, before anything is measured
         robots.append(args.robot)
 
     def progress(msg):
