@@ -138,3 +138,10 @@ def test_bad_sizes_exit_two(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["bench", "--quick", "--sizes", "0"])
     assert exc.value.code == 2
+
+
+def test_unknown_robot_exits_two_before_measuring(capsys):
+    assert main(["bench", "no_such_robot_xyz", "--quick"]) == 2
+    captured = capsys.readouterr()
+    assert "no_such_robot_xyz" in captured.err
+    assert "machine:" not in captured.out
