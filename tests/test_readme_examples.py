@@ -2,6 +2,7 @@
 
 import re
 import runpy
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,11 +14,18 @@ def test_readme_snippets_run():
     blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
     assert len(blocks) >= 2
     ns = {}
-    for code in blocks:
-        exec(compile(code, "README.md", "exec"), ns)  # noqa: S102 - our own README
-    tip = ns["tip"]
-    assert tip.snap.shape == (ns["T"], 3)
-    assert np.all(np.isfinite(tip.snap))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the all-revolute four-bar's redundancy note
+        for code in blocks:
+            exec(compile(code, "README.md", "exec"), ns)  # noqa: S102 - our own README
+    assert ns["mo"].bodies.angular.shape == (ns["T"], ns["robot"].model.nv, 4, 3)
+    assert ns["tip"].snap.shape == (201, 3)
+    assert ns["sol"].residual.max() < 1e-10
+    # the hand-built crank: J x = nu with the crank spinning at 2 rad/s about its pivot
+    x = np.zeros((1, 1, 6))
+    x[0, 0, 3:] = [0.0, 0.0, 2.0]        # omega_local [rad/s]
+    x[0, 0, :3] = np.cross([0.0, 0.0, 2.0], ns["q"][:3])  # r_dot of the crank's centre [m/s]
+    assert np.abs(ns["J"] @ x[:, 0].ravel() - ns["nu"]).max() < 1e-12
 
 
 def test_point_kinematics_example(capsys):
