@@ -328,17 +328,68 @@ def angular_to_world(rotation, angular_local):
     return _angular_to_world(A, w)
 
 
-def _vector_derivatives(u, w):
-    # u = A v' (world); u^(k+1) = sum_j C(k, j) w^(j) x u^(k-j)  (Leibniz on u_dot = w x u)
-    n = w.shape[-2]
-    binom = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1))
-    d = [u]
+_BINOMIAL = ((1.0,), (1.0, 1.0), (1.0, 2.0, 1.0), (1.0, 3.0, 3.0, 1.0))
+
+
+def _leibniz(u, w, n):
+    r"""Levels :math:`[u, \dot u, \dots, u^{(n)}]` of a body-fixed vector, component first.
+
+    The one kernel of the Leibniz recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j}
+    \omega^{(j)} \times u^{(k-j)}` (the time derivatives of :math:`\dot u = \omega \times u`),
+    used by :func:`_vector_derivatives` and the constraint kernels.
+
+    Parameters
+    ----------
+    u : ndarray, shape (3, ...)
+        u = A v' (world), components on axis 0.
+    w : ndarray, shape (nw, 3, ...)
+        World angular derivatives :math:`\omega^{(0..nw-1)}`; the levels from nw on
+        are zero (nw < n skips their terms). Batch axes broadcast with u's.
+    n : int
+        Number of derivative levels, 0..4.
+
+    Returns
+    -------
+    ndarray, shape (n + 1, 3, ...)
+        A view of a work buffer with each vector stored cyclically extended
+        ``[x, y, z, x, y]``, so that a cross product is two products of shifted slices.
+    """
+    batch = np.broadcast_shapes(u.shape[1:], w.shape[2:])
+    nw = min(w.shape[0], n)
+    L = np.empty((n + 1, 5) + batch)
+    L[0, :3] = u
+    if n == 0:
+        return L[:, :3]
+    L[0, 3:] = L[0, :2]
+    W = np.empty((nw, 5) + batch)
+    W[:, :3] = w[:nw]
+    W[:, 3:] = W[:, :2]
+    ones = (1,) * (1 + len(batch))
     for k in range(n):
-        acc = _cross(w[..., 0, :], d[k])
-        for j in range(1, k + 1):
-            acc = acc + binom[k][j] * _cross(w[..., j, :], d[k - j])
-        d.append(acc)
-    return np.stack(d[1:], axis=-2) if n else np.zeros(u.shape[:-1] + (0, 3))
+        terms = min(k + 1, nw)                     # w^(j), j < terms, are nonzero
+        if terms == 0:
+            L[k + 1] = 0.0
+            continue
+        U = L[k::-1][:terms]                       # u^(k - j), j = 0 .. terms - 1
+        t = W[:terms, 1:4] * U[:, 2:5]
+        t -= W[:terms, 2:5] * U[:, 1:4]            # w^(j) x u^(k - j)
+        if k >= 2:
+            t *= np.array(_BINOMIAL[k][:terms]).reshape((terms,) + ones)
+        if terms == 1:
+            L[k + 1, :3] = t[0]
+        else:
+            np.sum(t, axis=0, out=L[k + 1, :3])
+        L[k + 1, 3:] = L[k + 1, :2]
+    return L[:, :3]
+
+
+def _vector_derivatives(u, w):
+    # u = A v' (world) (..., 3), w (..., n, 3) -> [u', ..., u^(n)] (..., n, 3), by _leibniz
+    n = w.shape[-2]
+    if n == 0:
+        return np.zeros(u.shape[:-1] + (0, 3))
+    L = _leibniz(np.moveaxis(u, -1, 0), np.moveaxis(w, (-2, -1), (0, 1)), n)
+    return np.ascontiguousarray(np.moveaxis(L[1:], (0, 1), (-2, -1)))
 
 
 def vector_derivatives(rotation, angular, v_local):

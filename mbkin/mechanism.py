@@ -37,9 +37,18 @@ from ._validate import as_array, as_ep, as_rotation
 from .constraints.joints import DRIVABLE, JOINT_ROWS
 from .constraints.joints import build as _build_joint
 from .constraints.joints import driver as _build_driver
-from .constraints.primitives import PRIMITIVES, BodyState, Evaluation, VectorTable
+from .constraints.primitives import (
+    PRIMITIVES,
+    BodyState,
+    Distance,
+    Dot2,
+    Evaluation,
+    Point,
+    VectorTable,
+    p_form,
+)
 from .errors import InputError
-from .rotation import _ep_G, _ep_to_rotation
+from .rotation import _ep_to_rotation
 
 __all__ = ["Mechanism", "Joint"]
 
@@ -76,8 +85,21 @@ class Joint:
     _bodies: tuple = field(default=(), repr=False)
 
 
+class _Pattern:
+    """CSR pattern of the Jacobian for one (wrt, normalize), with where each value goes.
+
+    ``template`` (nnz + 1,) holds the constant entries (the ±I blocks of point
+    rows, zeros); ``rot[P]``, ``trans[P]`` the data positions of primitive P's
+    rotational (w - 3, R, 2, N) and translational (3, R, 2, N) values, ``norm``
+    (nb, 4) those of the normalisation rows. Entries of the ground go to the
+    spare slot ``nnz``.
+    """
+
+    __slots__ = ("nnz", "indices", "indptr", "shape", "template", "rot", "trans", "norm")
+
+
 class _Compiled:
-    """Primitive arrays, shared vector tables and sparsity patterns for one state of the model."""
+    """Primitive arrays, the shared vector table and sparsity patterns for one state of the model."""
 
     def __init__(self, nb, m, specs):
         self.nb, self.m = nb, m
@@ -87,55 +109,70 @@ class _Compiled:
             s["bi"] = nb if s["bi"] < 0 else s["bi"]
             s["bj"] = nb if s["bj"] < 0 else s["bj"]
             by_kind[kind].append(s)
-        self.dir_table, self.point_table = VectorTable(points=False), VectorTable(points=True)
-        self.prims = [PRIMITIVES[k](v, self.dir_table, self.point_table)
-                      for k, v in by_kind.items() if v]
-        self.dir_table.freeze()
-        self.point_table.freeze()
+        self.table = VectorTable()
+        self.prims = [PRIMITIVES[k](v, self.table) for k, v in by_kind.items() if v]
+        self.table.freeze()
+        for P in self.prims:
+            P.bind(self.table)
+        self.offsets = any(isinstance(P, (Dot2, Distance)) for P in self.prims)
         self.patterns = {}
-
-    def evaluation(self, state, levels=False):
-        return Evaluation(state, self.dir_table, self.point_table, levels)
 
     def pattern(self, wrt, normalize):
         key = (wrt, normalize)
-        if key not in self.patterns:
-            w = 6 if wrt == "pi" else 7
-            rows, cols = [], []
-            for P in self.prims:
-                R = P.rows
-                shape = (R, 2, w, P.n)                                  # as the values
-                r = np.broadcast_to(P.row + np.arange(R)[:, None, None, None], shape)
-                body = np.stack([P.bi, P.bj])[None, :, None, :]          # (1, 2, 1, N)
-                c = np.broadcast_to(w * body + np.arange(w)[:, None], shape)
-                c = np.where(np.broadcast_to(body, shape) == self.nb, -1, c)   # ground: dropped
-                rows.append(r.ravel())
-                cols.append(c.ravel())
-            m = self.m
-            if normalize:
-                b = np.arange(self.nb)
-                rows.append(np.repeat(m + b, 4))
-                cols.append((7 * b[:, None] + 3 + np.arange(4)).ravel())
-                m = m + self.nb
-            rows = np.concatenate(rows) if rows else np.zeros(0, np.intp)
-            cols = np.concatenate(cols) if cols else np.zeros(0, np.intp)
-            keep = np.flatnonzero(cols >= 0)
-            order = np.lexsort((cols[keep], rows[keep]))
-            take = keep[order]                       # values (in evaluation order) -> CSR data
-            indptr = np.zeros(m + 1, dtype=np.intp)
-            np.cumsum(np.bincount(rows[take], minlength=m), out=indptr[1:])
-            self.patterns[key] = (take, cols[take].astype(np.int32), indptr.astype(np.int32),
-                                  (m, w * self.nb))
-        return self.patterns[key]
+        if key in self.patterns:
+            return self.patterns[key]
+        w = 6 if wrt == "pi" else 7
+        rows, cols, bases = [], [], []
+        base = 0
+        for P in self.prims:
+            R = P.rows
+            shape = (R, 2, w, P.n)                                  # the value layout
+            r = np.broadcast_to(P.row + np.arange(R)[:, None, None, None], shape)
+            body = P.B[None, :, None, :]                            # (1, 2, 1, N)
+            c = np.broadcast_to(w * body + np.arange(w)[:, None], shape)
+            c = np.where(np.broadcast_to(body, shape) == self.nb, -1, c)   # ground: dropped
+            rows.append(r.ravel())
+            cols.append(c.ravel())
+            bases.append(base)
+            base += r.size
+        m = self.m
+        if normalize:
+            b = np.arange(self.nb)
+            rows.append(np.repeat(m + b, 4))
+            cols.append((7 * b[:, None] + 3 + np.arange(4)).ravel())
+            m = m + self.nb
+        rows = np.concatenate(rows) if rows else np.zeros(0, np.intp)
+        cols = np.concatenate(cols) if cols else np.zeros(0, np.intp)
+        keep = np.flatnonzero(cols >= 0)
+        take = keep[np.lexsort((cols[keep], rows[keep]))]          # CSR order -> value index
+        pat = _Pattern()
+        pat.nnz = nnz = len(take)
+        pos = np.full(len(rows), nnz, dtype=np.intp)                # value index -> CSR position
+        pos[take] = np.arange(nnz)
+        indptr = np.zeros(m + 1, dtype=np.int32)
+        np.cumsum(np.bincount(rows[take], minlength=m), out=indptr[1:])
+        pat.indices, pat.indptr = cols[take].astype(np.int32), indptr
+        pat.shape = (m, w * self.nb)
+        pat.template = np.zeros(nnz + 1)
+        pat.rot, pat.trans = [], []
+        for P, b0 in zip(self.prims, bases):
+            F = pos[b0:b0 + P.rows * 2 * w * P.n].reshape(P.rows, 2, w, P.n)
+            pat.rot.append(np.ascontiguousarray(F[:, :, 3:].transpose(2, 0, 1, 3)))
+            trans = np.ascontiguousarray(F[:, :, :3].transpose(2, 0, 1, 3))
+            pat.trans.append(trans)
+            if isinstance(P, Point):                                # [I, -I]
+                eye = np.eye(3)[:, :, None, None] * np.array([1.0, -1.0])[:, None]
+                pat.template[trans] = np.broadcast_to(eye, trans.shape)
+        pat.template[nnz] = 0.0
+        pat.norm = pos[base:].reshape(-1, 4) if normalize else None
+        self.patterns[key] = pat
+        return pat
 
     def scatter(self, values):
         # per-primitive row values ((N,) or (rows, N)) into one (m,) vector
         out = np.empty(self.m)
         for P, v in zip(self.prims, values):
-            if P.rows == 1:
-                out[P.row] = v
-            else:
-                out[P.row + np.arange(P.rows)[:, None]] = v
+            out[P.rowidx] = v
         return out
 
 
@@ -393,10 +430,10 @@ class Mechanism:
         ndarray, shape (m,) or (m + nb,)
         """
         c, st, Q = self._prepare(q)
-        ev = c.evaluation(st)
+        ev = Evaluation(st, c.table)
         out = c.scatter([P.residual(ev, t) for P in c.prims])
         if normalize:
-            out = np.concatenate([out, np.einsum("ni,ni->n", Q[:, 3:], Q[:, 3:]) - 1.0])
+            out = np.concatenate([out, st.n2[:-1] - 1.0])
         return out
 
     def jacobian(self, q, wrt="pi", normalize=False):
@@ -425,27 +462,31 @@ class Mechanism:
         if normalize and wrt != "p":
             raise InputError("normalize: the Euler-parameter normalisation rows exist only in "
                              "the 7-coordinate form; use wrt='p'")
+        data, pat = self._jacobian_data(q, wrt, normalize)
+        return sp.csr_matrix((data, pat.indices.copy(), pat.indptr.copy()), shape=pat.shape)
+
+    def _jacobian_data(self, q, wrt="pi", normalize=False):
+        """CSR ``data`` of :meth:`jacobian` and its fixed pattern (no checks of wrt/normalize).
+
+        Returns ``(data, pattern)``: ``data`` (nnz,) is new at each call; ``pattern.indices``,
+        ``pattern.indptr`` and ``pattern.shape`` are the same objects at every call until
+        the model changes (read-only: do not modify them), so a caller that keeps a
+        symbolic factorisation or a CSR->CSC permutation can reuse it.
+        """
         c, st, Q = self._prepare(q)
-        ev = c.evaluation(st)
-        vals = [P.jacobian(ev) for P in c.prims]                    # (R, 2, 6, N) each
+        ev = Evaluation(st, c.table, 0, c.offsets)
+        pat = c.pattern(wrt, normalize)
+        data = pat.template.copy()
         if wrt == "p":
-            pn = np.linalg.norm(Q[:, 3:], axis=1)
-            G = np.zeros((3, 4, c.nb + 1))
-            G[:, :, :-1] = (2.0 * _ep_G(Q[:, 3:] / pn[:, None]) / pn[:, None, None]).transpose(1, 2, 0)
-            out = []
-            for P, J in zip(c.prims, vals):
-                Gb = G[:, :, np.stack([P.bi, P.bj])]                # (3, 4, 2, N)
-                Jp = np.empty(J.shape[:2] + (7, P.n))
-                Jp[:, :, :3] = J[:, :, :3]
-                Jp[:, :, 3:] = np.einsum("rbcn,cdbn->rbdn", J[:, :, 3:], Gb)
-                out.append(Jp)
-            vals = out
-        flat = [v.ravel() for v in vals]
+            E = st.p * (2.0 / st.n2)                                 # 2 p / |p|^2: 2 G(p/|p|) / |p|
+        for P, pos_rot, pos_trans in zip(c.prims, pat.rot, pat.trans):
+            rot, trans = P.jacobian(ev)
+            data[pos_rot] = p_form(rot, E[:, P.B]) if wrt == "p" else rot
+            if trans is not None:
+                data[pos_trans] = trans
         if normalize:
-            flat.append(2.0 * Q[:, 3:].ravel())
-        take, indices, indptr, shape = c.pattern(wrt, normalize)
-        data = np.concatenate(flat)[take] if flat else np.zeros(0)
-        return sp.csr_matrix((data, indices, indptr), shape=shape)
+            data[pat.norm] = 2.0 * Q[:, 3:]
+        return data[:pat.nnz], pat
 
     def rhs(self, q, x, order, t=0.0):
         r"""Right-hand side of the k-th time derivative of the constraints, k = ``order``.
@@ -476,7 +517,7 @@ class Mechanism:
             raise InputError(f"order: expected 1, 2, 3 or 4, got {order!r}")
         order = int(order)
         nb = self.n_bodies
-        X = np.zeros((nb + 1, order, 6))
+        xa = None
         if order > 1 or x is not None:
             if x is None:
                 raise InputError(f"x: expected shape ({nb}, n, 6) with n >= {order - 1} for "
@@ -485,9 +526,8 @@ class Mechanism:
             if xa.ndim != 3 or xa.shape[0] != nb or xa.shape[1] < order - 1:
                 raise InputError(f"x: expected shape ({nb}, n, 6) with n >= {order - 1} for "
                                  f"order {order}, got {xa.shape}")
-            X[:nb, :order - 1] = xa[:, :order - 1]
-        c, st, _ = self._prepare(q, X)
-        ev = c.evaluation(st, levels=True)
+        c, st, _ = self._prepare(q, xa, order)
+        ev = Evaluation(st, c.table, order)
         return c.scatter([P.rhs(ev, order, t) for P in c.prims])
 
     def constraint_names(self, normalize=False):
@@ -601,19 +641,13 @@ class Mechanism:
                              f"[r_b, ep_b], got {a.shape}")
         return a
 
-    def _prepare(self, q, X=None):
+    def _prepare(self, q, x=None, order=0):
         if self._compiled is None:
             self._compiled = _Compiled(self.n_bodies, self.n_constraints, self._specs)
-        nb = self.n_bodies
-        Q = self._q(q).reshape(nb, 7)
-        pn = np.linalg.norm(Q[:, 3:], axis=1)
-        if np.any(pn < 1e-12):
-            b = int(np.argmin(pn))
+        Q = self._q(q).reshape(self.n_bodies, 7)
+        st = BodyState(Q, x, order)
+        if not np.all(st.n2 >= 1e-24):
+            b = int(np.argmin(np.where(np.isnan(st.n2), -1.0, st.n2)))
             raise InputError(f"q: Euler parameters of body {self._body_names[b]!r} "
                              f"(q[{7 * b + 3}:{7 * b + 7}]) are zero")
-        r = np.zeros((nb + 1, 3))
-        r[:nb] = Q[:, :3]
-        A = np.empty((nb + 1, 3, 3))
-        A[:nb] = _ep_to_rotation(Q[:, 3:] / pn[:, None])
-        A[nb] = np.eye(3)
-        return self._compiled, BodyState(r, A, X), Q
+        return self._compiled, st, Q

@@ -18,41 +18,49 @@ angle         1     :math:`\operatorname{wrap}(\varphi - \theta(t))`,
 Each primitive knows
 
 - its residual,
-- its Jacobian blocks in the virtual rotations π': the coefficients of
-  :math:`[\dot r_i; \omega'_i]` and :math:`[\dot r_j; \omega'_j]`,
-  shape (rows, 2, 6, N) (the p form follows by :math:`[\cdot_p] = 2[\cdot_\pi] G`),
+- its Jacobian in the virtual rotations π': the coefficients of
+  :math:`[\dot r_i; \omega'_i]` and :math:`[\dot r_j; \omega'_j]`. The
+  rotational part of a row is :math:`(A_b^T c_b)^T` for a world vector
+  :math:`c_b` (e.g. :math:`a_i \times a_j` for dot-1, as
+  :math:`a'_i \times A_i^T a_j = A_i^T (a_i \times a_j)`); the p form follows by
+  :math:`[\cdot_p] = 2 [\cdot_\pi] G(p) / |p|^2` (:func:`p_form`),
 - its right-hand side of order k: minus the k-th time derivative of the
   residual with the highest body derivative level set to zero, so that
-  :math:`\Phi_\pi x^{(k)} = \text{rhs}_k`. The time derivatives come from the
-  Leibniz recursion of body-fixed vectors, :math:`u^{(k+1)} = \sum_j \binom{k}{j}
-  \omega^{(j)} \times u^{(k-j)}` (as :func:`mbkin.kinematics._vector_derivatives`),
-  and the Leibniz rule on the dot products.
+  :math:`\Phi_\pi x^{(k)} = \text{rhs}_k`. The time derivatives of the body-fixed
+  vectors come from :func:`mbkin.kinematics._leibniz` (the one kernel of the
+  Leibniz recursion), the dot products from the Leibniz rule.
 
 Layout (for speed at 10^4 joints): arrays are component first, instances last
-(vectors (3, N), rotations (3, 3, N)). The body-fixed vectors and points that
-the primitives use are collected, without duplicates, in two tables
-(:class:`VectorTable`), evaluated once per call and shared by all primitives.
+(vectors (3, N), rotations (3, 3, N)); the two sides i, j of a joint are
+stacked on an axis of length 2. The body-fixed vectors and points of all
+primitives live in one :class:`VectorTable`, evaluated (with all derivative
+levels) in one pass per call; each primitive field is a contiguous slice of it.
 Body index ``nb`` (one past the last body) is the ground: r = 0, A = I, x = 0.
 """
 
 from __future__ import annotations
 
-from math import comb
-
 import numpy as np
 
-from ..kinematics import _angular_to_world
+from ..kinematics import _BINOMIAL, _leibniz
 
-__all__ = ["BodyState", "VectorTable", "Point", "Dot1", "Dot2", "Distance", "Angle", "PRIMITIVES"]
+__all__ = ["BodyState", "VectorTable", "Evaluation", "Point", "Dot1", "Dot2", "Distance",
+           "Angle", "PRIMITIVES", "p_form"]
 
 
-# --- component-first kernels: vectors (3, N), matrices (3, 3, N) ---------------------------
+# --- component-first kernels: vectors (3, ...), matrices (3, 3, ...) -----------------------
 
 def _cross(a, b):
+    # a x b on axis 0, broadcasting
+    a0, a1, a2 = a[0], a[1], a[2]
+    b0, b1, b2 = b[0], b[1], b[2]
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    np.subtract(a[1] * b[2], a[2] * b[1], out=out[0])
-    np.subtract(a[2] * b[0], a[0] * b[2], out=out[1])
-    np.subtract(a[0] * b[1], a[1] * b[0], out=out[2])
+    np.multiply(a1, b2, out=out[0])
+    out[0] -= a2 * b1
+    np.multiply(a2, b0, out=out[1])
+    out[1] -= a0 * b2
+    np.multiply(a0, b1, out=out[2])
+    out[2] -= a1 * b0
     return out
 
 
@@ -60,37 +68,54 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _mv(A, v):
-    # A v, A (3, 3, N)
-    return A[:, 0] * v[0] + A[:, 1] * v[1] + A[:, 2] * v[2]
-
-
-def _tmv(A, v):
-    # A^T v
-    return A[0] * v[0] + A[1] * v[1] + A[2] * v[2]
-
-
-_BINOM = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1))
-
-
-def _derivatives(u, w):
-    # [u, u', ..., u^(k)] of a body-fixed vector u (3, N) on bodies with world angular
-    # derivatives w (k, 3, N): u^(k+1) = sum_j C(k, j) w^(j) x u^(k-j)
-    d = [u]
-    for k in range(w.shape[0]):
-        acc = _cross(w[0], d[k])
-        for j in range(1, k + 1):
-            acc += _BINOM[k][j] * _cross(w[j], d[k - j])
-        d.append(acc)
-    return d
+def _tmv(A, c):
+    # A^T c for A (3, 3, ...) and c (3, ...): (A^T c)_l = sum_c A[c, l] c_c
+    out = A[0] * c[0]
+    out += A[1] * c[1]
+    out += A[2] * c[2]
+    return out
 
 
 def _dot_k(a, b, k):
-    # k-th derivative of a.b by Leibniz, from level lists a, b
-    out = _dot(a[0], b[k])
-    for m in range(1, k + 1):
-        out += comb(k, m) * _dot(a[m], b[k - m])
+    # k-th derivative of a.b by Leibniz, from level arrays a, b (>= k+1, 3, ...)
+    if k == 0:
+        return _dot(a[0], b[0])
+    s = (a[:k + 1] * b[k::-1]).sum(axis=1)                           # a^(m) . b^(k-m)
+    return np.tensordot(np.array(_BINOMIAL_K[k]), s, axes=1)
+
+
+_BINOMIAL_K = _BINOMIAL + ((1.0, 4.0, 6.0, 4.0, 1.0),)              # rows k = 0..4
+
+
+def p_form(rot, E):
+    r"""Rotational Jacobian entries in π' to Euler parameters: :math:`j^T \cdot 2 G(p) / |p|^2`.
+
+    Parameters
+    ----------
+    rot : ndarray, shape (3, R, 2, N)
+        π' entries (components, rows, sides, instances).
+    E : ndarray, shape (4, 2, N)
+        :math:`2 p / |p|^2` of each side's body.
+
+    Returns
+    -------
+    ndarray, shape (4, R, 2, N)
+        ``[-e.j, e0 j + e x j]`` with ``[e0, e] = E`` (G = [-e, e0 I - e~]).
+    """
+    e = E[1:, None]
+    out = np.empty((4,) + rot.shape[1:])
+    out[0] = -_dot(e, rot)
+    out[1:] = _cross(e, rot)
+    out[1:] += E[0, None] * rot
     return out
+
+
+# rotation of normalised Euler parameters: with u = p sqrt(2 / |p|^2) (so u.u = 2),
+# A = U[_I1] + sign * U[_I2] + diag(-1) for U = u u^T (row-major flattened)
+_I1 = np.array([0, 6, 7, 6, 0, 11, 7, 11, 0])           # 00 12 13 | 12 00 23 | 13 23 00
+_I2 = np.array([5, 3, 2, 3, 10, 1, 2, 1, 15])           # 11 03 02 | 03 22 01 | 02 01 33
+_SIGN = np.array([1.0, -1, 1, 1, 1, -1, -1, 1, 1])[:, None]
+_DIAG = np.array([-1.0, 0, 0, 0, -1, 0, 0, 0, -1])[:, None]
 
 
 class BodyState:
@@ -98,100 +123,154 @@ class BodyState:
 
     Parameters
     ----------
-    r : ndarray, shape (nb + 1, 3)
-        Positions, world frame; the last row is the ground (zeros).
-    A : ndarray, shape (nb + 1, 3, 3)
-        Rotations, body to world; the last is the ground (identity).
-    x : ndarray, shape (nb + 1, k, 6), optional
-        Derivative levels ``[r^(l+1), omega_local^(l)]``, l = 0..k-1 (the last
-        row, the ground, is zero). Needed only for right-hand sides.
+    Q : ndarray, shape (nb, 7)
+        ``[r, p]`` of each body (p non-zero; it is normalised).
+    x : ndarray, shape (nb, n, 6), optional
+        Derivative levels ``[r^(l+1), omega_local^(l)]``; levels ``:order-1`` are read.
+    order : int
+        0 for residual/Jacobian, k = 1..4 for the right-hand side of order k.
 
-    Attributes (component first): ``r`` (3, nb+1), ``A`` (3, 3, nb+1) and, with
-    x, ``lin`` (k, 3, nb+1) and ``w`` (k, 3, nb+1) world angular derivatives.
+    Attributes (component first, the ground as body nb)
+    ----------------------------------------------------
+    r : (3, nb+1) positions; A : (3, 3, nb+1) rotations (body to world);
+    n2 : (nb+1,) :math:`|p|^2`; S : (max(order, 1), 3, nb+1) ``[r, r', ..., r^(order-1)]``;
+    W : (nw, 3, nb+1) world angular derivatives :math:`\\omega^{(0..nw-1)}` from the
+    body-frame levels with :math:`\\omega'^{(order-1)} = 0` (the definition of rhs);
+    nw = order - 1 for order <= 2 (the top world level is then zero too), else order.
     """
 
-    __slots__ = ("r", "A", "lin", "w", "k")
+    __slots__ = ("nb", "A", "r", "n2", "p", "S", "W", "order")
 
-    def __init__(self, r, A, x=None):
-        self.r = np.ascontiguousarray(r.T)
-        self.A = np.ascontiguousarray(A.transpose(1, 2, 0))
-        self.k = 0
-        if x is not None:
-            self.k = x.shape[1]
-            self.lin = np.ascontiguousarray(x[:, :, :3].transpose(1, 2, 0))
-            self.w = np.ascontiguousarray(_angular_to_world(A, x[:, :, 3:]).transpose(1, 2, 0))
+    def __init__(self, Q, x=None, order=0):
+        nb = self.nb = Q.shape[0]
+        self.order = order
+        p = self.p = np.empty((4, nb + 1))
+        p[:, :nb] = Q[:, 3:].T
+        p[:, nb] = (1.0, 0.0, 0.0, 0.0)
+        n2 = self.n2 = np.einsum("cb,cb->b", p, p)
+        u = p * np.sqrt(2.0 / n2)
+        U = (u[:, None] * u[None, :]).reshape(16, nb + 1)
+        A = U[_I2]
+        A *= _SIGN
+        A += U[_I1]
+        A += _DIAG
+        A = self.A = A.reshape(3, 3, nb + 1)
+        A[:, :, nb] = np.eye(3)
+        S = self.S = np.zeros((max(order, 1), 3, nb + 1))
+        S[0, :, :nb] = Q[:, :3].T
+        self.r = S[0]
+        if order > 1:
+            S[1:, :, :nb] = x[:, :order - 1, :3].transpose(1, 2, 0)
+        # world angular levels w^(0..nw-1) from the body-frame ones (omega'^(order-1) = 0):
+        # w_ddot = A (w'_ddot + w' x w'_dot), w_dddot = A (w'_dddot + 2 w' x w'_ddot
+        # + w' x (w' x w'_dot)); for order <= 2 the top world level is zero too
+        nw = max(order - 1, 0) if order <= 2 else order
+        wl = np.zeros((nw, 3, nb + 1))                              # omega'^(l), body frame
+        wl[:order - 1, :, :nb] = x[:, :order - 1, 3:].transpose(1, 2, 0) if order > 1 else 0.0
+        if nw >= 3:
+            w01 = _cross(wl[0], wl[1])
+            if nw >= 4:
+                wl[3] += 2.0 * _cross(wl[0], wl[2]) + _cross(wl[0], w01)
+            wl[2] += w01
+        W = A[None, :, 0] * wl[:, None, 0]
+        W += A[None, :, 1] * wl[:, None, 1]
+        W += A[None, :, 2] * wl[:, None, 2]
+        self.W = W
 
 
 class VectorTable:
-    """Distinct body-fixed vectors (or points) used by the primitives, evaluated together.
+    """The body-fixed vectors and points of all primitives, evaluated together.
 
-    Built once: :meth:`add` returns the slot of ``(body, v_local)``, reusing an
-    equal one. :meth:`world` gives A_b v (+ r_b for points), (3, M);
-    :meth:`levels` the list of time-derivative levels 0..k, each (3, M).
+    Built once: :meth:`add` registers a block of N vectors (or points), one per
+    instance; :meth:`freeze` lays the blocks out (directions first, then points,
+    each in the order added, so blocks added one after the other are adjacent)
+    and :meth:`slot` gives the slice of a block.
     """
 
-    def __init__(self, points):
-        self.points = points
-        self._slots = {}
-        self._body, self._vec = [], []
+    def __init__(self):
+        self._blocks = []
 
-    def add(self, body, v):
-        key = (int(body), float(v[0]), float(v[1]), float(v[2]))
-        slot = self._slots.get(key)
-        if slot is None:
-            slot = self._slots[key] = len(self._body)
-            self._body.append(int(body))
-            self._vec.append(key[1:])
-        return slot
+    def add(self, bodies, vecs, point):
+        self._blocks.append((np.asarray(bodies, dtype=np.intp), np.asarray(vecs, float), point))
+        return len(self._blocks) - 1
 
     def freeze(self):
-        self.body = np.array(self._body, dtype=np.intp)
-        self.vec = np.array(self._vec, dtype=float).reshape(-1, 3).T.copy()   # (3, M)
+        order = ([h for h, b in enumerate(self._blocks) if not b[2]]
+                 + [h for h, b in enumerate(self._blocks) if b[2]])
+        self._start = {}
+        off = 0
+        for h in order:
+            self._start[h] = off
+            off += len(self._blocks[h][0])
+        self.p0 = sum(len(b[0]) for b in self._blocks if not b[2])   # first point slot
+        blocks = [self._blocks[h] for h in order]
+        self.body = np.concatenate([b[0] for b in blocks]) if blocks else np.zeros(0, np.intp)
+        self.vec = (np.concatenate([b[1] for b in blocks]).reshape(-1, 3).T.copy() if blocks
+                    else np.zeros((3, 0)))
+        self.point_body = self.body[self.p0:]
 
-    def world(self, st):
-        u = _mv(st.A[:, :, self.body], self.vec)
-        return u + st.r[:, self.body] if self.points else u
+    def slot(self, h):
+        s = self._start[h]
+        return slice(s, s + len(self._blocks[h][0]))
 
-    def levels(self, st):
-        b = self.body
-        d = _derivatives(_mv(st.A[:, :, b], self.vec), st.w[:, :, b])
-        if self.points:
-            d[0] = d[0] + st.r[:, b]
-            for lev in range(1, len(d)):
-                d[lev] = d[lev] + st.lin[lev - 1][:, b]
-        return d
+    def evaluate(self, st, order=0, offsets=False):
+        """Levels 0..order of all slots, (order + 1, 3, M); points include r (and r^(k)).
+
+        With ``offsets``, also the point offsets A s' (3, M - p0) without r.
+        """
+        A = st.A[:, :, self.body]
+        u = A[:, 0] * self.vec[0]
+        u += A[:, 1] * self.vec[1]
+        u += A[:, 2] * self.vec[2]
+        L = _leibniz(u, st.W[:, :, self.body], order) if order else u[None]
+        off = L[0, :, self.p0:].copy() if offsets else None
+        top = max(order, 1)                                     # level `order` of r is zero
+        L[:top, :, self.p0:] += st.S[:top, :, self.point_body]
+        return L, off
 
 
 class _Primitive:
     """Instances of one primitive kind, stacked as arrays.
 
-    ``dirs`` / ``points`` name the spec fields that are body-fixed directions /
-    points, with the side ("i" or "j") they are fixed on; they get slots in the
-    shared tables and their local components ``<field>`` (3, N).
+    ``fields`` lists the body-fixed directions / points of the spec, each with its
+    side ("i" or "j") and whether it is a point; they get blocks of the shared
+    table (in this order, so consecutive fields are adjacent) and their local
+    components ``<field>`` (3, N).
     """
 
     rows = 1
-    dirs = {}
-    points = {}
+    fields = {}
     scalars = ()
 
-    def __init__(self, specs, dir_table, point_table):
+    def __init__(self, specs, table):
         n = self.n = len(specs)
         self.row = np.array([s["row"] for s in specs], dtype=np.intp)
         self.bi = np.array([s["bi"] for s in specs], dtype=np.intp)
         self.bj = np.array([s["bj"] for s in specs], dtype=np.intp)
-        for table, fields in ((dir_table, self.dirs), (point_table, self.points)):
-            for f, side in fields.items():
-                bodies = self.bi if side == "i" else self.bj
-                loc = np.array([s[f] for s in specs], dtype=float).reshape(n, 3)
-                setattr(self, f, loc.T.copy())
-                setattr(self, "_" + f, np.array([table.add(b, v) for b, v in zip(bodies, loc)],
-                                                dtype=np.intp))
+        self.B = np.stack([self.bi, self.bj])                       # (2, N)
+        self.rowidx = self.row if self.rows == 1 else self.row + np.arange(self.rows)[:, None]
+        self._handles = {}
+        for f, (side, point) in self.fields.items():
+            loc = np.array([s[f] for s in specs], dtype=float).reshape(n, 3)
+            setattr(self, f, loc.T.copy())
+            self._handles[f] = table.add(self.bi if side == "i" else self.bj, loc, point)
         for f in self.scalars:
             setattr(self, f, np.array([s.get(f, 0.0) for s in specs], dtype=float))
 
-    def _zeros(self):
-        return np.zeros((self.rows, 2, 6, self.n))
+    def bind(self, table):
+        """Read the slots of the fields once the table is frozen."""
+        self.sl = {f: table.slot(h) for f, h in self._handles.items()}
+
+    def _get(self, X, f, count=1):
+        # field f (and the count - 1 fields after it) of a table array X (..., M): (..., [count,] N)
+        s = self.sl[f].start
+        if count == 1:
+            return X[..., s:s + self.n]
+        return X[..., s:s + count * self.n].reshape(X.shape[:-1] + (count, self.n))
+
+    def _rot(self, ev, c):
+        # rotational entries (A_b^T c_b) of a one-row primitive, c (3, 2, N) -> (3, 1, 2, N)
+        return _tmv(ev.state.A[:, :, self.B], c)[:, None]
 
 
 class _Timed:
@@ -228,85 +307,90 @@ class Point(_Primitive):
     """Point coincidence, 3 rows: :math:`r_i + A_i s'_i - r_j - A_j s'_j = 0`."""
 
     rows = 3
-    points = {"si": "i", "sj": "j"}
+    fields = {"si": ("i", True), "sj": ("j", True)}
+    const_trans = True          # translational blocks [I, -I]
+
+    def __init__(self, specs, table):
+        super().__init__(specs, table)
+        self.L = np.stack([self.si, -self.sj], axis=1)              # (3, 2, N)
 
     def residual(self, ev, t):
-        P = ev.points
-        return P[:, self._si] - P[:, self._sj]                        # (3, N)
+        P = self._get(ev.V, "si", 2)
+        return P[:, 0] - P[:, 1]                                      # (3, N)
 
     def jacobian(self, ev):
-        # body i: [I, -A_i s_i~]; body j: [-I, A_j s_j~]; row c of -A s~ is (s x A[c, :])^T
-        st = ev.state
-        J = self._zeros()
-        Ai, Aj = st.A[:, :, self.bi], st.A[:, :, self.bj]
-        for c in range(3):
-            J[c, 0, c] = 1.0
-            J[c, 1, c] = -1.0
-            J[c, 0, 3:] = _cross(self.si, Ai[c])
-            J[c, 1, 3:] = -_cross(self.sj, Aj[c])
-        return J
+        # rows c: body i [e_c, s'_i x A_i[c, :]], body j [-e_c, -s'_j x A_j[c, :]]
+        A = ev.state.A[:, :, self.B]                                  # (c, l, 2, N)
+        L = self.L
+        rot = np.empty((3, 3, 2, self.n))                             # (k, c, 2, N)
+        np.multiply(L[1], A[:, 2], out=rot[0])
+        rot[0] -= L[2] * A[:, 1]
+        np.multiply(L[2], A[:, 0], out=rot[1])
+        rot[1] -= L[0] * A[:, 2]
+        np.multiply(L[0], A[:, 1], out=rot[2])
+        rot[2] -= L[1] * A[:, 0]
+        return rot, None
 
     def rhs(self, ev, k, t):
-        P = ev.point_levels[k]
-        return P[:, self._sj] - P[:, self._si]
+        P = self._get(ev.L[k], "si", 2)
+        return P[:, 1] - P[:, 0]
 
 
 class Dot1(_Primitive):
     """Dot-1, 1 row: :math:`a_i^T a_j = 0` for body-fixed vectors :math:`a = A a'`."""
 
-    dirs = {"ai": "i", "aj": "j"}
+    fields = {"ai": ("i", False), "aj": ("j", False)}
 
     def residual(self, ev, t):
-        D = ev.dirs
-        return _dot(D[:, self._ai], D[:, self._aj])
+        a = self._get(ev.V, "ai", 2)
+        return _dot(a[:, 0], a[:, 1])
 
     def jacobian(self, ev):
-        # d(a_i.a_j)/d pi_i = (a'_i x A_i^T a_j)^T, likewise for j
-        st, D = ev.state, ev.dirs
-        J = self._zeros()
-        J[0, 0, 3:] = _cross(self.ai, _tmv(st.A[:, :, self.bi], D[:, self._aj]))
-        J[0, 1, 3:] = _cross(self.aj, _tmv(st.A[:, :, self.bj], D[:, self._ai]))
-        return J
+        # d(a_i.a_j)/d pi_i = (a'_i x A_i^T a_j)^T = (A_i^T (a_i x a_j))^T; body j: minus
+        a = self._get(ev.V, "ai", 2)
+        c = np.empty((3, 2, self.n))
+        c[:, 0] = _cross(a[:, 0], a[:, 1])
+        np.negative(c[:, 0], out=c[:, 1])
+        return self._rot(ev, c), None
 
     def rhs(self, ev, k, t):
-        L = ev.dir_levels
-        return -_dot_k([lev[:, self._ai] for lev in L], [lev[:, self._aj] for lev in L], k)
+        a = self._get(ev.L, "ai", 2)
+        return -_dot_k(a[:, :, 0], a[:, :, 1], k)
 
 
 class Dot2(_Primitive, _Timed):
     r"""Dot-2, 1 row: :math:`a_i^T d_{ij} - c - \sigma(t) = 0` (σ only for slide drivers)."""
 
-    dirs = {"ai": "i"}
-    points = {"si": "i", "sj": "j"}
+    fields = {"ai": ("i", False), "si": ("i", True), "sj": ("j", True)}
     scalars = ("offset",)
 
-    def __init__(self, specs, dir_table, point_table):
-        super().__init__(specs, dir_table, point_table)
-        self.sxa = _cross(self.si, self.ai)          # s'_i x a'_i, constant
+    def __init__(self, specs, table):
+        super().__init__(specs, table)
         self._init_time(specs)
 
     def residual(self, ev, t):
-        P = ev.points
-        out = _dot(ev.dirs[:, self._ai], P[:, self._sj] - P[:, self._si]) - self.offset
+        P = self._get(ev.V, "si", 2)
+        out = _dot(self._get(ev.V, "ai"), P[:, 1] - P[:, 0]) - self.offset
         if self.has_time:
             out -= self.time_derivative(t, 0)
         return out
 
     def jacobian(self, ev):
-        # body i: [-a_i, a'_i x A_i^T d - s'_i x a'_i]; body j: [a_i, s'_j x A_j^T a_i]
-        st, P = ev.state, ev.points
-        a = ev.dirs[:, self._ai]
-        d = P[:, self._sj] - P[:, self._si]
-        J = self._zeros()
-        J[0, 0, :3] = -a
-        J[0, 0, 3:] = _cross(self.ai, _tmv(st.A[:, :, self.bi], d)) - self.sxa
-        J[0, 1, :3] = a
-        J[0, 1, 3:] = _cross(self.sj, _tmv(st.A[:, :, self.bj], a))
-        return J
+        # body i: [-a_i, A_i^T (a_i x (P_j - r_i))]; body j: [a_i, A_j^T ((P_j - r_j) x a_i)]
+        a = self._get(ev.V, "ai")
+        P = self._get(ev.V, "si", 2)
+        off_j = ev.offset(self, "sj")                                 # A_j s'_j
+        trans = np.empty((3, 1, 2, self.n))
+        np.negative(a, out=trans[:, 0, 0])
+        trans[:, 0, 1] = a
+        c = np.empty((3, 2, self.n))
+        c[:, 0] = _cross(a, P[:, 1] - ev.state.r[:, self.bi])
+        c[:, 1] = _cross(off_j, a)
+        return self._rot(ev, c), trans
 
     def rhs(self, ev, k, t):
-        d = [lev[:, self._sj] - lev[:, self._si] for lev in ev.point_levels]
-        out = -_dot_k([lev[:, self._ai] for lev in ev.dir_levels], d, k)
+        P = self._get(ev.L, "si", 2)
+        out = -_dot_k(self._get(ev.L, "ai"), P[:, :, 1] - P[:, :, 0], k)
         if self.has_time:
             out += self.time_derivative(t, k)
         return out
@@ -315,26 +399,27 @@ class Dot2(_Primitive, _Timed):
 class Distance(_Primitive):
     """Distance, 1 row: :math:`d_{ij}^T d_{ij} - l^2 = 0`."""
 
-    points = {"si": "i", "sj": "j"}
+    fields = {"si": ("i", True), "sj": ("j", True)}
     scalars = ("length",)
 
     def residual(self, ev, t):
-        d = ev.points[:, self._sj] - ev.points[:, self._si]
+        P = self._get(ev.V, "si", 2)
+        d = P[:, 1] - P[:, 0]
         return _dot(d, d) - self.length ** 2
 
     def jacobian(self, ev):
-        # body i: -2 [d, s'_i x A_i^T d]; body j: 2 [d, s'_j x A_j^T d]
-        st = ev.state
-        d = ev.points[:, self._sj] - ev.points[:, self._si]
-        J = self._zeros()
-        J[0, 0, :3] = -2 * d
-        J[0, 0, 3:] = -2 * _cross(self.si, _tmv(st.A[:, :, self.bi], d))
-        J[0, 1, :3] = 2 * d
-        J[0, 1, 3:] = 2 * _cross(self.sj, _tmv(st.A[:, :, self.bj], d))
-        return J
+        # body i: -2 [d, A_i^T (u_i x d)]; body j: 2 [d, A_j^T (u_j x d)], u = A s'
+        P = self._get(ev.V, "si", 2)
+        trans = np.empty((3, 1, 2, self.n))
+        np.subtract(P[:, 1], P[:, 0], out=trans[:, 0, 1])
+        trans[:, 0, 1] *= 2.0
+        np.negative(trans[:, 0, 1], out=trans[:, 0, 0])
+        u = np.stack([ev.offset(self, "si"), ev.offset(self, "sj")], axis=1)
+        return self._rot(ev, _cross(u, trans[:, 0])), trans
 
     def rhs(self, ev, k, t):
-        d = [lev[:, self._sj] - lev[:, self._si] for lev in ev.point_levels]
+        P = self._get(ev.L, "si", 2)
+        d = P[:, :, 1] - P[:, :, 0]
         return -_dot_k(d, d, k)
 
 
@@ -360,34 +445,33 @@ class Angle(_Primitive, _Timed):
     (independent of t); time derivatives :math:`\varphi^{(k)} = \operatorname{Im}(\log z)^{(k)}`.
     """
 
-    dirs = {"fi": "i", "gi": "i", "fj": "j"}
+    fields = {"fi": ("i", False), "gi": ("i", False), "fj": ("j", False)}
 
-    def __init__(self, specs, dir_table, point_table):
-        super().__init__(specs, dir_table, point_table)
+    def __init__(self, specs, table):
+        super().__init__(specs, table)
         self._init_time(specs)
 
-    def _z(self, D):
-        fj = D[:, self._fj]
-        return _dot(D[:, self._fi], fj) + 1j * _dot(D[:, self._gi], fj)
-
     def residual(self, ev, t):
-        return np.angle(self._z(ev.dirs) * np.exp(-1j * self.time_derivative(t, 0)))
+        f = self._get(ev.V, "fi", 3)
+        z = _dot(f[:, 0], f[:, 2]) + 1j * _dot(f[:, 1], f[:, 2])
+        return np.angle(z * np.exp(-1j * self.time_derivative(t, 0)))
 
     def jacobian(self, ev):
-        # d phi = (c ds - s dc) / |z|^2 with c = f_i.f_j, s = g_i.f_j (two dot-1 rows)
-        st, D = ev.state, ev.dirs
-        fi, gi, fj = D[:, self._fi], D[:, self._gi], D[:, self._fj]
+        # d phi = (c ds - s dc) / |z|^2 with c = f_i.f_j, s = g_i.f_j (two dot-1 rows):
+        # body i: A_i^T (h x f_j), body j: minus, h = (c g_i - s f_i) / |z|^2
+        f = self._get(ev.V, "fi", 3)
+        fi, gi, fj = f[:, 0], f[:, 1], f[:, 2]
         c, s = _dot(fi, fj), _dot(gi, fj)
-        n2 = c * c + s * s
-        J = self._zeros()
-        J[0, 0, 3:] = _cross(c * self.gi - s * self.fi, _tmv(st.A[:, :, self.bi], fj)) / n2
-        J[0, 1, 3:] = _cross(self.fj, _tmv(st.A[:, :, self.bj], c * gi - s * fi)) / n2
-        return J
+        h = (c * gi - s * fi) / (c * c + s * s)
+        cv = np.empty((3, 2, self.n))
+        cv[:, 0] = _cross(h, fj)
+        np.negative(cv[:, 0], out=cv[:, 1])
+        return self._rot(ev, cv), None
 
     def rhs(self, ev, k, t):
-        L = ev.dir_levels
-        fi, gi, fj = ([lev[:, ids] for lev in L] for ids in (self._fi, self._gi, self._fj))
-        z = [_dot_k(fi, fj, m) + 1j * _dot_k(gi, fj, m) for m in range(k + 1)]
+        f = self._get(ev.L, "fi", 3)
+        a = f[:, :, 0] + 1j * f[:, :, 1]                             # f_i + i g_i levels
+        z = [_dot_k(a, f[:, :, 2], m) for m in range(k + 1)]
         y = [None] + [z[m] / z[0] for m in range(1, k + 1)]
         return -_log_derivative(y, k).imag + self.time_derivative(t, k)
 
@@ -396,15 +480,22 @@ PRIMITIVES = {"point": Point, "dot1": Dot1, "dot2": Dot2, "distance": Distance, 
 
 
 class Evaluation:
-    """The shared tables evaluated at one state: world vectors (and their levels for rhs)."""
+    """The shared table evaluated at one state.
 
-    __slots__ = ("state", "dirs", "points", "dir_levels", "point_levels")
+    ``V`` (3, M): world vectors and points (level 0); with ``order`` k > 0, ``L``
+    (k + 1, 3, M) their time-derivative levels (``V = L[0]``); with ``offsets``,
+    the point offsets :math:`A s'` (without r) for :meth:`offset`.
+    """
 
-    def __init__(self, state, dir_table, point_table, levels=False):
+    __slots__ = ("state", "V", "L", "offsets", "p0")
+
+    def __init__(self, state, table, order=0, offsets=False):
         self.state = state
-        if levels:
-            self.dir_levels = dir_table.levels(state)
-            self.point_levels = point_table.levels(state)
-            self.dirs, self.points = self.dir_levels[0], self.point_levels[0]
-        else:
-            self.dirs, self.points = dir_table.world(state), point_table.world(state)
+        self.L, self.offsets = table.evaluate(state, order, offsets)
+        self.V = self.L[0]
+        self.p0 = table.p0
+
+    def offset(self, prim, f):
+        """A s' (3, N) of point field f of a primitive."""
+        s = prim.sl[f].start - self.p0
+        return self.offsets[:, s:s + prim.n]
