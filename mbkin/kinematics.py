@@ -331,7 +331,10 @@ def angular_to_world(rotation, angular_local):
 _BINOMIAL = ((1.0,), (1.0, 1.0), (1.0, 2.0, 1.0), (1.0, 3.0, 3.0, 1.0))
 
 
-def _leibniz(u, w, n):
+_BLOCK = 2048  # instances per block of _leibniz: its work arrays stay in the L2 cache
+
+
+def _leibniz(u, w, n, out=None):
     r"""Levels :math:`[u, \dot u, \dots, u^{(n)}]` of a body-fixed vector, component first.
 
     The one kernel of the Leibniz recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j}
@@ -347,40 +350,59 @@ def _leibniz(u, w, n):
         are zero (nw < n skips their terms). Batch axes broadcast with u's.
     n : int
         Number of derivative levels, 0..4.
+    out : ndarray, shape (n + 1, 5, ...), optional
+        Where to write the levels (allocated if None).
 
     Returns
     -------
     ndarray, shape (n + 1, 3, ...)
-        A view of a work buffer with each vector stored cyclically extended
-        ``[x, y, z, x, y]``, so that a cross product is two products of shifted slices.
+        ``out[:, :3]``: each vector is stored cyclically extended ``[x, y, z, x, y]``,
+        so that a cross product is two products of shifted slices. One-dimensional
+        batches are worked through in blocks of ``_BLOCK`` (cache-sized work arrays).
     """
     batch = np.broadcast_shapes(u.shape[1:], w.shape[2:])
+    if out is None:
+        out = np.empty((n + 1, 5) + batch)
+    if len(batch) == 1 and batch[0] > _BLOCK:
+        u, w = np.broadcast_to(u, (3,) + batch), np.broadcast_to(w, w.shape[:2] + batch)
+        for b0 in range(0, batch[0], _BLOCK):
+            b = slice(b0, b0 + _BLOCK)
+            _leibniz_block(u[:, b], w[..., b], n, out[..., b])
+    else:
+        _leibniz_block(u, w, n, out)
+    return out[:, :3]
+
+
+def _leibniz_block(u, w, n, L):
+    batch = L.shape[2:]
     nw = min(w.shape[0], n)
-    L = np.empty((n + 1, 5) + batch)
     L[0, :3] = u
     if n == 0:
-        return L[:, :3]
+        return
     L[0, 3:] = L[0, :2]
     W = np.empty((nw, 5) + batch)
     W[:, :3] = w[:nw]
     W[:, 3:] = W[:, :2]
     ones = (1,) * (1 + len(batch))
+    t = np.empty((nw, 3) + batch)
+    s = np.empty((nw, 3) + batch)
     for k in range(n):
         terms = min(k + 1, nw)                     # w^(j), j < terms, are nonzero
         if terms == 0:
             L[k + 1] = 0.0
             continue
         U = L[k::-1][:terms]                       # u^(k - j), j = 0 .. terms - 1
-        t = W[:terms, 1:4] * U[:, 2:5]
-        t -= W[:terms, 2:5] * U[:, 1:4]            # w^(j) x u^(k - j)
+        tk, sk = t[:terms], s[:terms]
+        np.multiply(W[:terms, 1:4], U[:, 2:5], out=tk)
+        np.multiply(W[:terms, 2:5], U[:, 1:4], out=sk)
+        tk -= sk                                   # w^(j) x u^(k - j)
         if k >= 2:
-            t *= np.array(_BINOMIAL[k][:terms]).reshape((terms,) + ones)
+            tk *= np.array(_BINOMIAL[k][:terms]).reshape((terms,) + ones)
         if terms == 1:
-            L[k + 1, :3] = t[0]
+            L[k + 1, :3] = tk[0]
         else:
-            np.sum(t, axis=0, out=L[k + 1, :3])
+            np.sum(tk, axis=0, out=L[k + 1, :3])
         L[k + 1, 3:] = L[k + 1, :2]
-    return L[:, :3]
 
 
 def _vector_derivatives(u, w):
