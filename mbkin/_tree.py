@@ -32,6 +32,8 @@ samples of a block, component-first with the samples last (``(3, N)``,
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from .errors import UnsupportedJointError
@@ -235,8 +237,28 @@ def _scaled(w, n):
     return out
 
 
+_KERNEL = []  # [module or None] once looked up
+
+
+def kernel():
+    """The compiled kernel module :mod:`mbkin._tree_numba`, or None (numpy only).
+
+    None when numba cannot be imported or ``MBKIN_NUMBA=0`` is set; looked up once,
+    on first use (so that importing mbkin does not import numba).
+    """
+    if not _KERNEL:
+        mod = None
+        if os.environ.get("MBKIN_NUMBA", "1").strip().lower() not in ("0", "false", "no", "off"):
+            try:
+                from . import _tree_numba as mod
+            except Exception:  # numba missing or broken: the numpy code is complete
+                mod = None
+        _KERNEL.append(mod)
+    return _KERNEL[0]
+
+
 def forward(steps, nslots, nbodies, q, V):
-    """Evaluate all bodies. q (N, nq); V list of n arrays (N, nv): v, a, jerk, snap (first n).
+    """Evaluate all bodies with numpy (the reference implementation). q (N, nq); V list of n arrays (N, nv): v, a, jerk, snap (first n).
 
     Samples are evaluated in blocks of `CHUNK` through component-first work arrays
     (slot, component, sample); each block's bodies (slots 1..nbodies) are then

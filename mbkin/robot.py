@@ -205,6 +205,7 @@ class Robot:
         self.equalities = list(equalities)
         self._steps, self._nslots = _tree.compile_model(model)
         self._norm_checks = _norm_checks(self._steps)
+        self._packed = None  # the steps for the compiled kernel, made on first use
 
     @classmethod
     def from_model(cls, model, visual_model=None, collision_model=None, name=None):
@@ -264,8 +265,16 @@ class Robot:
         qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
         self._check_norms(qf)
         V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
-        pos, rot, lin, ang = _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V)
-        return RobotMotion(self, batch, pos, rot, lin, ang)
+        return RobotMotion(self, batch, *self._forward(qf, V))
+
+    def _forward(self, qf, V):
+        # (N, nq), [(N, nv)] * n -> pos, rot, lin, ang; the compiled kernel when numba works
+        kern = _tree.kernel()
+        if kern is None:
+            return _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V)
+        if self._packed is None:
+            self._packed = kern.pack(self._steps)
+        return kern.forward(*self._packed, len(self.bodies), qf, V)
 
     def _check_norms(self, qf):
         for name, iq, width, kind in self._norm_checks:

@@ -1,0 +1,105 @@
+"""The compiled kernel (numba) against the numpy reference of mbkin._tree, and the numpy fallback."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_robot import DATA, HAND_BUILT, ROBOTS, _chain_with, robot
+
+import mbkin
+from mbkin import _pinref, _tree
+from mbkin import _tree_numba as tn  # numba is a dependency: no skip if it fails
+from mbkin.robot import Robot
+
+RTOL = 1e-14  # of each array's largest entry
+
+
+def _compare(r, batch, seed):
+    rng = np.random.default_rng(seed)
+    q, v, a, j, s = _pinref.random_state(r.model, rng, batch)
+    meta, cst = tn.pack(r._steps)
+    nb = len(r.bodies)
+    for n in range(5):
+        V = [v, a, j, s][:n]
+        ref = _tree.forward(r._steps, r._nslots, nb, q, V)
+        got = tn.forward(meta, cst, nb, q, V)
+        for name, x, y in zip(("position", "rotation", "linear", "angular"), ref, got):
+            assert y.shape == x.shape and y.dtype == np.float64
+            scale = max(np.abs(x).max(initial=0.0), 1.0)
+            err = np.abs(x - y).max(initial=0.0)
+            assert err <= RTOL * scale, f"order {n} {name}: {err:.2e} > {RTOL * scale:.2e}"
+
+
+@pytest.mark.parametrize("name", ROBOTS + ["talos"])
+def test_kernel_equals_numpy_on_robots(name):
+    _compare(robot(name), (37,), seed=1)
+
+
+@pytest.mark.parametrize("path", ["robot_joints.xml", "robot_joints.urdf"])
+def test_kernel_equals_numpy_on_every_parsed_joint_type(path):
+    _compare(mbkin.load_robot(os.path.join(DATA, path)), (23,), seed=2)
+
+
+@pytest.mark.parametrize("kind", sorted(HAND_BUILT))
+def test_kernel_equals_numpy_on_hand_built_joints(kind):
+    rng = np.random.default_rng(3)
+    _compare(Robot.from_model(_chain_with(HAND_BUILT[kind](rng), rng)), (11,), seed=4)
+
+
+def test_kernel_is_used_and_fallback_agrees(monkeypatch):
+    # numba is installed with mbkin: motion() takes the kernel; forcing numpy gives the same numbers
+    assert _tree.kernel() is tn
+    r = robot("anymal")
+    q, v, a, j, s = _pinref.random_state(r.model, np.random.default_rng(5), (4, 3))
+    fast = r.motion(q, v, a, j, s).bodies
+    monkeypatch.setattr(_tree, "_KERNEL", [None])
+    assert _tree.kernel() is None
+    slow = r.motion(q, v, a, j, s).bodies
+    for x, y in ((fast.position, slow.position), (fast.rotation, slow.rotation),
+                 (fast.linear, slow.linear), (fast.angular, slow.angular)):
+        np.testing.assert_allclose(x, y, rtol=0, atol=RTOL * np.abs(y).max())
+
+
+def test_kernel_single_sample_and_empty_batch():
+    r = robot("panda")
+    q, v, a = _pinref.random_state(r.model, np.random.default_rng(6))[:3]
+    one = r.motion(q, v, a).body("panda_joint7")
+    d = r.model.createData()
+    pin.forwardKinematics(r.model, d, q, v, a)
+    np.testing.assert_allclose(one.position, d.oMi[7].translation, rtol=0, atol=1e-14)
+    mo = r.motion(np.zeros((0, r.nq)), np.zeros((0, r.nv)))
+    assert mo.bodies.position.shape == (0, len(r.bodies), 3)
+
+
+_CHILD = """
+import sys
+{block}
+import numpy as np
+import mbkin
+from mbkin import _pinref, _tree
+r = mbkin.load_robot("double_pendulum")
+q, v, a = _pinref.random_state(r.model, np.random.default_rng(0), (3,))[:3]
+b = r.motion(q, v, a).bodies
+print(_tree.kernel() is None, sys.modules.get("numba") is not None, float(np.abs(b.linear).max()))
+"""
+
+
+@pytest.mark.parametrize("how", ["numba import fails", "MBKIN_NUMBA=0"])
+def test_numpy_fallback_in_a_fresh_process(how):
+    block = "sys.modules['numba'] = None  # import numba -> ImportError" if how.startswith("numba") \
+        else ""
+    env = dict(os.environ)
+    if how.startswith("MBKIN"):
+        env["MBKIN_NUMBA"] = "0"
+    out = subprocess.run([sys.executable, "-c", _CHILD.format(block=block)], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    no_kernel, numba_loaded, lin = out.stdout.split()
+    assert no_kernel == "True" and numba_loaded == "False"
+    # the same numbers as this process (kernel) computes
+    r = robot("double_pendulum")
+    q, v, a = _pinref.random_state(r.model, np.random.default_rng(0), (3,))[:3]
+    assert abs(float(lin) - np.abs(r.motion(q, v, a).bodies.linear).max()) <= 1e-14 * float(lin)
