@@ -527,7 +527,8 @@ class Mechanism:
                 raise InputError(f"x: expected shape ({nb}, n, 6) with n >= {order - 1} for "
                                  f"order {order}, got {xa.shape}")
         c, st, _ = self._prepare(q, xa, order)
-        ev = Evaluation(st, c.table, order)
+        # points need r^(l) below the top level only for dot-2 and distance rows
+        ev = Evaluation(st, c.table, order, point_levels=order if c.offsets else 0)
         return c.scatter([P.rhs(ev, order, t) for P in c.prims])
 
     def constraint_names(self, normalize=False):

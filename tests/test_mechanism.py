@@ -305,3 +305,95 @@ def test_slider_crank_example(capsys):
     assert abs(q[7 * i] - ns["slider_x"](ns["t"])) < 1e-12
     np.testing.assert_allclose(x[i, :, 0], ns["ref"], rtol=1e-7)
     np.testing.assert_allclose(x[i, :, 1:], 0.0, atol=1e-12)      # the slider only slides
+
+
+# --- the compiled kernels (numba) against the numpy reference ------------------------------
+
+def test_compiled_kernels_equal_numpy_reference():
+    from mbkin.constraints import _numba as kn  # numba is a dependency: no skip if it fails
+    from mbkin.constraints.primitives import BodyState, _kernel
+
+    assert _kernel() is kn
+    rng = np.random.default_rng(21)
+    m = random_mechanism(rng)
+    nb = m.n_bodies
+    Q = perturbed(m, rng).reshape(nb, 7)
+    Q[:, 3:] *= rng.uniform(0.7, 1.3, size=(nb, 1))          # |p| != 1
+    x = rng.normal(size=(nb, 4, 6))
+    m.residual(Q.ravel())                                      # compiles the model
+    table = m._compiled.table
+    for order in range(5):
+        ref, fast = BodyState(Q, x, order, compiled=False), BodyState(Q, x, order)
+        for attr in ("A", "p", "n2", "S", "W"):
+            a, b = getattr(ref, attr), getattr(fast, attr)
+            assert a.shape == b.shape, attr
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * (1 + np.abs(a).max(initial=0)),
+                                       err_msg=f"{attr} order {order}")
+        for offsets in (False, True):
+            for npl in (None, 0, order):
+                L0, off0 = table.evaluate(ref, order, offsets, npl, compiled=False)
+                L1, off1 = table.evaluate(ref, order, offsets, npl)
+                assert L0.shape == L1.shape == (order + 1, 3, table.body.size)
+                np.testing.assert_allclose(L1, L0, rtol=0, atol=1e-13 * (1 + np.abs(L0).max()))
+                if offsets:
+                    np.testing.assert_allclose(off1, off0, rtol=0, atol=1e-14 * np.abs(off0).max())
+
+
+def test_mechanism_without_numba_gives_the_same_numbers(monkeypatch):
+    from mbkin.constraints import primitives
+
+    rng = np.random.default_rng(22)
+    m = random_mechanism(rng)
+    q, x, t = perturbed(m, rng), rng.normal(size=(m.n_bodies, 4, 6)), 0.4
+    calls = {"residual": lambda: m.residual(q, t, normalize=True),
+             "pi": lambda: m.jacobian(q).toarray(),
+             "p": lambda: m.jacobian(q, "p", normalize=True).toarray()}
+    calls.update({f"rhs{k}": (lambda k=k: m.rhs(q, x, k, t)) for k in range(1, 5)})
+    fast = {k: f() for k, f in calls.items()}
+    monkeypatch.setattr(primitives, "_KERNEL", [None])
+    assert primitives._kernel() is None
+    for k, f in calls.items():
+        ref = f()
+        np.testing.assert_allclose(fast[k], ref, rtol=0, atol=1e-12 * (1 + np.abs(ref).max()),
+                                   err_msg=k)
+
+
+_CHILD = """
+import sys
+{block}
+import numpy as np
+from mbkin.mechanism import Mechanism
+from mbkin.constraints import primitives
+m = Mechanism()
+m.add_body("a", (1.0, 0, 0))
+m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "a", (-1.0, 0, 0), (0, 0, 1))
+q = m.q0() + 0.01
+x = np.full((1, 3, 6), 0.5)
+print(primitives._kernel() is None, sys.modules.get("numba") is not None,
+      repr(float(np.abs(m.rhs(q, x, 4)).sum() + np.abs(m.jacobian(q).data).sum())))
+"""
+
+
+@pytest.mark.parametrize("how", ["numba import fails", "MBKIN_NUMBA=0"])
+def test_numpy_fallback_in_a_fresh_process(how):
+    import os
+    import subprocess
+    import sys
+
+    block = "sys.modules['numba'] = None  # import numba -> ImportError" if how.startswith("numba") \
+        else ""
+    env = dict(os.environ)
+    if how.startswith("MBKIN"):
+        env["MBKIN_NUMBA"] = "0"
+    out = subprocess.run([sys.executable, "-c", _CHILD.format(block=block)], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    no_kernel, numba_loaded, value = out.stdout.split()
+    assert no_kernel == "True" and numba_loaded == "False"
+    # the same numbers as this process (kernel) computes
+    m = Mechanism()
+    m.add_body("a", (1.0, 0, 0))
+    m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "a", (-1.0, 0, 0), (0, 0, 1))
+    q, x = m.q0() + 0.01, np.full((1, 3, 6), 0.5)
+    ref = float(np.abs(m.rhs(q, x, 4)).sum() + np.abs(m.jacobian(q).data).sum())
+    assert abs(float(value) - ref) <= 1e-13 * ref

@@ -40,6 +40,8 @@ Body index ``nb`` (one past the last body) is the ground: r = 0, A = I, x = 0.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..kinematics import _BINOMIAL, _leibniz
@@ -54,7 +56,7 @@ def _cross(a, b):
     # a x b on axis 0, broadcasting
     a0, a1, a2 = a[0], a[1], a[2]
     b0, b1, b2 = b[0], b[1], b[2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     np.multiply(a1, b2, out=out[0])
     out[0] -= a2 * b1
     np.multiply(a2, b0, out=out[1])
@@ -81,10 +83,10 @@ def _dot_k(a, b, k):
     if k == 0:
         return _dot(a[0], b[0])
     s = (a[:k + 1] * b[k::-1]).sum(axis=1)                           # a^(m) . b^(k-m)
-    return np.tensordot(np.array(_BINOMIAL_K[k]), s, axes=1)
+    return _BINOMIAL_K[k] @ s
 
 
-_BINOMIAL_K = _BINOMIAL + ((1.0, 4.0, 6.0, 4.0, 1.0),)              # rows k = 0..4
+_BINOMIAL_K = [np.array(c) for c in _BINOMIAL + ((1.0, 4.0, 6.0, 4.0, 1.0),)]   # k = 0..4
 
 
 def p_form(rot, E):
@@ -141,12 +143,26 @@ class BodyState:
 
     __slots__ = ("nb", "A", "r", "n2", "p", "S", "W", "order")
 
-    def __init__(self, Q, x=None, order=0):
+    def __init__(self, Q, x=None, order=0, compiled=True):
         nb = self.nb = Q.shape[0]
         self.order = order
+        nw = max(order - 1, 0) if order <= 2 else order
         p = self.p = np.empty((4, nb + 1))
-        p[:, :nb] = Q[:, 3:].T
         p[:, nb] = (1.0, 0.0, 0.0, 0.0)
+        S = self.S = np.empty((max(order, 1), 3, nb + 1))
+        S[:, :, nb] = 0.0
+        self.r = S[0]
+        W = self.W = np.empty((nw, 3, nb + 1))
+        W[:, :, nb] = 0.0
+        kernel = _kernel() if compiled else None
+        if kernel is not None:
+            A = self.A = np.empty((3, 3, nb + 1))
+            n2 = self.n2 = np.empty(nb + 1)
+            n2[nb] = 1.0
+            A[:, :, nb] = np.eye(3)
+            kernel.bodies(Q, x, order, nw, A, p, n2, S, W)
+            return
+        p[:, :nb] = Q[:, 3:].T
         n2 = self.n2 = np.einsum("cb,cb->b", p, p)
         u = p * np.sqrt(2.0 / n2)
         U = (u[:, None] * u[None, :]).reshape(16, nb + 1)
@@ -156,26 +172,24 @@ class BodyState:
         A += _DIAG
         A = self.A = A.reshape(3, 3, nb + 1)
         A[:, :, nb] = np.eye(3)
-        S = self.S = np.zeros((max(order, 1), 3, nb + 1))
         S[0, :, :nb] = Q[:, :3].T
-        self.r = S[0]
         if order > 1:
             S[1:, :, :nb] = x[:, :order - 1, :3].transpose(1, 2, 0)
+        if nw == 0:
+            return
         # world angular levels w^(0..nw-1) from the body-frame ones (omega'^(order-1) = 0):
         # w_ddot = A (w'_ddot + w' x w'_dot), w_dddot = A (w'_dddot + 2 w' x w'_ddot
         # + w' x (w' x w'_dot)); for order <= 2 the top world level is zero too
-        nw = max(order - 1, 0) if order <= 2 else order
         wl = np.zeros((nw, 3, nb + 1))                              # omega'^(l), body frame
-        wl[:order - 1, :, :nb] = x[:, :order - 1, 3:].transpose(1, 2, 0) if order > 1 else 0.0
+        wl[:order - 1, :, :nb] = x[:, :order - 1, 3:].transpose(1, 2, 0)
         if nw >= 3:
             w01 = _cross(wl[0], wl[1])
             if nw >= 4:
                 wl[3] += 2.0 * _cross(wl[0], wl[2]) + _cross(wl[0], w01)
             wl[2] += w01
-        W = A[None, :, 0] * wl[:, None, 0]
+        np.multiply(A[None, :, 0], wl[:, None, 0], out=W)
         W += A[None, :, 1] * wl[:, None, 1]
         W += A[None, :, 2] * wl[:, None, 2]
-        self.W = W
 
 
 class VectorTable:
@@ -213,20 +227,53 @@ class VectorTable:
         s = self._start[h]
         return slice(s, s + len(self._blocks[h][0]))
 
-    def evaluate(self, st, order=0, offsets=False):
-        """Levels 0..order of all slots, (order + 1, 3, M); points include r (and r^(k)).
+    def evaluate(self, st, order=0, offsets=False, point_levels=None, compiled=True):
+        """Levels 0..order of all slots, (order + 1, 3, M).
 
-        With ``offsets``, also the point offsets A s' (3, M - p0) without r.
+        Points get + r^(l) for the levels l < ``point_levels`` (default max(order, 1);
+        level `order` of r is zero by the definition of rhs). With ``offsets``, also
+        the point offsets A s' (3, M - p0) without r. ``compiled`` uses the numba
+        kernel (:mod:`._numba`) when it is available.
         """
-        A = st.A[:, :, self.body]
-        u = A[:, 0] * self.vec[0]
-        u += A[:, 1] * self.vec[1]
-        u += A[:, 2] * self.vec[2]
-        L = _leibniz(u, st.W[:, :, self.body], order) if order else u[None]
-        off = L[0, :, self.p0:].copy() if offsets else None
-        top = max(order, 1)                                     # level `order` of r is zero
-        L[:top, :, self.p0:] += st.S[:top, :, self.point_body]
+        npl = max(order, 1) if point_levels is None else point_levels
+        kernel = _kernel() if compiled else None
+        if kernel is not None:
+            L = kernel.evaluate(st.A, st.W, st.S, self.body, self.vec, self.p0, order,
+                                0 if offsets else npl)
+            if not offsets:
+                return L, None
+        else:
+            A = st.A[:, :, self.body]
+            u = A[:, 0] * self.vec[0]
+            u += A[:, 1] * self.vec[1]
+            u += A[:, 2] * self.vec[2]
+            L = _leibniz(u, st.W[:, :, self.body], order) if order else u[None]
+            if not offsets:
+                L[:npl, :, self.p0:] += st.S[:npl, :, self.point_body]
+                return L, None
+        off = L[0, :, self.p0:].copy()
+        L[:npl, :, self.p0:] += st.S[:npl, :, self.point_body]
         return L, off
+
+
+_KERNEL = []  # [module or None] once looked up
+
+
+def _kernel():
+    """The compiled kernel module :mod:`._numba`, or None (numpy only).
+
+    None when numba cannot be imported or ``MBKIN_NUMBA=0`` is set; looked up
+    once, on first use (importing mbkin does not import numba).
+    """
+    if not _KERNEL:
+        mod = None
+        if os.environ.get("MBKIN_NUMBA", "1").strip().lower() not in ("0", "false", "no", "off"):
+            try:
+                from . import _numba as mod
+            except Exception:  # numba missing or broken: the numpy code is complete
+                mod = None
+        _KERNEL.append(mod)
+    return _KERNEL[0]
 
 
 class _Primitive:
@@ -489,9 +536,9 @@ class Evaluation:
 
     __slots__ = ("state", "V", "L", "offsets", "p0")
 
-    def __init__(self, state, table, order=0, offsets=False):
+    def __init__(self, state, table, order=0, offsets=False, point_levels=None):
         self.state = state
-        self.L, self.offsets = table.evaluate(state, order, offsets)
+        self.L, self.offsets = table.evaluate(state, order, offsets, point_levels)
         self.V = self.L[0]
         self.p0 = table.p0
 

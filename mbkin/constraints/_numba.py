@@ -1,0 +1,127 @@
+r"""Compiled kernel of :meth:`mbkin.constraints.primitives.VectorTable.evaluate` (private; needs numba).
+
+The numpy code (:meth:`~mbkin.constraints.primitives.VectorTable.evaluate` with
+:func:`mbkin.kinematics._leibniz`) is the source of truth; this module computes
+the same quantities slot by slot in one compiled loop: u = A_b v', the Leibniz
+levels :math:`u^{(k+1)} = \sum_j \binom{k}{j} \omega_b^{(j)} \times u^{(k-j)}` and, for
+points, :math:`+ r_b^{(l)}`, with the levels of one slot in registers. The tests
+compare it with the numpy code at every order (``tests/test_constraints.py``).
+
+Importing this module raises ImportError when numba is missing; the primitives
+then keep to numpy. ``MBKIN_NUMBA=0`` in the environment also selects numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_BINOM = np.array([[1.0, 0, 0, 0, 0], [1, 1, 0, 0, 0], [1, 2, 1, 0, 0], [1, 3, 3, 1, 0],
+                   [1, 4, 6, 4, 1]])
+
+
+@njit(cache=True, nogil=True)
+def _evaluate(A, W, S, body, vec, p0, n, npl, L):  # pragma: no cover - compiled
+    # A (3, 3, nb+1), W (nw, 3, nb+1), S (ns, 3, nb+1), body (M,), vec (3, M);
+    # L (n + 1, 3, M) out; points (slots >= p0) get + S[l] for l < npl
+    nw = min(W.shape[0], n)
+    M = body.shape[0]
+    lev = np.empty((n + 1, 3))
+    for m in range(M):
+        b = body[m]
+        v0, v1, v2 = vec[0, m], vec[1, m], vec[2, m]
+        for c in range(3):
+            lev[0, c] = A[c, 0, b] * v0 + A[c, 1, b] * v1 + A[c, 2, b] * v2
+        for k in range(n):
+            x = 0.0
+            y = 0.0
+            z = 0.0
+            for j in range(min(k + 1, nw)):
+                f = _BINOM[k, j]
+                w0, w1, w2 = W[j, 0, b], W[j, 1, b], W[j, 2, b]
+                u0, u1, u2 = lev[k - j, 0], lev[k - j, 1], lev[k - j, 2]
+                x += f * (w1 * u2 - w2 * u1)
+                y += f * (w2 * u0 - w0 * u2)
+                z += f * (w0 * u1 - w1 * u0)
+            lev[k + 1, 0] = x
+            lev[k + 1, 1] = y
+            lev[k + 1, 2] = z
+        if m >= p0:
+            for k in range(npl):
+                for c in range(3):
+                    lev[k, c] += S[k, c, b]
+        for k in range(n + 1):
+            for c in range(3):
+                L[k, c, m] = lev[k, c]
+
+
+def evaluate(A, W, S, body, vec, p0, n, npl):
+    """Levels 0..n of the table's slots, (n + 1, 3, M), points with + S[:npl] (see the numpy code)."""
+    L = np.empty((n + 1, 3, body.shape[0]))
+    _evaluate(A, W, S, body, vec, p0, n, npl, L)
+    return L
+
+
+@njit(cache=True, nogil=True)
+def _bodies(Q, x, order, nw, A, p, n2, S, W):  # pragma: no cover - compiled
+    # the numpy BodyState.__init__, body by body (ground column nb already set by the caller)
+    nb = Q.shape[0]
+    wl = np.zeros((4, 3))
+    for b in range(nb):
+        e0, e1, e2, e3 = Q[b, 3], Q[b, 4], Q[b, 5], Q[b, 6]
+        p[0, b], p[1, b], p[2, b], p[3, b] = e0, e1, e2, e3
+        s = e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3
+        n2[b] = s
+        f = np.sqrt(2.0 / s)
+        u0, u1, u2, u3 = e0 * f, e1 * f, e2 * f, e3 * f
+        A[0, 0, b] = u0 * u0 + u1 * u1 - 1.0
+        A[0, 1, b] = u1 * u2 - u0 * u3
+        A[0, 2, b] = u1 * u3 + u0 * u2
+        A[1, 0, b] = u1 * u2 + u0 * u3
+        A[1, 1, b] = u0 * u0 + u2 * u2 - 1.0
+        A[1, 2, b] = u2 * u3 - u0 * u1
+        A[2, 0, b] = u1 * u3 - u0 * u2
+        A[2, 1, b] = u2 * u3 + u0 * u1
+        A[2, 2, b] = u0 * u0 + u3 * u3 - 1.0
+        for c in range(3):
+            S[0, c, b] = Q[b, c]
+        for k in range(1, order):
+            for c in range(3):
+                S[k, c, b] = x[b, k - 1, c]
+        if nw == 0:
+            continue
+        for k in range(4):
+            for c in range(3):
+                wl[k, c] = x[b, k, 3 + c] if k < order - 1 else 0.0
+        if nw >= 3:
+            c0 = wl[0, 1] * wl[1, 2] - wl[0, 2] * wl[1, 1]      # w' x w'_dot
+            c1 = wl[0, 2] * wl[1, 0] - wl[0, 0] * wl[1, 2]
+            c2 = wl[0, 0] * wl[1, 1] - wl[0, 1] * wl[1, 0]
+            if nw >= 4:
+                d0 = wl[0, 1] * wl[2, 2] - wl[0, 2] * wl[2, 1]  # w' x w'_ddot
+                d1 = wl[0, 2] * wl[2, 0] - wl[0, 0] * wl[2, 2]
+                d2 = wl[0, 0] * wl[2, 1] - wl[0, 1] * wl[2, 0]
+                g0 = wl[0, 1] * c2 - wl[0, 2] * c1               # w' x (w' x w'_dot)
+                g1 = wl[0, 2] * c0 - wl[0, 0] * c2
+                g2 = wl[0, 0] * c1 - wl[0, 1] * c0
+                wl[3, 0] += 2.0 * d0 + g0
+                wl[3, 1] += 2.0 * d1 + g1
+                wl[3, 2] += 2.0 * d2 + g2
+            wl[2, 0] += c0
+            wl[2, 1] += c1
+            wl[2, 2] += c2
+        for k in range(nw):
+            for c in range(3):
+                W[k, c, b] = A[c, 0, b] * wl[k, 0] + A[c, 1, b] * wl[k, 1] + A[c, 2, b] * wl[k, 2]
+
+
+def bodies(Q, x, order, nw, A, p, n2, S, W):
+    """Fill the body columns 0..nb-1 of A, p, n2, S, W as the numpy BodyState does.
+
+    x (nb, n, 6) with n >= order - 1 (only levels < order - 1 are read), or None for order <= 1.
+    """
+    x = _NO_X if x is None else np.ascontiguousarray(x, dtype=float)
+    _bodies(np.ascontiguousarray(Q, dtype=float), x, order, nw, A, p, n2, S, W)
+
+
+_NO_X = np.zeros((1, 1, 6))
