@@ -45,7 +45,9 @@ from .constraints.primitives import (
     Evaluation,
     Point,
     VectorTable,
+    _kernel,
     p_form,
+    rotational,
 )
 from .errors import InputError
 from .rotation import _ep_to_rotation
@@ -477,11 +479,16 @@ class Mechanism:
         ev = Evaluation(st, c.table, 0, c.offsets)
         pat = c.pattern(wrt, normalize)
         data = pat.template.copy()
-        if wrt == "p":
+        kernel = _kernel()
+        if wrt == "p" and kernel is None:
             E = st.p * (2.0 / st.n2)                                 # 2 p / |p|^2: 2 G(p/|p|) / |p|
         for P, pos_rot, pos_trans in zip(c.prims, pat.rot, pat.trans):
-            rot, trans = P.jacobian(ev)
-            data[pos_rot] = p_form(rot, E[:, P.B]) if wrt == "p" else rot
+            kind, V, trans = P.jacobian(ev)
+            if kernel is not None:
+                kernel.fill(data, pos_rot, kind, V, st.A, P.B, st.p, st.n2, wrt == "p")
+            else:
+                rot = rotational(kind, V, st.A, P.B)
+                data[pos_rot] = p_form(rot, E[:, P.B]) if wrt == "p" else rot
             if trans is not None:
                 data[pos_trans] = trans
         if normalize:

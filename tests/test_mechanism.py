@@ -309,11 +309,12 @@ def test_slider_crank_example(capsys):
 
 # --- the compiled kernels (numba) against the numpy reference ------------------------------
 
-def test_compiled_kernels_equal_numpy_reference():
+def test_compiled_kernels_equal_numpy_reference(monkeypatch):
     from mbkin.constraints import _numba as kn  # numba is a dependency: no skip if it fails
-    from mbkin.constraints.primitives import BodyState, _kernel
+    from mbkin.constraints import primitives
+    from mbkin.constraints.primitives import BodyState
 
-    assert _kernel() is kn
+    monkeypatch.setattr(primitives, "_KERNEL", [kn])           # also under MBKIN_NUMBA=0
     rng = np.random.default_rng(21)
     m = random_mechanism(rng)
     nb = m.n_bodies
@@ -340,8 +341,10 @@ def test_compiled_kernels_equal_numpy_reference():
 
 
 def test_mechanism_without_numba_gives_the_same_numbers(monkeypatch):
+    from mbkin.constraints import _numba as kn
     from mbkin.constraints import primitives
 
+    monkeypatch.setattr(primitives, "_KERNEL", [kn])
     rng = np.random.default_rng(22)
     m = random_mechanism(rng)
     q, x, t = perturbed(m, rng), rng.normal(size=(m.n_bodies, 4, 6)), 0.4
@@ -351,7 +354,6 @@ def test_mechanism_without_numba_gives_the_same_numbers(monkeypatch):
     calls.update({f"rhs{k}": (lambda k=k: m.rhs(q, x, k, t)) for k in range(1, 5)})
     fast = {k: f() for k, f in calls.items()}
     monkeypatch.setattr(primitives, "_KERNEL", [None])
-    assert primitives._kernel() is None
     for k, f in calls.items():
         ref = f()
         np.testing.assert_allclose(fast[k], ref, rtol=0, atol=1e-12 * (1 + np.abs(ref).max()),

@@ -125,3 +125,56 @@ def bodies(Q, x, order, nw, A, p, n2, S, W):
 
 
 _NO_X = np.zeros((1, 1, 6))
+
+
+@njit(inline="always")
+def _put(data, pos, r, s, n, j0, j1, j2, p, n2, b, pform):  # pragma: no cover - compiled
+    # write the pi entries j, or their p form [-e.j, e0 j + e x j] with [e0, e] = 2 p / |p|^2
+    if not pform:
+        data[pos[0, r, s, n]] = j0
+        data[pos[1, r, s, n]] = j1
+        data[pos[2, r, s, n]] = j2
+        return
+    f = 2.0 / n2[b]
+    e0, e1, e2, e3 = p[0, b] * f, p[1, b] * f, p[2, b] * f, p[3, b] * f
+    data[pos[0, r, s, n]] = -(e1 * j0 + e2 * j1 + e3 * j2)
+    data[pos[1, r, s, n]] = e0 * j0 + e2 * j2 - e3 * j1
+    data[pos[2, r, s, n]] = e0 * j1 + e3 * j0 - e1 * j2
+    data[pos[3, r, s, n]] = e0 * j2 + e1 * j1 - e2 * j0
+
+
+@njit(cache=True, nogil=True)
+def _fill_world(data, pos, C, A, B, p, n2, pform):  # pragma: no cover - compiled
+    # rotational entries j = A_b^T c of world vectors C (3, R, 2, N)
+    for r in range(C.shape[1]):
+        for s in range(2):
+            for n in range(C.shape[3]):
+                b = B[s, n]
+                c0, c1, c2 = C[0, r, s, n], C[1, r, s, n], C[2, r, s, n]
+                j0 = A[0, 0, b] * c0 + A[1, 0, b] * c1 + A[2, 0, b] * c2
+                j1 = A[0, 1, b] * c0 + A[1, 1, b] * c1 + A[2, 1, b] * c2
+                j2 = A[0, 2, b] * c0 + A[1, 2, b] * c1 + A[2, 2, b] * c2
+                _put(data, pos, r, s, n, j0, j1, j2, p, n2, b, pform)
+
+
+@njit(cache=True, nogil=True)
+def _fill_local(data, pos, Lc, A, B, p, n2, pform):  # pragma: no cover - compiled
+    # point rows e = 0, 1, 2: j = l x A_b[e, :] for local vectors Lc (3, 2, N)
+    for e in range(3):
+        for s in range(2):
+            for n in range(Lc.shape[2]):
+                b = B[s, n]
+                l0, l1, l2 = Lc[0, s, n], Lc[1, s, n], Lc[2, s, n]
+                a0, a1, a2 = A[e, 0, b], A[e, 1, b], A[e, 2, b]
+                _put(data, pos, e, s, n, l1 * a2 - l2 * a1, l2 * a0 - l0 * a2, l0 * a1 - l1 * a0,
+                     p, n2, b, pform)
+
+
+def fill(data, pos, kind, V, A, B, p, n2, pform):
+    """Write one primitive's rotational Jacobian entries to ``data[pos]`` (see the numpy code).
+
+    kind ``"world"``: V (3, R, 2, N) world vectors c, entries A_b^T c; ``"local"``: V (3, 2, N)
+    local vectors l of the three point rows, entries l x A_b[e, :]. ``pform``: the p form
+    :math:`j^T 2 G(p) / |p|^2`, pos (4, R, 2, N); else pos (3, R, 2, N).
+    """
+    (_fill_local if kind == "local" else _fill_world)(data, pos, V, A, B, p, n2, pform)

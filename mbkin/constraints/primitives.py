@@ -22,7 +22,8 @@ Each primitive knows
   :math:`[\dot r_i; \omega'_i]` and :math:`[\dot r_j; \omega'_j]`. The
   rotational part of a row is :math:`(A_b^T c_b)^T` for a world vector
   :math:`c_b` (e.g. :math:`a_i \times a_j` for dot-1, as
-  :math:`a'_i \times A_i^T a_j = A_i^T (a_i \times a_j)`); the p form follows by
+  :math:`a'_i \times A_i^T a_j = A_i^T (a_i \times a_j)`), or for point rows
+  :math:`-A_b \tilde s'_b` (:func:`rotational`); the p form follows by
   :math:`[\cdot_p] = 2 [\cdot_\pi] G(p) / |p|^2` (:func:`p_form`),
 - its right-hand side of order k: minus the k-th time derivative of the
   residual with the highest body derivative level set to zero, so that
@@ -47,7 +48,7 @@ import numpy as np
 from ..kinematics import _BINOMIAL, _leibniz
 
 __all__ = ["BodyState", "VectorTable", "Evaluation", "Point", "Dot1", "Dot2", "Distance",
-           "Angle", "PRIMITIVES", "p_form"]
+           "Angle", "PRIMITIVES", "p_form", "rotational"]
 
 
 # --- component-first kernels: vectors (3, ...), matrices (3, 3, ...) -----------------------
@@ -110,6 +111,32 @@ def p_form(rot, E):
     out[1:] = _cross(e, rot)
     out[1:] += E[0, None] * rot
     return out
+
+
+def rotational(kind, V, A, B):
+    r"""π' entries of the rotational Jacobian blocks of a primitive, (3, R, 2, N).
+
+    Parameters
+    ----------
+    kind : {"world", "local"}
+        ``"world"``: V (3, R, 2, N) holds world vectors :math:`c` and the entries are
+        :math:`A_b^T c`; ``"local"`` (point rows): V (3, 2, N) holds body-frame vectors
+        :math:`l` and row e is :math:`l \times A_b[e, :]` (= :math:`-A_b \tilde l` row e).
+    A : ndarray, shape (3, 3, nb + 1)
+    B : ndarray, shape (2, N)
+        Body of each side.
+    """
+    Ab = A[:, :, B]                                                  # (c, l, 2, N)
+    if kind == "world":
+        return _tmv(Ab[:, :, None], V)
+    rot = np.empty((3, 3) + V.shape[1:])                              # (k, e, 2, N)
+    np.multiply(V[1], Ab[:, 2], out=rot[0])
+    rot[0] -= V[2] * Ab[:, 1]
+    np.multiply(V[2], Ab[:, 0], out=rot[1])
+    rot[1] -= V[0] * Ab[:, 2]
+    np.multiply(V[0], Ab[:, 1], out=rot[2])
+    rot[2] -= V[1] * Ab[:, 0]
+    return rot
 
 
 # rotation of normalised Euler parameters: with u = p sqrt(2 / |p|^2) (so u.u = 2),
@@ -315,10 +342,6 @@ class _Primitive:
             return X[..., s:s + self.n]
         return X[..., s:s + count * self.n].reshape(X.shape[:-1] + (count, self.n))
 
-    def _rot(self, ev, c):
-        # rotational entries (A_b^T c_b) of a one-row primitive, c (3, 2, N) -> (3, 1, 2, N)
-        return _tmv(ev.state.A[:, :, self.B], c)[:, None]
-
 
 class _Timed:
     """Mixin: a time function per instance (polynomial coefficients or callable f(t, k))."""
@@ -367,16 +390,7 @@ class Point(_Primitive):
 
     def jacobian(self, ev):
         # rows c: body i [e_c, s'_i x A_i[c, :]], body j [-e_c, -s'_j x A_j[c, :]]
-        A = ev.state.A[:, :, self.B]                                  # (c, l, 2, N)
-        L = self.L
-        rot = np.empty((3, 3, 2, self.n))                             # (k, c, 2, N)
-        np.multiply(L[1], A[:, 2], out=rot[0])
-        rot[0] -= L[2] * A[:, 1]
-        np.multiply(L[2], A[:, 0], out=rot[1])
-        rot[1] -= L[0] * A[:, 2]
-        np.multiply(L[0], A[:, 1], out=rot[2])
-        rot[2] -= L[1] * A[:, 0]
-        return rot, None
+        return "local", self.L, None
 
     def rhs(self, ev, k, t):
         P = self._get(ev.L[k], "si", 2)
@@ -398,7 +412,7 @@ class Dot1(_Primitive):
         c = np.empty((3, 2, self.n))
         c[:, 0] = _cross(a[:, 0], a[:, 1])
         np.negative(c[:, 0], out=c[:, 1])
-        return self._rot(ev, c), None
+        return "world", c[:, None], None
 
     def rhs(self, ev, k, t):
         a = self._get(ev.L, "ai", 2)
@@ -433,7 +447,7 @@ class Dot2(_Primitive, _Timed):
         c = np.empty((3, 2, self.n))
         c[:, 0] = _cross(a, P[:, 1] - ev.state.r[:, self.bi])
         c[:, 1] = _cross(off_j, a)
-        return self._rot(ev, c), trans
+        return "world", c[:, None], trans
 
     def rhs(self, ev, k, t):
         P = self._get(ev.L, "si", 2)
@@ -462,7 +476,7 @@ class Distance(_Primitive):
         trans[:, 0, 1] *= 2.0
         np.negative(trans[:, 0, 1], out=trans[:, 0, 0])
         u = np.stack([ev.offset(self, "si"), ev.offset(self, "sj")], axis=1)
-        return self._rot(ev, _cross(u, trans[:, 0])), trans
+        return "world", _cross(u, trans[:, 0])[:, None], trans
 
     def rhs(self, ev, k, t):
         P = self._get(ev.L, "si", 2)
@@ -513,7 +527,7 @@ class Angle(_Primitive, _Timed):
         cv = np.empty((3, 2, self.n))
         cv[:, 0] = _cross(h, fj)
         np.negative(cv[:, 0], out=cv[:, 1])
-        return self._rot(ev, cv), None
+        return "world", cv[:, None], None
 
     def rhs(self, ev, k, t):
         f = self._get(ev.L, "fi", 3)
