@@ -144,17 +144,18 @@ def _put(data, pos, r, s, n, j0, j1, j2, p, n2, b, pform):  # pragma: no cover -
 
 
 @njit(cache=True, nogil=True)
-def _fill_world(data, pos, C, A, B, p, n2, pform):  # pragma: no cover - compiled
-    # rotational entries j = A_b^T c of world vectors C (3, R, 2, N)
-    for r in range(C.shape[1]):
-        for s in range(2):
-            for n in range(C.shape[3]):
-                b = B[s, n]
-                c0, c1, c2 = C[0, r, s, n], C[1, r, s, n], C[2, r, s, n]
-                j0 = A[0, 0, b] * c0 + A[1, 0, b] * c1 + A[2, 0, b] * c2
-                j1 = A[0, 1, b] * c0 + A[1, 1, b] * c1 + A[2, 1, b] * c2
-                j2 = A[0, 2, b] * c0 + A[1, 2, b] * c1 + A[2, 2, b] * c2
-                _put(data, pos, r, s, n, j0, j1, j2, p, n2, b, pform)
+def _fill_cross(data, pos, X, Y, A, B, p, n2, pform):  # pragma: no cover - compiled
+    # one-row primitives: entries j = A_b^T (x_b x y_b) of world vectors X, Y (3, 2, N)
+    for s in range(2):
+        for n in range(X.shape[2]):
+            b = B[s, n]
+            x0, x1, x2 = X[0, s, n], X[1, s, n], X[2, s, n]
+            y0, y1, y2 = Y[0, s, n], Y[1, s, n], Y[2, s, n]
+            c0, c1, c2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+            j0 = A[0, 0, b] * c0 + A[1, 0, b] * c1 + A[2, 0, b] * c2
+            j1 = A[0, 1, b] * c0 + A[1, 1, b] * c1 + A[2, 1, b] * c2
+            j2 = A[0, 2, b] * c0 + A[1, 2, b] * c1 + A[2, 2, b] * c2
+            _put(data, pos, 0, s, n, j0, j1, j2, p, n2, b, pform)
 
 
 @njit(cache=True, nogil=True)
@@ -171,10 +172,14 @@ def _fill_local(data, pos, Lc, A, B, p, n2, pform):  # pragma: no cover - compil
 
 
 def fill(data, pos, kind, V, A, B, p, n2, pform):
-    """Write one primitive's rotational Jacobian entries to ``data[pos]`` (see the numpy code).
+    """Write one primitive's rotational Jacobian entries to ``data[pos]`` (as :func:`.primitives.rotational`).
 
-    kind ``"world"``: V (3, R, 2, N) world vectors c, entries A_b^T c; ``"local"``: V (3, 2, N)
-    local vectors l of the three point rows, entries l x A_b[e, :]. ``pform``: the p form
-    :math:`j^T 2 G(p) / |p|^2`, pos (4, R, 2, N); else pos (3, R, 2, N).
+    kind ``"cross"``: V = (X, Y), world vectors (3, 2, N) of a one-row primitive, entries
+    A_b^T (x_b x y_b); ``"local"``: V (3, 2, N) local vectors l of the three point rows,
+    entries l x A_b[e, :]. ``pform``: the p form :math:`j^T 2 G(p) / |p|^2`, pos
+    (4, R, 2, N); else pos (3, R, 2, N).
     """
-    (_fill_local if kind == "local" else _fill_world)(data, pos, V, A, B, p, n2, pform)
+    if kind == "local":
+        _fill_local(data, pos, V, A, B, p, n2, pform)
+    else:
+        _fill_cross(data, pos, V[0], V[1], A, B, p, n2, pform)

@@ -118,17 +118,18 @@ def rotational(kind, V, A, B):
 
     Parameters
     ----------
-    kind : {"world", "local"}
-        ``"world"``: V (3, R, 2, N) holds world vectors :math:`c` and the entries are
-        :math:`A_b^T c`; ``"local"`` (point rows): V (3, 2, N) holds body-frame vectors
-        :math:`l` and row e is :math:`l \times A_b[e, :]` (= :math:`-A_b \tilde l` row e).
+    kind : {"cross", "local"}
+        ``"cross"`` (one-row primitives): V = (X, Y), world vectors (3, 2, N), and the
+        entries are :math:`A_b^T (x_b \times y_b)`; ``"local"`` (point rows): V (3, 2, N)
+        holds body-frame vectors :math:`l` and row e is :math:`l \times A_b[e, :]`
+        (= :math:`-A_b \tilde l` row e).
     A : ndarray, shape (3, 3, nb + 1)
     B : ndarray, shape (2, N)
         Body of each side.
     """
     Ab = A[:, :, B]                                                  # (c, l, 2, N)
-    if kind == "world":
-        return _tmv(Ab[:, :, None], V)
+    if kind == "cross":
+        return _tmv(Ab, _cross(V[0], V[1]))[:, None]
     rot = np.empty((3, 3) + V.shape[1:])                              # (k, e, 2, N)
     np.multiply(V[1], Ab[:, 2], out=rot[0])
     rot[0] -= V[2] * Ab[:, 1]
@@ -407,12 +408,9 @@ class Dot1(_Primitive):
         return _dot(a[:, 0], a[:, 1])
 
     def jacobian(self, ev):
-        # d(a_i.a_j)/d pi_i = (a'_i x A_i^T a_j)^T = (A_i^T (a_i x a_j))^T; body j: minus
-        a = self._get(ev.V, "ai", 2)
-        c = np.empty((3, 2, self.n))
-        c[:, 0] = _cross(a[:, 0], a[:, 1])
-        np.negative(c[:, 0], out=c[:, 1])
-        return "world", c[:, None], None
+        # d(a_i.a_j)/d pi_i = (a'_i x A_i^T a_j)^T = (A_i^T (a_i x a_j))^T; body j: a_j x a_i
+        a = self._get(ev.V, "ai", 2)                                 # [a_i, a_j]
+        return "cross", (a, a[:, ::-1]), None
 
     def rhs(self, ev, k, t):
         a = self._get(ev.L, "ai", 2)
@@ -444,10 +442,9 @@ class Dot2(_Primitive, _Timed):
         trans = np.empty((3, 1, 2, self.n))
         np.negative(a, out=trans[:, 0, 0])
         trans[:, 0, 1] = a
-        c = np.empty((3, 2, self.n))
-        c[:, 0] = _cross(a, P[:, 1] - ev.state.r[:, self.bi])
-        c[:, 1] = _cross(off_j, a)
-        return "world", c[:, None], trans
+        X = np.stack([a, off_j], axis=1)
+        Y = np.stack([P[:, 1] - ev.state.r[:, self.bi], a], axis=1)
+        return "cross", (X, Y), trans
 
     def rhs(self, ev, k, t):
         P = self._get(ev.L, "si", 2)
@@ -476,7 +473,7 @@ class Distance(_Primitive):
         trans[:, 0, 1] *= 2.0
         np.negative(trans[:, 0, 1], out=trans[:, 0, 0])
         u = np.stack([ev.offset(self, "si"), ev.offset(self, "sj")], axis=1)
-        return "world", _cross(u, trans[:, 0])[:, None], trans
+        return "cross", (u, trans[:, 0]), trans
 
     def rhs(self, ev, k, t):
         P = self._get(ev.L, "si", 2)
@@ -524,10 +521,8 @@ class Angle(_Primitive, _Timed):
         fi, gi, fj = f[:, 0], f[:, 1], f[:, 2]
         c, s = _dot(fi, fj), _dot(gi, fj)
         h = (c * gi - s * fi) / (c * c + s * s)
-        cv = np.empty((3, 2, self.n))
-        cv[:, 0] = _cross(h, fj)
-        np.negative(cv[:, 0], out=cv[:, 1])
-        return "world", cv[:, None], None
+        X = np.stack([h, fj], axis=1)
+        return "cross", (X, X[:, ::-1]), None
 
     def rhs(self, ev, k, t):
         f = self._get(ev.L, "fi", 3)
