@@ -399,3 +399,26 @@ def test_numpy_fallback_in_a_fresh_process(how):
     q, x = m.q0() + 0.01, np.full((1, 3, 6), 0.5)
     ref = float(np.abs(m.rhs(q, x, 4)).sum() + np.abs(m.jacobian(q).data).sum())
     assert abs(float(value) - ref) <= 1e-13 * ref
+
+
+def test_jacobian_data_fast_path_reuses_its_pattern():
+    rng = np.random.default_rng(23)
+    m = random_mechanism(rng)
+    q1, q2 = perturbed(m, rng), perturbed(m, rng)
+    for wrt, normalize in (("pi", False), ("p", False), ("p", True)):
+        d1, pat1 = m._jacobian_data(q1, wrt, normalize)
+        d2, pat2 = m._jacobian_data(q2, wrt, normalize)
+        assert pat1.indices is pat2.indices and pat1.indptr is pat2.indptr
+        assert not np.shares_memory(d1, d2)
+        J = m.jacobian(q2, wrt, normalize)
+        np.testing.assert_array_equal(J.indices, pat2.indices)
+        np.testing.assert_array_equal(J.indptr, pat2.indptr)
+        np.testing.assert_array_equal(J.data, d2)
+        assert J.shape == pat2.shape and J.has_sorted_indices
+        # a matrix changed in place (eliminate_zeros edits indices/indptr) leaves the pattern intact
+        J.data[:3] = 0.0
+        J.eliminate_zeros()
+        np.testing.assert_array_equal(m.jacobian(q2, wrt, normalize).toarray(),
+                                      sp.csr_matrix((d2, pat2.indices, pat2.indptr),
+                                                    shape=pat2.shape).toarray())
+        assert m.jacobian(q2, wrt, normalize).nnz == d2.size
