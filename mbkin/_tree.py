@@ -257,7 +257,7 @@ def kernel():
     return _KERNEL[0]
 
 
-def forward(steps, nslots, nbodies, q, V):
+def forward(steps, nslots, nbodies, q, V, out=None):
     """Evaluate all bodies with numpy (the reference implementation). q (N, nq); V list of n arrays (N, nv): v, a, jerk, snap (first n).
 
     Samples are evaluated in blocks of `CHUNK` through component-first work arrays
@@ -265,12 +265,15 @@ def forward(steps, nslots, nbodies, q, V):
     written to the sample-major outputs
 
     pos (N, nb, 3), rot (N, nb, 3, 3), lin (N, nb, n, 3) = r^(1..n),
-    ang (N, nb, n, 3) = w^(0..n-1), world frame.
+    ang (N, nb, n, 3) = w^(0..n-1), world frame; `out`: optional arrays of these
+    shapes, filled and returned instead of new ones.
     """
     N, n = q.shape[0], len(V)
     nb = nbodies
-    pos, rot = np.empty((N, nb, 3)), np.empty((N, nb, 3, 3))
-    lin, ang = np.empty((N, nb, n, 3)), np.empty((N, nb, n, 3))
+    if out is None:
+        out = (np.empty((N, nb, 3)), np.empty((N, nb, 3, 3)), np.empty((N, nb, n, 3)),
+               np.empty((N, nb, n, 3)))
+    pos, rot, lin, ang = out
     B = max(1, min(CHUNK, N))
     wpos, wrot = np.empty((nslots, 3, B)), np.empty((nslots, 3, 3, B))
     wlin, wang = np.empty((nslots, n, 3, B)), np.empty((nslots, n, 3, B))

@@ -62,45 +62,45 @@ def pack(steps):
     return meta, cst
 
 
-@njit(cache=True, nogil=True)
-def _cross_sum(W, F, k, row, out):  # pragma: no cover - compiled
-    # out = sum_j (C(k, j) W[j]) x F[k - j, row], the numpy _leibniz term order
+@njit(cache=True, nogil=True, inline="always", fastmath={"contract"})
+def _cross_sum(W, slot, F, k, row):  # pragma: no cover - compiled
+    # sum_j (C(k, j) W[slot, j]) x F[k - j, row], in the numpy _leibniz term order
+    o0 = o1 = o2 = 0.0
     for j in range(k + 1):
         c = _BINOM[k, j]
-        w0, w1, w2 = c * W[j, 0], c * W[j, 1], c * W[j, 2]
+        w0, w1, w2 = c * W[slot, j, 0], c * W[slot, j, 1], c * W[slot, j, 2]
         x0, x1, x2 = F[k - j, row, 0], F[k - j, row, 1], F[k - j, row, 2]
-        if j == 0:
-            out[0] = w1 * x2 - w2 * x1
-            out[1] = w2 * x0 - w0 * x2
-            out[2] = w0 * x1 - w1 * x0
-        else:
-            out[0] += w1 * x2 - w2 * x1
-            out[1] += w2 * x0 - w0 * x2
-            out[2] += w0 * x1 - w1 * x0
+        o0 += w1 * x2 - w2 * x1
+        o1 += w2 * x0 - w0 * x2
+        o2 += w0 * x1 - w1 * x0
+    return o0, o1, o2
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath={"contract"})
 def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # pragma: no cover
-    """Fill pos (N, nb, 3), rot (N, nb, 3, 3), lin (N, nb, n, 3), ang (N, nb, n, 3)."""
+    """Fill pos (N, nb, 3), rot (N, nb, 3, 3), lin (N, nb, n, 3), ang (N, nb, n, 3).
+
+    Per sample, slot 0 of the scratch is the world, slots 1..nb the bodies (copied
+    to the outputs at the end of the sample), higher slots the intermediate frames
+    of chained joints.
+    """
     N = q.shape[0]
     nsteps = meta.shape[0]
-    nslots = 1
+    nslots = nb + 1
     for st in range(nsteps):
         nslots = max(nslots, meta[st, OUT] + 1)
     nv = v1.shape[1]
     wpos = np.zeros((nslots, 3))
     wrot = np.zeros((nslots, 3, 3))
-    wlin = np.zeros((nslots, 4, 3))
-    wang = np.zeros((nslots, 4, 3))
+    wlin = np.zeros((nslots, max(n, 1), 3))
+    wang = np.zeros((nslots, max(n, 1), 3))
     for c in range(3):
         wrot[0, c, c] = 1.0
     V = np.zeros((4, nv))
-    M = np.zeros((3, 11))
+    B = np.zeros((3, 4))  # the joint's constant columns mixed by q: [s-part | A_P or A_c-part]
     F = np.zeros((5, 3, 3))  # F[k, row]: k-th derivative of s (row 0), d (1), u (2)
     D = np.zeros((5, 3, 3))  # D[k, l]: k-th derivative of column l of A_c
-    tmp = np.zeros(3)
-    acc = np.zeros(3)
-    src = np.zeros(3)
+    Rq = np.zeros((3, 3))
     for i in range(N):
         if n > 0:
             for c in range(nv):
@@ -116,23 +116,12 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                 V[3, c] = v4[i, c]
         for st in range(nsteps):
             lam = meta[st, PARENT]
-            co_ = meta[st, OUT]
+            cs = meta[st, OUT]
             iq = meta[st, IQ]
             iv = meta[st, IV]
             has_rot = meta[st, HAS_ROT] == 1
             has_d = meta[st, HAS_D] == 1
             screw = meta[st, KIND] == 0
-            ncol = 4
-            if screw:
-                ncol = 11 if has_rot else 5
-            # M = A_lam K: the step's constant columns in the world frame
-            for r in range(3):
-                a0, a1, a2 = wrot[lam, r, 0], wrot[lam, r, 1], wrot[lam, r, 2]
-                for col in range(ncol):
-                    M[r, col] = (a0 * cst[st, col] + a1 * cst[st, ncol + col]
-                                 + a2 * cst[st, 2 * ncol + col])
-            for c in range(3):
-                F[0, 0, c] = M[c, 0]  # s = A_lam p
             if screw:
                 th = 0.0
                 co = 1.0
@@ -145,17 +134,28 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                     th = q[i, iq]
                     if has_rot:
                         co, si = np.cos(th), np.sin(th)
+                # constant columns K = [p | R_P a | R_P a a^T | R_P (I - a a^T) | R_P a~]
+                # (3 x 11) or [p | R_P a | R_P] (3 x 5); A_c = A_l (K2 + cos K3 + sin K4)
+                ncol = 11 if has_rot else 5
                 for r in range(3):
+                    B[r, 0] = cst[st, r * ncol]
+                    B[r, 1] = cst[st, r * ncol + 1]
                     for c in range(3):
                         if has_rot:
-                            wrot[co_, r, c] = (M[r, 5 + c] * co + M[r, 2 + c]) + M[r, 8 + c] * si
+                            Rq[r, c] = ((cst[st, r * ncol + 5 + c] * co + cst[st, r * ncol + 2 + c])
+                                        + cst[st, r * ncol + 8 + c] * si)
                         else:
-                            wrot[co_, r, c] = M[r, 2 + c]
+                            Rq[r, c] = cst[st, r * ncol + 2 + c]
                 kv = cst[st, 34]
-                for c in range(3):
-                    F[0, 2, c] = M[c, 1]  # u, the joint axis
+                for r in range(3):
+                    a0, a1, a2 = wrot[lam, r, 0], wrot[lam, r, 1], wrot[lam, r, 2]
+                    F[0, 0, r] = a0 * B[0, 0] + a1 * B[1, 0] + a2 * B[2, 0]  # s = A_l p
+                    u = a0 * B[0, 1] + a1 * B[1, 1] + a2 * B[2, 1]  # the joint axis, world
+                    F[0, 2, r] = u
                     if has_d:
-                        F[0, 1, c] = M[c, 1] * (kv * th)
+                        F[0, 1, r] = u * (kv * th)
+                    for c in range(3):
+                        wrot[cs, r, c] = a0 * Rq[0, c] + a1 * Rq[1, c] + a2 * Rq[2, c]
             else:
                 rm = meta[st, ROTMODE]
                 qr = meta[st, QROT]
@@ -163,97 +163,99 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                     x, y, z, w = q[i, qr], q[i, qr + 1], q[i, qr + 2], q[i, qr + 3]
                     xx, yy, zz = x * x, y * y, z * z
                     xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
-                    b00, b11, b22 = 1.0 - 2.0 * (yy + zz), 1.0 - 2.0 * (xx + zz), 1.0 - 2.0 * (xx + yy)
-                    b01, b10 = 2.0 * (xy - zw), 2.0 * (xy + zw)
-                    b02, b20 = 2.0 * (xz + yw), 2.0 * (xz - yw)
-                    b12, b21 = 2.0 * (yz - xw), 2.0 * (yz + xw)
-                    for r in range(3):
-                        p0, p1, p2 = M[r, 1], M[r, 2], M[r, 3]
-                        wrot[co_, r, 0] = p0 * b00 + p1 * b10 + p2 * b20
-                        wrot[co_, r, 1] = p0 * b01 + p1 * b11 + p2 * b21
-                        wrot[co_, r, 2] = p0 * b02 + p1 * b12 + p2 * b22
-                elif rm == 2:
-                    co, si = q[i, qr], q[i, qr + 1]
-                    for r in range(3):
-                        wrot[co_, r, 0] = M[r, 1] * co + M[r, 2] * si
-                        wrot[co_, r, 1] = M[r, 2] * co - M[r, 1] * si
-                        wrot[co_, r, 2] = M[r, 3]
-                else:
-                    for r in range(3):
+                    Rq[0, 0], Rq[1, 1], Rq[2, 2] = (1.0 - 2.0 * (yy + zz), 1.0 - 2.0 * (xx + zz),
+                                                    1.0 - 2.0 * (xx + yy))
+                    Rq[0, 1], Rq[1, 0] = 2.0 * (xy - zw), 2.0 * (xy + zw)
+                    Rq[0, 2], Rq[2, 0] = 2.0 * (xz + yw), 2.0 * (xz - yw)
+                    Rq[1, 2], Rq[2, 1] = 2.0 * (yz - xw), 2.0 * (yz + xw)
+                for r in range(3):
+                    a0, a1, a2 = wrot[lam, r, 0], wrot[lam, r, 1], wrot[lam, r, 2]
+                    F[0, 0, r] = a0 * cst[st, 0] + a1 * cst[st, 4] + a2 * cst[st, 8]  # s
+                    for c in range(3):  # A_P = A_l R_P
+                        B[r, 1 + c] = (a0 * cst[st, 1 + c] + a1 * cst[st, 5 + c]
+                                       + a2 * cst[st, 9 + c])
+                for r in range(3):
+                    p0, p1, p2 = B[r, 1], B[r, 2], B[r, 3]
+                    if rm == 1:
                         for c in range(3):
-                            wrot[co_, r, c] = M[r, 1 + c]
-                if has_d:
-                    t0, t1 = q[i, iq], q[i, iq + 1]
-                    for c in range(3):
+                            wrot[cs, r, c] = p0 * Rq[0, c] + p1 * Rq[1, c] + p2 * Rq[2, c]
+                    elif rm == 2:
+                        co, si = q[i, qr], q[i, qr + 1]
+                        wrot[cs, r, 0] = p0 * co + p1 * si
+                        wrot[cs, r, 1] = p1 * co - p0 * si
+                        wrot[cs, r, 2] = p2
+                    else:
+                        wrot[cs, r, 0], wrot[cs, r, 1], wrot[cs, r, 2] = p0, p1, p2
+                    if has_d:
                         if meta[st, TMODE] == 2:
-                            F[0, 1, c] = M[c, 1] * t0 + M[c, 2] * t1
+                            F[0, 1, r] = p0 * q[i, iq] + p1 * q[i, iq + 1]
                         else:
-                            F[0, 1, c] = M[c, 1] * t0 + M[c, 2] * t1 + M[c, 3] * q[i, iq + 2]
+                            F[0, 1, r] = p0 * q[i, iq] + p1 * q[i, iq + 1] + p2 * q[i, iq + 2]
                 for l in range(3):
                     for c in range(3):
-                        D[0, l, c] = wrot[co_, c, l]
+                        D[0, l, c] = wrot[cs, c, l]
             for c in range(3):
-                wpos[co_, c] = wpos[lam, c] + F[0, 0, c]
+                wpos[cs, c] = wpos[lam, c] + F[0, 0, c]
                 if has_d:
-                    wpos[co_, c] += F[0, 1, c]
+                    wpos[cs, c] += F[0, 1, c]
             # orders 1..n
-            W = wang[lam]
-            Wc = wang[co_]
             for k in range(n):
+                s0 = s1 = s2 = 0.0  # d' source
                 if screw:
-                    for c in range(3):
-                        a_ = F[k, 2, c] * V[0, iv]
-                        for j in range(1, k + 1):
-                            a_ += F[k - j, 2, c] * (_BINOM[k, j] * V[j, iv])
-                        acc[c] = a_
-                        if has_rot:
-                            Wc[k, c] = acc[c] * cst[st, 33] + W[k, c]
-                        else:
-                            Wc[k, c] = W[k, c]
-                        src[c] = acc[c] * cst[st, 34]
+                    # acc = sum_j C(k, j) u^(k - j) qdot^(j); w_c = w_l + k_w acc, d' source k_v acc
+                    kw, kv = cst[st, 33], cst[st, 34]
+                    a0 = F[k, 2, 0] * V[0, iv]
+                    a1 = F[k, 2, 1] * V[0, iv]
+                    a2 = F[k, 2, 2] * V[0, iv]
+                    for j in range(1, k + 1):
+                        g = _BINOM[k, j] * V[j, iv]
+                        a0 += F[k - j, 2, 0] * g
+                        a1 += F[k - j, 2, 1] * g
+                        a2 += F[k - j, 2, 2] * g
+                    if has_rot:
+                        wang[cs, k, 0] = a0 * kw + wang[lam, k, 0]
+                        wang[cs, k, 1] = a1 * kw + wang[lam, k, 1]
+                        wang[cs, k, 2] = a2 * kw + wang[lam, k, 2]
+                    else:
+                        wang[cs, k, 0], wang[cs, k, 1], wang[cs, k, 2] = wang[lam, k, 0], wang[lam, k, 1], wang[lam, k, 2]
+                    s0, s1, s2 = a0 * kv, a1 * kv, a2 * kv
                 else:
                     if k >= 1:
                         for l in range(3):
-                            _cross_sum(Wc, D, k - 1, l, tmp)
-                            for c in range(3):
-                                D[k, l, c] = tmp[c]
+                            D[k, l, 0], D[k, l, 1], D[k, l, 2] = _cross_sum(wang, cs, D, k - 1, l)
                     for part in range(2):  # 0: omega terms, 1: d' terms
                         col0 = TW0 if part == 0 else TV0
-                        first = True
+                        a0 = a1 = a2 = 0.0
                         for j in range(k + 1):
                             for l in range(3):
                                 r_ = meta[st, col0 + l]
-                                if r_ < 0:
-                                    continue
-                                coef = _BINOM[k, j] * V[j, iv + r_]
-                                for c in range(3):
-                                    if first:
-                                        acc[c] = D[k - j, l, c] * coef
-                                    else:
-                                        acc[c] += D[k - j, l, c] * coef
-                                first = False
+                                if r_ >= 0:
+                                    g = _BINOM[k, j] * V[j, iv + r_]
+                                    a0 += D[k - j, l, 0] * g
+                                    a1 += D[k - j, l, 1] * g
+                                    a2 += D[k - j, l, 2] * g
                         if part == 0:
-                            for c in range(3):
-                                Wc[k, c] = W[k, c] + acc[c] if has_rot else W[k, c]
+                            if has_rot:
+                                wang[cs, k, 0], wang[cs, k, 1], wang[cs, k, 2] = (wang[lam, k, 0] + a0, wang[lam, k, 1] + a1,
+                                                                wang[lam, k, 2] + a2)
+                            else:
+                                wang[cs, k, 0], wang[cs, k, 1], wang[cs, k, 2] = wang[lam, k, 0], wang[lam, k, 1], wang[lam, k, 2]
                         else:
-                            for c in range(3):
-                                src[c] = acc[c]
+                            s0, s1, s2 = a0, a1, a2
                 # F[k + 1] = Leibniz of the parent-fixed rows
-                _cross_sum(W, F, k, 0, tmp)
-                for c in range(3):
-                    F[k + 1, 0, c] = tmp[c]
+                f0, f1, f2 = _cross_sum(wang, lam, F, k, 0)
+                F[k + 1, 0, 0], F[k + 1, 0, 1], F[k + 1, 0, 2] = f0, f1, f2
                 if has_d:
-                    _cross_sum(W, F, k, 1, tmp)
-                    for c in range(3):
-                        F[k + 1, 1, c] = tmp[c] + src[c]
+                    e0, e1, e2 = _cross_sum(wang, lam, F, k, 1)
+                    e0, e1, e2 = e0 + s0, e1 + s1, e2 + s2
+                    F[k + 1, 1, 0], F[k + 1, 1, 1], F[k + 1, 1, 2] = e0, e1, e2
+                    wlin[cs, k, 0] = (wlin[lam, k, 0] + f0) + e0
+                    wlin[cs, k, 1] = (wlin[lam, k, 1] + f1) + e1
+                    wlin[cs, k, 2] = (wlin[lam, k, 2] + f2) + e2
+                else:
+                    wlin[cs, k, 0], wlin[cs, k, 1], wlin[cs, k, 2] = wlin[lam, k, 0] + f0, wlin[lam, k, 1] + f1, wlin[lam, k, 2] + f2
                 if screw and k < n - 1:
-                    _cross_sum(W, F, k, 2, tmp)
-                    for c in range(3):
-                        F[k + 1, 2, c] = tmp[c]
-                for c in range(3):
-                    wlin[co_, k, c] = wlin[lam, k, c] + F[k + 1, 0, c]
-                    if has_d:
-                        wlin[co_, k, c] += F[k + 1, 1, c]
+                    F[k + 1, 2, 0], F[k + 1, 2, 1], F[k + 1, 2, 2] = _cross_sum(wang, lam, F, k, 2)
         for b in range(nb):
             for c in range(3):
                 pos[i, b, c] = wpos[b + 1, c]
@@ -265,17 +267,22 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                     ang[i, b, k, c] = wang[b + 1, k, c]
 
 
-def forward(meta, cst, nbodies, q, V):
-    """Same outputs as :func:`mbkin._tree.forward`, from :func:`pack`'s descriptions."""
+def forward(meta, cst, nbodies, q, V, out=None):
+    """Same outputs as :func:`mbkin._tree.forward`, from :func:`pack`'s descriptions.
+
+    `out`: optional (pos, rot, lin, ang) C-contiguous float arrays of the output
+    shapes, filled and returned instead of new arrays.
+    """
     N, n = q.shape[0], len(V)
     nb = int(nbodies)
-    pos, rot = np.empty((N, nb, 3)), np.empty((N, nb, 3, 3))
-    lin, ang = np.empty((N, nb, n, 3)), np.empty((N, nb, n, 3))
+    if out is None:
+        out = (np.empty((N, nb, 3)), np.empty((N, nb, 3, 3)), np.empty((N, nb, n, 3)),
+               np.empty((N, nb, n, 3)))
     nv = V[0].shape[1] if n else 1
     dummy = np.zeros((1, nv))
     vs = [np.ascontiguousarray(x, dtype=float) for x in V] + [dummy] * (4 - n)
     if n == 0:
         vs[0] = dummy
     forward_kernel(np.ascontiguousarray(q, dtype=float), vs[0], vs[1], vs[2], vs[3], n, meta, cst,
-                   nb, pos, rot, lin, ang)
-    return pos, rot, lin, ang
+                   nb, *out)
+    return out

@@ -38,11 +38,11 @@ section in a child process, so that its peak is clean):
    mechanisms with free degrees of freedom and its static Jacobian is otherwise
    singular).
 
-3. **Memory.** Peak resident memory (VmHWM reset before the loop, or ``ru_maxrss``,
-   above the RSS after loading and one warm-up call) of ``robot.motion`` at order 4
-   for talos over 10⁶ samples, evaluated by the bench in chunks (``robot.motion``
-   returns arrays: one call over 10⁶ talos samples would hold 36 floats x 33 bodies
-   x 10⁶ = 9.5 GB of results), and tracemalloc's peak of one chunk's call.
+3. **Memory.** Peak resident memory of the whole process (VmHWM reset before the
+   loop, or ``ru_maxrss``) while :meth:`mbkin.Robot.motion_chunks` evaluates talos
+   at order 4 over 10⁶ samples whose inputs are held in memory (one
+   ``robot.motion`` call would return 36 floats x 33 bodies x 10⁶ = 9.5 GB of
+   results), and tracemalloc's peak of one chunk's ``robot.motion`` call.
 
 Timing: :func:`best_time` (a warm-up call, then the best of N repeats with
 ``time.perf_counter``). Nothing here is a test: the figures depend on the machine.
@@ -551,11 +551,19 @@ def _maxrss_bytes():
 
 
 def _memory_child(robot_name, samples, chunk, seed=0):
-    """Run in a child process: peak memory of robot.motion (order 4) over `samples`, in chunks.
+    """Run in a child process: peak memory of ``robot.motion_chunks`` (order 4) over `samples`.
 
-    Prints one JSON line. ``delta_bytes``: the peak RSS during the loop above the RSS
-    before it (the peak is reset first where Linux allows, else ``ru_maxrss``);
-    ``traced_peak_bytes``: tracemalloc's peak over one chunk's call (numpy's arrays).
+    The inputs of the whole trajectory are made first (random states of one chunk,
+    repeated to `samples` rows: real arrays of the full size, as a caller holds
+    them), then ``robot.motion_chunks(q, v, a, jerk, snap, chunk)`` is iterated,
+    each chunk's results touched and dropped; twice, with ``reuse=False`` (new
+    arrays per chunk) and ``reuse=True`` (one set of arrays). Prints one JSON line;
+    per loop (``rows``): ``peak_bytes``, the process's peak RSS over the loop
+    (VmHWM, reset just before it where Linux allows, else ``ru_maxrss`` and one
+    loop only), everything included (interpreter, Pinocchio, numba, the inputs);
+    ``delta_bytes``, that peak above the RSS before the loop; the time.
+    ``traced_peak_bytes``: tracemalloc's peak over one chunk's ``robot.motion``
+    call (numpy's arrays).
     """
     import gc
     import tracemalloc
@@ -565,37 +573,45 @@ def _memory_child(robot_name, samples, chunk, seed=0):
     robot = load_robot(robot_name)
     rng = np.random.default_rng(seed)
     chunk = min(int(chunk), int(samples))
-    q, v, a, j, s = random_trajectory(robot.model, chunk, rng)
+    base_states = random_trajectory(robot.model, chunk, rng)
+    q, v, a, j, s = (np.resize(x, (int(samples), x.shape[1])) for x in base_states)
+    del base_states
     nb = len(robot.bodies)
-    _ = robot.motion(q[:10], v[:10], a[:10], j[:10], s[:10]).bodies   # warm-up
+    _ = robot.motion(q[:10], v[:10], a[:10], j[:10], s[:10]).bodies   # warm-up (kernel load)
     del _
+    rows = []
+    for reuse in (False, True):
+        gc.collect()
+        reset = _reset_peak_rss()
+        base = _status_bytes("VmRSS") if reset else _maxrss_bytes()
+        done, t0 = 0, time.perf_counter()
+        for sl, mo in robot.motion_chunks(q, v, a, j, s, chunk=chunk, reuse=reuse):
+            b = mo.bodies
+            float(b.angular[-1, -1, -1, -1])   # touch the results
+            done += sl.stop - sl.start
+            del mo, b
+        elapsed = time.perf_counter() - t0
+        peak = _status_bytes("VmHWM") if reset else _maxrss_bytes()
+        rows.append({"reuse": reuse, "base_bytes": base, "peak_bytes": peak,
+                     "delta_bytes": peak - base, "seconds": elapsed,
+                     "ns_per_body_sample": elapsed / (done * nb) * 1e9})
+        if not reset:  # ru_maxrss cannot be reset: the second loop's peak would be the first's
+            break
     gc.collect()
-    reset = _reset_peak_rss()
-    base = _status_bytes("VmRSS") if reset else _maxrss_bytes()
-    done, t0 = 0, time.perf_counter()
-    while done < samples:
-        k = min(chunk, samples - done)
-        mo = robot.motion(q[:k], v[:k], a[:k], j[:k], s[:k])
-        b = mo.bodies
-        float(b.angular[-1, -1, -1, -1])   # touch the results
-        del mo, b
-        done += k
-    elapsed = time.perf_counter() - t0
-    peak = _status_bytes("VmHWM") if reset else _maxrss_bytes()
     tracemalloc.start()
-    b = robot.motion(q, v, a, j, s).bodies
+    b = robot.motion(q[:chunk], v[:chunk], a[:chunk], j[:chunk], s[:chunk]).bodies
     traced = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     del b
     print(json.dumps({
-        "robot": robot_name, "nb": nb, "samples": done, "chunk": chunk,
-        "base_bytes": base, "peak_bytes": peak, "delta_bytes": peak - base,
-        "peak_method": "VmHWM reset before the loop" if reset else "ru_maxrss",
+        "robot": robot_name, "nb": nb, "samples": done, "chunk": chunk, "rows": rows,
+        **{k: rows[0][k] for k in ("base_bytes", "peak_bytes", "delta_bytes", "seconds",
+                                   "ns_per_body_sample")},
+        "peak_method": "VmHWM reset before each loop" if reset else "ru_maxrss",
         "traced_peak_bytes": traced,
         "inputs_bytes": int(sum(x.nbytes for x in (q, v, a, j, s))),
         "results_per_chunk_bytes": BYTES_PER_BODY_SAMPLE * nb * chunk,
         "results_total_bytes": BYTES_PER_BODY_SAMPLE * nb * done,
-        "seconds": elapsed, "ns_per_body_sample": elapsed / (done * nb) * 1e9,
     }))
 
 
@@ -724,23 +740,27 @@ def assembly_text(rows, exudyn_state):
 def memory_text(r):
     gib = 2.0**30
     per_sample = r["traced_peak_bytes"] / r["chunk"]
+    rows = [[r["samples"], r["chunk"], str(row["reuse"]), f"{row['peak_bytes'] / gib:.2f} GiB",
+             f"{row['delta_bytes'] / gib:.2f} GiB", f"{r['inputs_bytes'] / gib:.2f} GiB",
+             f"{r['traced_peak_bytes'] / gib:.2f} GiB",
+             f"{r['results_per_chunk_bytes'] / gib:.2f} GiB",
+             f"{r['results_total_bytes'] / gib:.2f} GiB",
+             f"{row['seconds']:.1f} s", f"{row['ns_per_body_sample']:.1f}"]
+            for row in r.get("rows", [dict(r, reuse=False)])]
     lines = [
-        f"== 3. memory: robot.motion at order 4, {r['robot']} ({r['nb']} bodies), "
+        f"== 3. memory: robot.motion_chunks at order 4, {r['robot']} ({r['nb']} bodies), "
         f"{r['samples']} samples ==",
         format_table(
-            ["samples", "chunk", "peak RSS above start", "traced peak / call", "results / chunk",
-             "results total", "time", "ns/body-sample"],
-            [[r["samples"], r["chunk"], f"{r['delta_bytes'] / gib:.2f} GiB",
-              f"{r['traced_peak_bytes'] / gib:.2f} GiB",
-              f"{r['results_per_chunk_bytes'] / gib:.2f} GiB",
-              f"{r['results_total_bytes'] / gib:.2f} GiB",
-              f"{r['seconds']:.1f} s", f"{r['ns_per_body_sample']:.1f}"]]),
-        f"robot.motion returns arrays: the bench calls it on chunks of {r['chunk']} samples (the "
-        f"inputs of one chunk, {r['inputs_bytes'] / gib:.2f} GiB, reused) and drops each result;",
-        f"peak RSS: {r['peak_method']}, above {r['base_bytes'] / gib:.2f} GiB after loading; "
-        f"traced: tracemalloc over one call on a chunk ({per_sample / 1024:.1f} KiB per sample:",
-        f"one call over {r['samples']} samples would need about "
-        f"{per_sample * r['samples'] / gib:.1f} GiB). Target: within 4 GiB.",
+            ["samples", "chunk", "reuse", "peak RSS", "peak RSS above start", "inputs",
+             "traced peak / call", "results / chunk", "results total", "time", "ns/body-sample"],
+            rows),
+        f"robot.motion_chunks(q, v, a, jerk, snap, chunk={r['chunk']}, reuse) over inputs of all "
+        f"{r['samples']} samples (held in memory), each chunk's results touched and dropped;",
+        f"reuse=True writes every chunk into one set of arrays. Peak RSS: {r['peak_method']}, the "
+        f"whole process (start: {r['base_bytes'] / gib:.2f} GiB",
+        f"with the inputs); traced: tracemalloc over one robot.motion call on a chunk "
+        f"({per_sample / 1024:.1f} KiB per sample: one call over {r['samples']} samples would",
+        f"need about {per_sample * r['samples'] / gib:.1f} GiB). Target: peak RSS within 4 GiB.",
     ]
     return "\n".join(lines)
 

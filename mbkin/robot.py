@@ -244,7 +244,98 @@ class Robot:
         -------
         RobotMotion
             Batch shape: the broadcast leading dimensions of the inputs.
+
+        Notes
+        -----
+        All samples are evaluated by one compiled loop (numba, see
+        :mod:`mbkin._tree_numba`) when numba imports, else by the numpy
+        implementation of :mod:`mbkin._tree` (the reference; same numbers to
+        ~1e-15 relative); ``MBKIN_NUMBA=0`` selects numpy. The results take
+        ``8 (12 + 6 n)`` bytes per body and sample; for trajectories too long to
+        hold at once, use :meth:`motion_chunks`.
         """
+        batch, arrs = self._inputs(q, v, a, jerk, snap)
+        N = int(np.prod(batch, dtype=int))
+        qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
+        V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
+        return RobotMotion(self, batch, *self._forward(qf, V))
+
+    def motion_chunks(self, q, v=None, a=None, jerk=None, snap=None, chunk=16384, reuse=False):
+        r"""Forward kinematics of a long trajectory, `chunk` samples at a time.
+
+        The results of :meth:`motion` take 8 (3 + 9 + 6 n) bytes per body and
+        sample (288 B at order 4: talos over 10^6 samples would be 8.9 GiB); this
+        evaluates one chunk of samples per step of the iteration, so that only the
+        inputs and about one chunk of results are held at once. The chunks give
+        exactly the numbers of one :meth:`motion` call on all samples.
+
+        Parameters
+        ----------
+        q : array-like, shape (T, nq) or (nq,)
+            Configurations, as in :meth:`motion`.
+        v, a, jerk, snap : array-like, shape (T, nv) or (nv,), optional
+            As in :meth:`motion`. The inputs broadcast against each other to one
+            sample axis of length T (a single configuration with T velocities is
+            fine); more leading dimensions are refused (flatten them first).
+        chunk : int, optional
+            Samples per chunk (>= 1). Memory of one chunk's results:
+            ``chunk * nb * 8 * (12 + 6 n)`` bytes (16384 talos samples at order 4:
+            0.15 GiB). Chunks of a few 10^4 samples cost no more per sample than
+            one call; much larger chunks get slower with ``reuse=False`` (fresh
+            memory is page-faulted and zeroed by the system at every chunk).
+        reuse : bool, optional
+            False (default): every chunk's results are new arrays. True: the
+            chunks are written into the same arrays (allocated once), so each
+            RobotMotion is overwritten by the next chunk -- copy what you keep
+            before the next iteration. Saves the page faults of fresh memory
+            (faster) and halves the memory of the results.
+
+        Returns
+        -------
+        iterator of (slice, RobotMotion)
+            ``(slice(start, stop), mo)`` in order, ``mo`` with batch shape
+            ``(stop - start,)``: the samples ``start:stop`` of the trajectory. The
+            inputs are checked before the first chunk, when this method is
+            called. With ``reuse=False`` a chunk's results are fresh arrays (keep
+            them or drop them; a caller that holds each chunk until the next
+            arrives holds two).
+
+        Raises
+        ------
+        InputError
+            As :meth:`motion`; also a batch that is not one sample axis, or a
+            `chunk` below 1.
+
+        Examples
+        --------
+        >>> for sl, mo in robot.motion_chunks(q, v, a, jerk, snap, chunk=50_000):
+        ...     peak[sl] = np.linalg.norm(mo.point("tool", [0, 0, 0.1]).snap, axis=-1)
+        """
+        batch, arrs = self._inputs(q, v, a, jerk, snap)
+        if len(batch) != 1:
+            raise InputError(f"motion_chunks: expected inputs with one sample axis, q (T, nq={self.nq}) "
+                             f"and v.. (T, nv={self.nv}); got the broadcast batch shape {batch}")
+        if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+            raise InputError(f"chunk: expected an integer >= 1, got {chunk!r}")
+        return self._chunks(batch[0], arrs, int(chunk), bool(reuse))
+
+    def _chunks(self, T, arrs, chunk, reuse):
+        n, nb = len(arrs) - 1, len(self.bodies)
+        bufs = None
+        if reuse and T:
+            m = min(chunk, T)
+            bufs = (np.empty((m, nb, 3)), np.empty((m, nb, 3, 3)), np.empty((m, nb, n, 3)),
+                    np.empty((m, nb, n, 3)))
+        for lo in range(0, T, chunk):
+            hi = min(lo + chunk, T)
+            out = None if bufs is None else tuple(b[:hi - lo] for b in bufs)
+            out = self._forward(np.ascontiguousarray(arrs[0][lo:hi]),
+                                [np.ascontiguousarray(x[lo:hi]) for x in arrs[1:]], out)
+            yield slice(lo, hi), RobotMotion(self, (hi - lo,), *out)
+            del out
+
+    def _inputs(self, q, v, a, jerk, snap):
+        # checked inputs broadcast to one batch: (batch, [q, v, ..] as views batch + (nq,) / (nv,))
         qa = as_array(q, "q")
         if qa.ndim == 0 or qa.shape[-1] != self.nq:
             raise InputError(f"q: expected shape (..., nq={self.nq}), got {qa.shape}")
@@ -261,20 +352,17 @@ class Robot:
             raise InputError(f"derivatives: give them in sequence v, a, jerk, snap; got {given}")
         arrs, batch = broadcast_batch([("q", qa, 1)] + [(nm, x, 1) for nm, x in
                                                          zip(_ORDER_NAMES, derivs)])
-        N = int(np.prod(batch, dtype=int))
-        qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
-        self._check_norms(qf)
-        V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
-        return RobotMotion(self, batch, *self._forward(qf, V))
+        self._check_norms(qa.reshape(-1, self.nq))
+        return batch, arrs
 
-    def _forward(self, qf, V):
+    def _forward(self, qf, V, out=None):
         # (N, nq), [(N, nv)] * n -> pos, rot, lin, ang; the compiled kernel when numba works
         kern = _tree.kernel()
         if kern is None:
-            return _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V)
+            return _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V, out)
         if self._packed is None:
             self._packed = kern.pack(self._steps)
-        return kern.forward(*self._packed, len(self.bodies), qf, V)
+        return kern.forward(*self._packed, len(self.bodies), qf, V, out)
 
     def _check_norms(self, qf):
         for name, iq, width, kind in self._norm_checks:

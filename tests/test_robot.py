@@ -301,3 +301,60 @@ def test_example_script_runs(capsys):
     out = capsys.readouterr().out
     err = float(out.split("|velocity - Pinocchio| = ")[1].split()[0])
     assert err < 1e-12 and "snap" in out
+
+
+def test_motion_chunks_equal_one_call():
+    rng = np.random.default_rng(14)
+    r = robot("anymal")
+    T = 23
+    q, v, a, j, s = _pinref.random_state(r.model, rng, (T,))
+    full = r.motion(q, v, a, j, s).bodies
+    starts = []
+    for sl, mo in r.motion_chunks(q, v, a, j, s, chunk=5):
+        starts.append((sl.start, sl.stop))
+        assert mo.batch_shape == (sl.stop - sl.start,) and mo.order == 4
+        b = mo.bodies
+        for x, y in ((b.position, full.position), (b.rotation, full.rotation),
+                     (b.linear, full.linear), (b.angular, full.angular)):
+            assert np.abs(x - y[sl]).max() == 0.0
+    assert starts == [(0, 5), (5, 10), (10, 15), (15, 20), (20, 23)]
+    # one configuration broadcast against T velocities; a chunk larger than T
+    [(sl, mo)] = list(r.motion_chunks(q[3], v, chunk=100))
+    assert sl == slice(0, T)
+    np.testing.assert_array_equal(mo.bodies.angular, r.motion(q[3], v).bodies.angular)
+    assert list(r.motion_chunks(np.zeros((0, r.nq)), np.zeros((0, r.nv)))) == []
+
+
+@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
+def test_motion_chunks_reuse_one_set_of_arrays(kernel, monkeypatch):
+    from mbkin import _tree
+
+    if kernel == "numpy":
+        monkeypatch.setattr(_tree, "_KERNEL", [None])
+    rng = np.random.default_rng(16)
+    r = robot("a1")
+    q, v, a = _pinref.random_state(r.model, rng, (11,))[:3]
+    full = r.motion(q, v, a).bodies
+    first = None
+    for sl, mo in r.motion_chunks(q, v, a, chunk=4, reuse=True):
+        b = mo.bodies
+        first = b.linear if first is None else first
+        assert np.shares_memory(first, b.linear)  # written into the same arrays
+        assert np.abs(b.linear - full.linear[sl]).max() == 0.0
+        assert np.abs(b.rotation - full.rotation[sl]).max() == 0.0
+
+
+def test_motion_chunks_errors_at_the_call():
+    r = robot("anymal")
+    q, v = _pinref.random_state(r.model, np.random.default_rng(15), (2, 3))[:2]
+    with pytest.raises(mbkin.InputError, match="one sample axis"):
+        r.motion_chunks(q, v)  # (2, 3) batch: refused before iterating
+    with pytest.raises(mbkin.InputError, match="one sample axis"):
+        r.motion_chunks(q[0, 0], v[0, 0])
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(mbkin.InputError, match="chunk"):
+            r.motion_chunks(q[0], v[0], chunk=bad)
+    qq = q[0].copy()
+    qq[1, 3:7] *= 1.01
+    with pytest.raises(mbkin.InputError, match="normalise"):
+        r.motion_chunks(qq, v[0])
