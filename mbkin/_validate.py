@@ -13,7 +13,7 @@ EP_TOLERANCE = 1e-6  # allowed | |p| - 1 | before an Euler-parameter input is re
 
 
 def _shape_text(tail):
-    return "(..., " + ", ".join(str(t) for t in tail) + ")" if tail else "(...)"
+    return "(..., " + ", ".join("n" if t is None else str(t) for t in tail) + ")" if tail else "(...)"
 
 
 def as_array(x, name, tail=(), finite=True):
@@ -37,7 +37,11 @@ def as_array(x, name, tail=(), finite=True):
 
 
 def as_ep(ep, name="ep"):
-    """Unit Euler parameters (..., 4); refuses a norm off 1 by more than 1e-6."""
+    """Unit Euler parameters (..., 4); refuses a norm off 1 by more than 1e-6.
+
+    Parameters within the tolerance are returned normalised, so that the rotation
+    matrices built from them pass :func:`as_rotation` and ``G G^T = I`` holds to rounding.
+    """
     p = as_array(ep, name, (4,))
     n = np.linalg.norm(p, axis=-1)
     bad = np.abs(n - 1.0) > EP_TOLERANCE
@@ -46,7 +50,8 @@ def as_ep(ep, name="ep"):
         raise InputError(f"{name}: expected unit Euler parameters [e0, e1, e2, e3] "
                          f"(| |p| - 1 | <= {EP_TOLERANCE:g}), got norm {worst:.9g}; "
                          "normalise them first (mbkin.ep_normalize)")
-    return p
+    # renormalise what is off by more than rounding; exact unit input stays bit for bit
+    return np.where(np.abs(n - 1.0)[..., None] > 4e-16, p / n[..., None], p)
 
 
 def as_rotation(A, name="rotation", tol=1e-6):

@@ -41,7 +41,10 @@ def build_parser():
 def main(argv=None):
     """Run the command line with `argv` (default ``sys.argv[1:]``); returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error (argparse printed it)
+        return exc.code if isinstance(exc.code, int) else 2
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 2
@@ -49,6 +52,10 @@ def main(argv=None):
         return int(args._run(args) or 0)
     except MbkinError as exc:
         print(f"mbkin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the user gave: a directory, no permission, disk full
+        print(f"mbkin {args.command}: error: {exc.strerror or exc}"
+              + (f": {exc.filename!r}" if exc.filename else ""), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"mbkin {args.command}: interrupted", file=sys.stderr)

@@ -135,9 +135,7 @@ def test_best_time_and_table_format():
 
 
 def test_bad_sizes_exit_two(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["bench", "--quick", "--sizes", "0"])
-    assert exc.value.code == 2
+    assert main(["bench", "--quick", "--sizes", "0"]) == 2
 
 
 def test_unknown_robot_exits_two_before_measuring(capsys):

@@ -70,6 +70,4 @@ def test_point_unknown_frame_lists_close_names(capsys):
 
 @pytest.mark.parametrize("argv", [["point", "ur5"], ["verify", "--samples", "x"]])
 def test_argparse_errors_exit_2(argv, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    assert exc.value.code == 2
+    assert main(argv) == 2

@@ -124,3 +124,14 @@ def test_property_round_trip(q):
     p = np.asarray(q) / np.linalg.norm(q)
     back = mbkin.rotation_to_ep(mbkin.ep_to_rotation(p))
     assert min(np.abs(back - p).max(), np.abs(back + p).max()) < 1e-13
+
+
+def test_near_unit_ep_is_normalised():
+    # accepted within 1e-6 of unit norm, and then a rotation that the package's own checks accept
+    p = np.array([1.0 + 9e-7, 2e-7, 0.0, 0.0])
+    A = mbkin.ep_to_rotation(p)
+    assert np.abs(A.T @ A - np.eye(3)).max() < 1e-15
+    G = mbkin.ep_G(p)
+    assert np.abs(G @ G.T - np.eye(3)).max() < 1e-15
+    assert np.abs(mbkin.rotation_to_ep(A) - p / np.linalg.norm(p)).max() < 1e-15
+    mbkin.BodyMotion(np.zeros(3), A, np.zeros((1, 3)), np.zeros((1, 3)))  # must not raise

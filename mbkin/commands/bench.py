@@ -8,18 +8,11 @@ ROBOT), constraint assembly (µs per joint, with Exudyn when installed) and memo
 
 from __future__ import annotations
 
+from . import positive_int
+
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
 _SECTIONS = ("trajectory", "assembly", "memory")
-
-
-def _positive(text):
-    value = int(text)
-    if value < 1:
-        import argparse
-
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
-    return value
 
 
 def add_arguments(parser):
@@ -28,16 +21,16 @@ def add_arguments(parser):
                              ".urdf / .xml path)")
     parser.add_argument("--quick", action="store_true",
                         help="tiny sizes (T=50, chains of 10 and 100, 2000 memory samples): seconds")
-    parser.add_argument("--samples", type=_positive, metavar="T",
+    parser.add_argument("--samples", type=positive_int, metavar="T",
                         help="trajectory samples (default 4000; --quick: 50)")
-    parser.add_argument("--sizes", type=_positive, nargs="+", metavar="N",
+    parser.add_argument("--sizes", type=positive_int, nargs="+", metavar="N",
                         help="bodies per chain / tree (default 10 100 1000 10000)")
-    parser.add_argument("--repeat", type=_positive, metavar="R", help="best of R (default 3)")
-    parser.add_argument("--memory-samples", type=_positive, metavar="S",
+    parser.add_argument("--repeat", type=positive_int, metavar="R", help="best of R (default 3)")
+    parser.add_argument("--memory-samples", type=positive_int, metavar="S",
                         help="samples of the memory section (default 1000000)")
-    parser.add_argument("--chunk", type=_positive, metavar="C",
+    parser.add_argument("--chunk", type=positive_int, metavar="C",
                         help="samples per robot.motion call in the memory section (default 50000)")
-    parser.add_argument("--pin-samples", type=_positive, metavar="P",
+    parser.add_argument("--pin-samples", type=positive_int, metavar="P",
                         help="time the per-sample Pinocchio routes on the first P samples only")
     parser.add_argument("--only", choices=_SECTIONS, nargs="+", metavar="SECTION",
                         help=f"run only these sections ({', '.join(_SECTIONS)})")

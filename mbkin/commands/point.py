@@ -7,6 +7,8 @@ configuration manifold, v, a, jerk, snap standard normal).
 
 from __future__ import annotations
 
+from . import seed_int
+
 HELP = "position, velocity .. snap of a point fixed in a robot frame, at a random state"
 
 _UNITS = ("m", "m/s", "m/s^2", "m/s^3", "m/s^4")
@@ -18,7 +20,7 @@ def add_arguments(parser):
     parser.add_argument("frame", help="a Pinocchio frame, body or joint name")
     parser.add_argument("--offset", nargs=3, type=float, default=(0.0, 0.0, 0.0),
                         metavar=("X", "Y", "Z"), help="point in the frame, [m] (default: 0 0 0)")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
+    parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 
 
 def run(args):

@@ -11,15 +11,17 @@ orders are within tolerance, 1 otherwise, 2 for a usage error.
 
 from __future__ import annotations
 
+from . import positive_int, seed_int
+
 HELP = "check mbkin's kinematics of every body, position to snap, against Pinocchio"
 
 
 def add_arguments(parser):
     parser.add_argument("robot", nargs="?", default="panda",
                         help="example-robot-data name or .urdf / .xml path (default: panda)")
-    parser.add_argument("--samples", type=int, default=20, metavar="N",
+    parser.add_argument("--samples", type=positive_int, default=20, metavar="N",
                         help="number of random states (default: 20)")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
+    parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 
 
 def format_table(robot, rows, samples, seed, fd_joints=()):
