@@ -271,6 +271,10 @@ def _pendulum():
     (lambda m: m.rhs(m.q0(), None, 5), r"order"),
     (lambda m: m.integrate(m.q0(), np.zeros(5)), r"dx"),
     (lambda m: m.add_driver("A", [[0, 1]]), r"joint 'A'.*motion"),
+    (lambda m: m.jacobian(np.r_[m.q0()[:3], 0.0, 0, 0, 0]), r"q: Euler parameters of body 'link'.*zero"),
+    (lambda m: m.residual(np.r_[m.q0()[:3], 0.0, 0, 0, 0]), r"q: Euler parameters.*zero"),
+    (lambda m: m.rhs(np.r_[m.q0()[:3], 0.0, 0, 0, 0], np.zeros((1, 3, 6)), 4),
+     r"q: Euler parameters.*zero"),
 ])
 def test_bad_input(call, match):
     m = _pendulum()

@@ -20,7 +20,7 @@ _BINOM = np.array([[1.0, 0, 0, 0, 0], [1, 1, 0, 0, 0], [1, 2, 1, 0, 0], [1, 3, 3
                    [1, 4, 6, 4, 1]])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _evaluate(A, W, S, body, vec, p0, n, npl, L):  # pragma: no cover - compiled
     # A (3, 3, nb+1), W (nw, 3, nb+1), S (ns, 3, nb+1), body (M,), vec (3, M);
     # L (n + 1, 3, M) out; points (slots >= p0) get + S[l] for l < npl
@@ -62,7 +62,7 @@ def evaluate(A, W, S, body, vec, p0, n, npl):
     return L
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _bodies(Q, x, order, nw, A, p, n2, S, W):  # pragma: no cover - compiled
     # the numpy BodyState.__init__, body by body (ground column nb already set by the caller)
     nb = Q.shape[0]
@@ -143,7 +143,7 @@ def _put(data, pos, r, s, n, j0, j1, j2, p, n2, b, pform):  # pragma: no cover -
     data[pos[3, r, s, n]] = e0 * j2 + e1 * j1 - e2 * j0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _fill_cross(data, pos, X, Y, A, B, p, n2, pform):  # pragma: no cover - compiled
     # one-row primitives: entries j = A_b^T (x_b x y_b) of world vectors X, Y (3, 2, N)
     for s in range(2):
@@ -158,7 +158,7 @@ def _fill_cross(data, pos, X, Y, A, B, p, n2, pform):  # pragma: no cover - comp
             _put(data, pos, 0, s, n, j0, j1, j2, p, n2, b, pform)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _fill_local(data, pos, Lc, A, B, p, n2, pform):  # pragma: no cover - compiled
     # point rows e = 0, 1, 2: j = l x A_b[e, :] for local vectors Lc (3, 2, N)
     for e in range(3):

@@ -192,7 +192,8 @@ class BodyState:
             return
         p[:, :nb] = Q[:, 3:].T
         n2 = self.n2 = np.einsum("cb,cb->b", p, p)
-        u = p * np.sqrt(2.0 / n2)
+        with np.errstate(divide="ignore", invalid="ignore"):     # p = 0 is refused by the caller
+            u = p * np.sqrt(2.0 / n2)
         U = (u[:, None] * u[None, :]).reshape(16, nb + 1)
         A = U[_I2]
         A *= _SIGN
