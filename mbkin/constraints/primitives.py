@@ -159,11 +159,14 @@ class BodyState:
         Derivative levels ``[r^(l+1), omega_local^(l)]``; levels ``:order-1`` are read.
     order : int
         0 for residual/Jacobian, k = 1..4 for the right-hand side of order k.
+    compiled : bool
+        Fill the arrays with the numba kernel (:mod:`._numba`) when it is available;
+        False: the numpy code (the reference).
 
     Attributes (component first, the ground as body nb)
     ----------------------------------------------------
     r : (3, nb+1) positions; A : (3, 3, nb+1) rotations (body to world);
-    n2 : (nb+1,) :math:`|p|^2`; S : (max(order, 1), 3, nb+1) ``[r, r', ..., r^(order-1)]``;
+    n2 : (nb+1,) :math:`|p|^2`; p : (4, nb+1) Euler parameters as given; S : (max(order, 1), 3, nb+1) ``[r, r', ..., r^(order-1)]``;
     W : (nw, 3, nb+1) world angular derivatives :math:`\\omega^{(0..nw-1)}` from the
     body-frame levels with :math:`\\omega'^{(order-1)} = 0` (the definition of rhs);
     nw = order - 1 for order <= 2 (the top world level is then zero too), else order.
@@ -380,7 +383,6 @@ class Point(_Primitive):
 
     rows = 3
     fields = {"si": ("i", True), "sj": ("j", True)}
-    const_trans = True          # translational blocks [I, -I]
 
     def __init__(self, specs, table):
         super().__init__(specs, table)
