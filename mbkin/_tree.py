@@ -257,6 +257,24 @@ def kernel():
     return _KERNEL[0]
 
 
+def empty_outputs(N, nb, n):
+    """Uninitialised pos (N, nb, 3), rot (N, nb, 3, 3), lin, ang (N, nb, n, 3), C-contiguous.
+
+    The four are views of one block: one allocation (large enough for numpy to ask
+    the system for huge pages), so that fresh results cost a few page faults
+    rather than one per 4 KiB page (page faults are most of the cost of new
+    memory in a virtual machine).
+    """
+    shapes = ((N, nb, 3), (N, nb, 3, 3), (N, nb, n, 3), (N, nb, n, 3))
+    sizes = [int(np.prod(s, dtype=np.int64)) for s in shapes]
+    block = np.empty(sum(sizes))
+    out, lo = [], 0
+    for shp, sz in zip(shapes, sizes):
+        out.append(block[lo:lo + sz].reshape(shp))
+        lo += sz
+    return tuple(out)
+
+
 def forward(steps, nslots, nbodies, q, V, out=None):
     """Evaluate all bodies with numpy (the reference implementation). q (N, nq); V list of n arrays (N, nv): v, a, jerk, snap (first n).
 
@@ -271,8 +289,7 @@ def forward(steps, nslots, nbodies, q, V, out=None):
     N, n = q.shape[0], len(V)
     nb = nbodies
     if out is None:
-        out = (np.empty((N, nb, 3)), np.empty((N, nb, 3, 3)), np.empty((N, nb, n, 3)),
-               np.empty((N, nb, n, 3)))
+        out = empty_outputs(N, nb, n)
     pos, rot, lin, ang = out
     B = max(1, min(CHUNK, N))
     wpos, wrot = np.empty((nslots, 3, B)), np.empty((nslots, 3, 3, B))

@@ -62,7 +62,7 @@ def pack(steps):
     return meta, cst
 
 
-@njit(cache=True, nogil=True, inline="always", fastmath={"contract"})
+@njit(cache=True, nogil=True, fastmath={"contract"})
 def _cross_sum(W, slot, F, k, row):  # pragma: no cover - compiled
     # sum_j (C(k, j) W[slot, j]) x F[k - j, row], in the numpy _leibniz term order
     o0 = o1 = o2 = 0.0
@@ -276,13 +276,21 @@ def forward(meta, cst, nbodies, q, V, out=None):
     N, n = q.shape[0], len(V)
     nb = int(nbodies)
     if out is None:
-        out = (np.empty((N, nb, 3)), np.empty((N, nb, 3, 3)), np.empty((N, nb, n, 3)),
-               np.empty((N, nb, n, 3)))
+        from ._tree import empty_outputs
+
+        out = empty_outputs(N, nb, n)
     nv = V[0].shape[1] if n else 1
     dummy = np.zeros((1, nv))
-    vs = [np.ascontiguousarray(x, dtype=float) for x in V] + [dummy] * (4 - n)
+    vs = [_readonly(x) for x in V] + [dummy] * (4 - n)
     if n == 0:
         vs[0] = dummy
-    forward_kernel(np.ascontiguousarray(q, dtype=float), vs[0], vs[1], vs[2], vs[3], n, meta, cst,
-                   nb, *out)
+    forward_kernel(_readonly(q), *(_readonly(x) for x in vs), int(n), meta, cst, nb, *out)
     return out
+
+
+def _readonly(x):
+    # inputs as read-only C-contiguous float64 views: one compiled signature whether the
+    # caller's arrays are writable or broadcast (read-only) views
+    x = np.ascontiguousarray(x, dtype=float).view()
+    x.flags.writeable = False
+    return x

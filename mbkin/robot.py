@@ -324,8 +324,7 @@ class Robot:
         bufs = None
         if reuse and T:
             m = min(chunk, T)
-            bufs = (np.empty((m, nb, 3)), np.empty((m, nb, 3, 3)), np.empty((m, nb, n, 3)),
-                    np.empty((m, nb, n, 3)))
+            bufs = _tree.empty_outputs(m, nb, n)
         for lo in range(0, T, chunk):
             hi = min(lo + chunk, T)
             out = None if bufs is None else tuple(b[:hi - lo] for b in bufs)
