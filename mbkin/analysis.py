@@ -20,8 +20,10 @@ solved at every order by least squares on all rows, through a sparse LU of the n
 matrix :math:`J^T J` (the solution is the exact one when the rows are consistent), and the
 residual of every row is checked at every order, so that inconsistent (not merely
 redundant) constraints raise. A fully driven mechanism without redundancy has a square
-Jacobian, factorised sparsely (SuperLU of J itself) with no dense step. Rows and columns
-are equilibrated (scaled to unit max-norm) before factorising.
+Jacobian, factorised sparsely (SuperLU of J itself) with no dense step. Rows are
+equilibrated (scaled to unit max-norm) before factorising, and columns by one scale per
+body and unit (its three translation columns, its three rotation columns), so that the
+condition estimate sees a single column's collapse at a dead centre.
 
 Tolerances (documented defaults, overridable per call):
 
@@ -36,6 +38,11 @@ Tolerances (documented defaults, overridable per call):
   :data:`DROP_RCOND` = 1e-6 and by a factor of more than 1e4 (:data:`DROP_RATIO`) from
   the previous step is singular too: Newton converges only about sqrt(tol) close to an
   isolated singular point, where the condition is finite but collapses;
+- a configuration reached by full Newton steps that each halved along one direction
+  (at least :data:`LINEAR_STEPS` = 3 in a row, ratios 0.3 .. 0.9: linear convergence, the
+  signature of a singular root such as a dead centre, where Newton converges only
+  linearly and stops ~sqrt(tol) from it) is singular when its reciprocal condition is
+  below :data:`LINEAR_RCOND` = 1e-4 (at a regular root Newton converges quadratically);
 - :data:`RANK_RTOL` = 1e-9: relative size of a pivot of the QR below which a row is
   dependent on the others.
 """
@@ -57,7 +64,8 @@ from .kinematics import BodyMotion, _angular_to_world, point_motion
 from .rotation import _ep_to_rotation
 
 __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
-           "TOLERANCE", "MAX_ITERATIONS", "SINGULAR_RCOND", "DROP_RCOND", "DROP_RATIO", "RANK_RTOL"]
+           "TOLERANCE", "MAX_ITERATIONS", "SINGULAR_RCOND", "DROP_RCOND", "DROP_RATIO",
+           "LINEAR_RCOND", "RANK_RTOL"]
 
 TOLERANCE = 1e-11        # max |Phi_i| at convergence
 MAX_ITERATIONS = 25      # Newton iterations per position analysis
@@ -65,6 +73,8 @@ SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below whi
 RANK_RTOL = 1e-9         # relative QR pivot below which a row is dependent
 DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ...
 DROP_RATIO = 1e-4        # ... by more than this factor in one time step
+LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a singular root)
+LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along one direction
 DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
 _NAMES_SHOWN = 12
 
@@ -90,7 +100,7 @@ class _Factor:
     def __init__(self, J):
         J = sp.csr_matrix(J)
         m, n = J.shape
-        # row scales 1 / max |J_i.|, then column scales 1 / max |(D J)_.j|, on the CSR arrays
+        # row scales 1 / max |J_i.|, then column scales per body and unit (_column_scales)
         counts = np.diff(J.indptr)
         rmax = np.zeros(m)
         nonempty = counts > 0
@@ -98,9 +108,7 @@ class _Factor:
             rmax[nonempty] = np.maximum.reduceat(np.abs(J.data), J.indptr[:-1][nonempty])
         dr = 1.0 / np.where(rmax > 0, rmax, 1.0)
         data = J.data * np.repeat(dr, counts)
-        cmax = np.zeros(n)
-        np.maximum.at(cmax, J.indices, np.abs(data))
-        dc = 1.0 / np.where(cmax > 0, cmax, 1.0)
+        dc = _column_scales(J.indices, data, n)
         data *= dc[J.indices]
         self.Js = sp.csr_matrix((data, J.indices, J.indptr), shape=(m, n)).tocsc()
         self.dr, self.dc = dr, dc
@@ -135,12 +143,29 @@ class _Factor:
         return math.sqrt(rc) if self.normal else rc
 
 
+def _column_scales(indices, data, n):
+    """Column scales (n,) of the row-scaled J, one per body and unit: 1 / max |(D J)_.j| over
+    the three columns of each body's translation [dr] and of its rotation [dpi'].
+
+    A scale per column would hide a singular direction: at a dead centre the one column of
+    a crank's rotation about its axis collapses (a single entry ~ sqrt(tol)), and scaling
+    that column to unit norm makes the scaled Jacobian look well conditioned. A common
+    scale for the three rotation columns of a body is invariant under a rotation of the
+    body frame and still makes the analysis independent of the length unit.
+    """
+    cmax = np.zeros(n)
+    np.maximum.at(cmax, indices, np.abs(data))
+    if n % 3 == 0 and n:
+        cmax = np.repeat(cmax.reshape(-1, 3).max(axis=1), 3)
+    return 1.0 / np.where(cmax > 0, cmax, 1.0)
+
+
 def _equilibrated_dense(J):
     A = J.toarray() if sp.issparse(J) else np.array(J, dtype=float)
     rmax = np.abs(A).max(axis=1) if A.size else np.zeros(A.shape[0])
     A = A / np.where(rmax > 0, rmax, 1.0)[:, None]
-    cmax = np.abs(A).max(axis=0) if A.size else np.zeros(A.shape[1])
-    return A / np.where(cmax > 0, cmax, 1.0)[None, :]
+    rows, cols = np.nonzero(A)
+    return A * _column_scales(cols, A[rows, cols], A.shape[1])[None, :]
 
 
 def _rank_revealing(J):
@@ -205,12 +230,14 @@ class _Solver:
         dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
         return dx
 
-    def factor_checked(self, J, t, prev_rcond=None):
+    def factor_checked(self, J, t, prev_rcond=None, linear=False):
         """Factor J at an assembled configuration; detect redundancy once; raise when singular.
 
-        Singular: the estimated reciprocal condition is below the limit, or (along a
-        motion, `prev_rcond` given) it fell below :data:`DROP_RCOND` by a factor of more
-        than :data:`DROP_RATIO` in one step: Newton lands only ~sqrt(tol) close to an
+        Singular: the estimated reciprocal condition is below the limit; or Newton
+        converged linearly (`linear`, :func:`_halving`) to a configuration whose
+        reciprocal condition is below :data:`LINEAR_RCOND`; or (along a motion,
+        `prev_rcond` given) it fell below :data:`DROP_RCOND` by a factor of more than
+        :data:`DROP_RATIO` in one step: Newton lands only ~sqrt(tol) close to an
         isolated singular point, so the condition there is finite but collapses.
         """
         m, n = J.shape
@@ -230,13 +257,14 @@ class _Solver:
         F = self.factor(J)
         limit = SINGULAR_RCOND if m == n else max(SINGULAR_RCOND, 1e-7)
         rc = F.rcond() if F is not None else 0.0
-        if rc < limit or (prev_rcond is not None and rc < DROP_RCOND
-                          and rc < DROP_RATIO * prev_rcond):
+        if rc < limit or (linear and rc < LINEAR_RCOND):
+            raise self._singular(J, t, None, rc, linear)
+        if prev_rcond is not None and rc < DROP_RCOND and rc < DROP_RATIO * prev_rcond:
             raise self._singular(J, t, None, rc)
         self.rcond = rc
         return F
 
-    def _singular(self, J, t, rank, rc=None):
+    def _singular(self, J, t, rank, rc=None, linear=False):
         m, n = J.shape
         names = []
         if n <= DENSE_LIMIT:
@@ -257,6 +285,9 @@ class _Solver:
             dof = n - rank
         else:
             rank_text = "numerically: reciprocal condition " + (f"{rc:.2g}" if rc else "0")
+            if linear:
+                rank_text += (", and Newton converged only linearly, the steps halving along "
+                              "one direction")
             dof = 1
         msg = (f"singular configuration{when}: the constraint Jacobian is rank-deficient "
                f"({rank_text}); the configuration is singular (a dead centre, a change "
@@ -269,19 +300,24 @@ class _Solver:
     def newton(self, q, t, F=None):
         """Newton iterations from q; F: a factorisation to reuse (chord steps) while it converges.
 
-        Returns (q, iterations). Raises AssemblyError when it does not converge.
+        Returns (q, iterations, linear): `linear` is True when the last full Newton steps
+        converged linearly towards a singular root (:func:`_halving`). Raises
+        AssemblyError when it does not converge.
         """
         m = self.m
         phi = m.residual(q, t)
         norm = float(np.max(np.abs(phi))) if phi.size else 0.0
         it = 0
+        steps = []   # the last full Newton steps, in a row (a chord step clears them)
         while norm > self.tol:
             if it >= self.max_iter or not math.isfinite(norm):
                 raise self._not_converged(q, t, phi, it)
             if F is not None:
                 dx = F.solve(-phi)
+                steps = []
             else:
                 dx = self.newton_step(m.jacobian(q, "pi"), phi)
+                steps = steps[-(LINEAR_STEPS - 1):] + [dx]
             q = m.integrate(q, dx)
             phi = m.residual(q, t)
             new = float(np.max(np.abs(phi)))
@@ -289,7 +325,7 @@ class _Solver:
                 F = None  # the chord (previous Jacobian) converges too slowly: full Newton
             norm = new
             it += 1
-        return q, it
+        return q, it, _halving(steps)
 
     def _not_converged(self, q, t, phi, it):
         a = np.abs(phi)
@@ -332,6 +368,25 @@ class _Solver:
         return x
 
 
+def _halving(steps):
+    """True when full Newton steps halve along one direction: a singular root.
+
+    At a regular root Newton converges quadratically. At a singular one (a dead centre:
+    the root of a fold, where the Jacobian loses rank) it converges linearly: each step
+    is about half the previous one, along the null direction of the Jacobian (for a
+    quadratic fold exactly 1/2; (p-1)/p at a root of multiplicity p), and it stops only
+    ~sqrt(tol) from the singular point, where the condition number is large but finite.
+    """
+    if len(steps) < LINEAR_STEPS:
+        return False
+    for a, b in zip(steps[:-1], steps[1:]):
+        na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+        if not (na > 0.0 and nb > 0.0 and 0.3 * na <= nb <= 0.9 * na
+                and float(a @ b) >= 0.99 * na * nb):
+            return False
+    return True
+
+
 def _check_mechanism(m):
     for attr in ("residual", "jacobian", "rhs", "integrate", "q0", "constraint_names", "n_bodies"):
         if not hasattr(m, attr):
@@ -350,9 +405,9 @@ def _q_start(m, q_guess):
 
 
 def _solve_position(solver, q, t, F=None, prev_rcond=None):
-    q, it = solver.newton(q, t, F)
+    q, it, linear = solver.newton(q, t, F)
     J = solver.m.jacobian(q, "pi")
-    return q, it, J, solver.factor_checked(J, t, prev_rcond)
+    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear)
 
 
 def assemble(m, q_guess=None, t=0.0, *, tol=TOLERANCE, max_iter=MAX_ITERATIONS):

@@ -9,6 +9,7 @@ exp(i theta(t)).
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 import numpy as np
@@ -331,6 +332,86 @@ def test_driving_through_a_dead_centre_raises_singular_at_that_time(redundant, b
         _analyze_quiet(m, times)
     assert ei.value.time == pytest.approx(2.0)
     assert ei.value.constraints and all(isinstance(c, str) for c in ei.value.constraints)
+
+
+def _slider_driven_crank(redundant=False):
+    """Slider-crank (crank a, rod b, offset e) pushed at the slider at 1 cm/s; t* of its reach.
+
+    At t* the slider reaches a + b (crank and rod collinear): a turning-point dead centre,
+    where the crank's rotation about its axis is the only direction the Jacobian loses.
+    """
+    a, b, e, v = AS, BS, ES, 0.01
+    th = math.radians(30.0)
+    xs = a * math.cos(th) + math.sqrt(b * b - (e - a * math.sin(th)) ** 2)
+    m = Mechanism()
+    m.add_body("crank", O, _ep_z(th))
+    if redundant:   # a rod body with revolutes at both ends (3 redundant rows)
+        B = a * np.exp(1j * th)
+        m.add_body("rod", (B.real, B.imag, 0.0), _ep_z(np.angle(xs + 1j * e - B)))
+    m.add_body("slider", (xs, e, 0.0))
+    m.add_revolute("ground", O, Z, "crank", O, Z, name="A")
+    m.add_prismatic("ground", (0, e, 0), (1, 0, 0), "slider", O, (1, 0, 0), name="P")
+    if redundant:
+        m.add_revolute("crank", (a, 0, 0), Z, "rod", O, Z, name="B")
+        m.add_revolute("rod", (b, 0, 0), Z, "slider", O, Z, name="C")
+    else:
+        m.add_distance("crank", (a, 0, 0), "slider", O, b, name="rod")
+    m.add_driver("P", [0.0, v])
+    t_dead = (math.sqrt((a + b) ** 2 - e * e) - xs) / v
+    return m, xs, v, t_dead
+
+
+@pytest.mark.parametrize("redundant", [False, True], ids=["distance-rod", "revolute-rod"])
+def test_a_turning_point_dead_centre_raises_singular_in_assemble_and_analyze(redundant):
+    # before the fix the column equilibration hid the collapse of the crank's spin column
+    # (condition estimate 0.25 at every step) and the run returned |x| ~ 1e30
+    m, xs, v, t_dead = _slider_driven_crank(redundant)
+    when = f"t = {t_dead:.9g} s"
+    with pytest.raises(mbkin.SingularConfigurationError, match=re.escape(when)) as ei:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RedundantConstraintWarning)
+            assemble(m, t=t_dead)
+    assert ei.value.time == pytest.approx(t_dead)
+    for steps in (2, 5, 21, 201):
+        with pytest.raises(mbkin.SingularConfigurationError, match=re.escape(when)) as ei:
+            _analyze_quiet(m, np.linspace(0.0, t_dead, steps))
+        assert ei.value.time == pytest.approx(t_dead)
+        assert ei.value.constraints
+
+
+def test_just_before_a_turning_point_the_crank_speed_matches_the_closed_form():
+    # the same slider-crank up to 99.9 % of t*: no error, and the crank speed from
+    # implicit differentiation of (x - a cos th)^2 + (e - a sin th)^2 = b^2
+    m, xs, v, t_dead = _slider_driven_crank()
+    times = np.linspace(0.0, 0.999 * t_dead, 41)
+    sol = _analyze_quiet(m, times, order=1)
+    A = mbkin.ep_to_rotation(sol.q[:, 3:7])
+    th = np.arctan2(A[:, 1, 0], A[:, 0, 0])
+    x = xs + v * times
+    F_th = 2 * (x - AS * np.cos(th)) * AS * np.sin(th) - 2 * (ES - AS * np.sin(th)) * AS * np.cos(th)
+    F_x = 2 * (x - AS * np.cos(th))
+    w_ref = -F_x * v / F_th                                  # [rad/s]
+    _close(sol.x[:, 0, 0, 5], w_ref, 1e-8)
+    assert abs(w_ref[-1]) > 10 * abs(w_ref[0])               # really close to the dead centre
+
+
+def test_a_long_ill_conditioned_chain_is_not_mistaken_for_a_singular_one():
+    # 100 driven revolute links: reciprocal condition ~ 6e-5 (< LINEAR_RCOND), yet a
+    # regular root that Newton reaches quadratically from a perturbed guess
+    from mbkin.bench import build_mechanism
+
+    rng = np.random.default_rng(11)
+    n = 100
+    m = build_mechanism(n, "revolute", False)
+    for k in range(n):
+        m.add_driver(f"J{k}", [0.0, 0.1 * (k % 3)])
+    guess = m.integrate(m.q0(), 0.02 * rng.standard_normal(6 * n))
+    q = assemble(m, guess, t=0.5)
+    assert np.abs(m.residual(q, 0.5)).max() <= TOLERANCE
+    A = mbkin.ep_to_rotation(q.reshape(n, 7)[:, 3:])
+    rel = np.diff(np.concatenate([[0.0], np.arctan2(A[:, 1, 0], A[:, 0, 0])]))
+    drive = 0.05 * (np.arange(n) % 3)                        # 0.1 (k % 3) t at t = 0.5
+    np.testing.assert_allclose(np.angle(np.exp(1j * (rel - drive))), 0.0, atol=1e-9)
 
 
 def test_inconsistent_drivers_raise():
