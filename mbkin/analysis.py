@@ -394,14 +394,27 @@ def _check_mechanism(m):
                              f"(no attribute {attr!r})")
 
 
-def _q_start(m, q_guess):
+def _q_start(m, q_guess, name="q_guess"):
+    """The starting configuration: m.q0(), or q_guess checked, its Euler parameters normalised."""
     if q_guess is None:
         return np.asarray(m.q0(), dtype=float)
-    q = as_array(q_guess, "q_guess", ())
-    if q.shape != (7 * m.n_bodies,):
-        raise InputError(f"q_guess: expected shape ({7 * m.n_bodies},) = 7 x {m.n_bodies} "
+    q = as_array(q_guess, name, ())
+    nb = m.n_bodies
+    if q.shape != (7 * nb,):
+        raise InputError(f"{name}: expected shape ({7 * nb},) = 7 x {nb} "
                          f"bodies [r_b, ep_b], got {q.shape}")
-    return m.integrate(q, np.zeros(6 * m.n_bodies))  # normalised Euler parameters
+    ep = q.reshape(nb, 7)[:, 3:]
+    norm = np.linalg.norm(ep, axis=1)
+    bad = np.flatnonzero(~(norm > 1e-12))
+    if bad.size:
+        b = int(bad[0])
+        raise InputError(f"{name}: the Euler parameters of body {m.body_names[b]!r} (entries "
+                         f"{7 * b + 3}..{7 * b + 6}) are {ep[b].tolist()}, of norm "
+                         f"{norm[b]:.3g}: expected a rotation (non-zero [e0, e1, e2, e3], "
+                         "normalised here)")
+    q = q.copy()
+    q.reshape(nb, 7)[:, 3:] /= norm[:, None]
+    return q
 
 
 def _solve_position(solver, q, t, F=None, prev_rcond=None):
@@ -424,7 +437,8 @@ def assemble(m, q_guess=None, t=0.0, *, tol=TOLERANCE, max_iter=MAX_ITERATIONS):
     m : Mechanism
         A fully driven mechanism (as many independent equations as 6 nb).
     q_guess : array-like, shape (7 nb,), optional
-        Starting configuration ``[r_b, ep_b]`` (default ``m.q0()``, the initial poses).
+        Starting configuration ``[r_b, ep_b]`` (default ``m.q0()``, the initial poses);
+        each body's Euler parameters are normalised (a zero ``ep_b`` is refused).
     t : float
         Time of the drivers, [s].
     tol : float
@@ -439,6 +453,8 @@ def assemble(m, q_guess=None, t=0.0, *, tol=TOLERANCE, max_iter=MAX_ITERATIONS):
 
     Raises
     ------
+    InputError
+        `q_guess` of the wrong length, not finite, or with a zero ``ep_b`` (names the body).
     AssemblyError
         Newton did not converge (carries ``residual_norm``, ``iterations`` and the
         ``worst`` constraint names), or the constraints contradict each other.
@@ -485,7 +501,8 @@ def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATION
     order : int
         Derivative levels carried, 0 .. 4 (4: to snap).
     q0 : array-like, shape (7 nb,), optional
-        Starting guess at ``times[0]`` (default ``m.q0()``).
+        Starting guess at ``times[0]`` (default ``m.q0()``), checked as `q_guess` of
+        :func:`assemble`.
     tol, max_iter :
         As in :func:`assemble`.
     progress : bool, optional
@@ -525,7 +542,7 @@ def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATION
     show = sys.stderr.isatty() if progress is None else bool(progress)
     bar = tqdm(total=T, disable=not show, mininterval=1.0, delay=0.0 if progress else 1.0,
                desc="mbkin analyze", unit="step", file=sys.stderr, leave=False)
-    q = _q_start(m, q0)
+    q = _q_start(m, q0, "q0")
     F = None
     x = np.zeros((nb, order, 6))
     try:

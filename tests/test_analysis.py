@@ -460,3 +460,27 @@ def test_progress_bar_when_asked(capsys):
     assert "mbkin analyze" in capsys.readouterr().err
     analyze(m, np.linspace(0.0, 0.1, 5), order=1)   # not a terminal: no bar
     assert "mbkin analyze" not in capsys.readouterr().err
+
+
+def test_q_guess_is_checked_up_front_and_its_euler_parameters_normalised():
+    rng = np.random.default_rng(12)
+    m = load_mechanism("rssr")
+    nb = m.n_bodies
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")      # no RuntimeWarning leaks from integrate
+        with pytest.raises(mbkin.InputError, match=rf"q_guess: .*body '{m.body_names[0]}'"):
+            assemble(m, q_guess=np.zeros(7 * nb))
+        with pytest.raises(mbkin.InputError, match=r"q0: .*body"):
+            analyze(m, [0.0, 0.1], q0=np.zeros(7 * nb))
+    with pytest.raises(mbkin.InputError, match=rf"q_guess: expected shape \({7 * nb},\)"):
+        assemble(m, q_guess=np.zeros(7 * nb - 1))
+    bad = m.q0()
+    bad[2] = np.nan
+    with pytest.raises(mbkin.InputError, match="q_guess: expected finite"):
+        assemble(m, q_guess=bad)
+    # Euler parameters off unit norm (scaled by 3 .. 0.2) are normalised: same solution
+    guess = m.q0()
+    scaled = guess.reshape(nb, 7).copy()
+    scaled[:, 3:] *= rng.uniform(0.2, 3.0, (nb, 1))
+    np.testing.assert_allclose(assemble(m, scaled.ravel(), t=0.2), assemble(m, guess, t=0.2),
+                               atol=1e-12)
