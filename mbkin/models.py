@@ -94,6 +94,7 @@ _BODY_KEYS = {"name", "position", "ep", "rotation"}
 _DRIVER_KEYS = {"joint", "polynomial", "sine"}
 _POINT_KEYS = {"name", "body", "position"}
 _ANALYSIS_KEYS = {"duration", "steps", "point", "order"}
+_ROBOT_SUFFIXES = {".xml": "MJCF", ".mjcf": "MJCF", ".urdf": "URDF"}
 _SINE_KEYS = {"amplitude", "frequency", "phase", "offset"}
 
 
@@ -312,13 +313,19 @@ def load_mechanism(path, return_model=False):
     Raises
     ------
     MbkinError
-        Missing file, bad TOML, a missing or unknown body, an unknown joint type, a
-        vector of the wrong length, ...: the message names the file, the line and
-        table, and the field.
+        Missing file, bad TOML, a model without bodies, a missing or unknown body, an
+        unknown joint type, a vector of the wrong length, ...: the message names the
+        file, the line and table, and the field. An MJCF ``.xml`` or ``.urdf`` file is
+        refused with a hint (``mbkin.load_robot(path).mechanism()``, drivers in Python).
     """
     from .mechanism import Mechanism
 
     p = model_path(path)
+    if p.suffix.lower() in _ROBOT_SUFFIXES:
+        raise MbkinError(
+            f"{p}: a {_ROBOT_SUFFIXES[p.suffix.lower()]} robot file, not a model file (.toml): load "
+            "it with mbkin.load_robot(path).mechanism(), add drivers in Python "
+            "(Mechanism.add_driver) until it cannot move, then mbkin.analyze it")
     text = p.read_text(encoding="utf-8")
     try:
         doc = tomllib.loads(text)
@@ -342,6 +349,10 @@ def load_mechanism(path, return_model=False):
         ep = _body_ep(where, i, name, t)
         _call(where, "body", i, name, None, m.add_body, name, position=r, ep=ep)
         bodies.append(name)
+
+    if m.n_bodies == 0:
+        raise MbkinError(f"{p}: no bodies: a model needs at least one [[body]] table "
+                         "(see models/README.md)")
 
     joints = {}
     for i, t in enumerate(_tables(where, doc, "joint")):

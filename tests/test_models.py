@@ -255,3 +255,38 @@ def test_every_joint_type_loads_with_its_rows(tmp_path):
         assert sum(1 for s in names if s.startswith(f"{kind}.")) == n
     # every joint holds at the initial poses, the distance at its default length (0.3 m here)
     np.testing.assert_allclose(m.residual(m.q0()), 0.0, atol=1e-14)
+
+
+def test_a_model_without_bodies_is_refused_naming_the_file(tmp_path):
+    for text in ("", 'name = "empty"\n'):
+        p = _write(tmp_path, text)
+        with pytest.raises(mbkin.MbkinError, match=r"model\.toml: no bodies"):
+            load_mechanism(p)
+
+
+@pytest.mark.parametrize("suffix", [".xml", ".urdf"])
+def test_a_robot_file_is_refused_with_the_load_robot_hint(tmp_path, suffix):
+    p = model_path("fourbar").with_suffix(".xml")
+    if suffix != ".xml":
+        p = tmp_path / f"robot{suffix}"
+        p.write_text("<robot name='r'/>")
+    with pytest.raises(mbkin.MbkinError, match=r"load_robot\(path\)\.mechanism\(\).*add_driver") as ei:
+        load_mechanism(p)
+    assert "invalid TOML" not in str(ei.value) and str(p) in str(ei.value)
+
+
+@pytest.mark.parametrize("name", sorted(REDUNDANT))
+def test_the_header_comments_count_the_equations_exactly(name):
+    # "<n> joint equations on <6 nb> coordinates" (and the total with the driver rows)
+    m = load_mechanism(name)
+    header = []
+    for line in model_path(name).read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        header.append(line.lstrip("# "))
+    text = " ".join(header)
+    names = m.constraint_names()
+    drivers = sum(".driver" in n for n in names)
+    assert f"{len(names) - drivers} joint equations on {6 * m.n_bodies} coordinates" in text
+    if "with the" in text:
+        assert f"{len(names)} with the" in text
