@@ -217,7 +217,8 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                         wang[cs, k, 1] = a1 * kw + wang[lam, k, 1]
                         wang[cs, k, 2] = a2 * kw + wang[lam, k, 2]
                     else:
-                        wang[cs, k, 0], wang[cs, k, 1], wang[cs, k, 2] = wang[lam, k, 0], wang[lam, k, 1], wang[lam, k, 2]
+                        for c in range(3):
+                            wang[cs, k, c] = wang[lam, k, c]
                     s0, s1, s2 = a0 * kv, a1 * kv, a2 * kv
                 else:
                     if k >= 1:
@@ -235,11 +236,11 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                                     a1 += D[k - j, l, 1] * g
                                     a2 += D[k - j, l, 2] * g
                         if part == 0:
-                            if has_rot:
-                                wang[cs, k, 0], wang[cs, k, 1], wang[cs, k, 2] = (wang[lam, k, 0] + a0, wang[lam, k, 1] + a1,
-                                                                wang[lam, k, 2] + a2)
-                            else:
-                                wang[cs, k, 0], wang[cs, k, 1], wang[cs, k, 2] = wang[lam, k, 0], wang[lam, k, 1], wang[lam, k, 2]
+                            if not has_rot:
+                                a0 = a1 = a2 = 0.0
+                            wang[cs, k, 0] = wang[lam, k, 0] + a0
+                            wang[cs, k, 1] = wang[lam, k, 1] + a1
+                            wang[cs, k, 2] = wang[lam, k, 2] + a2
                         else:
                             s0, s1, s2 = a0, a1, a2
                 # F[k + 1] = Leibniz of the parent-fixed rows
@@ -253,7 +254,9 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                     wlin[cs, k, 1] = (wlin[lam, k, 1] + f1) + e1
                     wlin[cs, k, 2] = (wlin[lam, k, 2] + f2) + e2
                 else:
-                    wlin[cs, k, 0], wlin[cs, k, 1], wlin[cs, k, 2] = wlin[lam, k, 0] + f0, wlin[lam, k, 1] + f1, wlin[lam, k, 2] + f2
+                    wlin[cs, k, 0] = wlin[lam, k, 0] + f0
+                    wlin[cs, k, 1] = wlin[lam, k, 1] + f1
+                    wlin[cs, k, 2] = wlin[lam, k, 2] + f2
                 if screw and k < n - 1:
                     F[k + 1, 2, 0], F[k + 1, 2, 1], F[k + 1, 2, 2] = _cross_sum(wang, lam, F, k, 2)
         for b in range(nb):
