@@ -281,6 +281,13 @@ def _agreement(bodies, vel, acc, jerk_b, snap_c):
     return err
 
 
+def _kernel_name():
+    from . import _tree
+
+    kern = _tree.kernel()
+    return "numpy: MBKIN_NUMBA=0 or numba not importable" if kern is None else f"numba {_version('numba')}"
+
+
 def trajectory_bench(robot_name, samples=4000, repeat=3, seed=0, pin_samples=None):
     """Section 1 for one robot: a dict of ns per body-sample and agreement figures.
 
@@ -323,7 +330,7 @@ def trajectory_bench(robot_name, samples=4000, repeat=3, seed=0, pin_samples=Non
                      pin_route_c(model, data, q[:k], v[:k], a[:k], j[:k], s[:k]))
     return {
         "robot": robot.name if getattr(robot, "name", None) else str(robot_name), "nb": nb,
-        "samples": samples, "pin_samples": Tp,
+        "samples": samples, "pin_samples": Tp, "kernel": _kernel_name(),
         "mbkin": ns(t_mbkin, samples), "a": ns(t_a, Tp), "b": ns(t_b, Tp), "c": ns(t_c, Tp),
         "err": err,
     }
@@ -686,7 +693,8 @@ def trajectory_text(results):
     return "\n".join([
         "== 1. trajectory kinematics: ns per body-sample (lower is better) ==",
         format_table(head, rows),
-        "mbkin o4: robot.motion(q, v, a, jerk, snap).bodies, one batched call, every body to snap;",
+        "mbkin o4: robot.motion(q, v, a, jerk, snap).bodies, one batched call, every body to snap"
+        + (f" (kernel: {results[0]['kernel']});" if results and "kernel" in results[0] else ";"),
         "pin (a): forwardKinematics + getVelocity/getClassicalAcceleration per joint (to acceleration);",
         "pin (b): computeForwardKinematicsDerivatives + getJointAccelerationDerivatives (to jerk);",
         "pin (c): central difference of (b) along the path (to snap); Pinocchio called per sample.",
