@@ -94,7 +94,7 @@ _BODY_KEYS = {"name", "position", "ep", "rotation"}
 _DRIVER_KEYS = {"joint", "polynomial", "sine"}
 _POINT_KEYS = {"name", "body", "position"}
 _ANALYSIS_KEYS = {"duration", "steps", "point", "order"}
-_ROBOT_SUFFIXES = {".xml": "MJCF", ".mjcf": "MJCF", ".urdf": "URDF"}
+_ROBOT_SUFFIXES = {".xml": "an MJCF", ".mjcf": "an MJCF", ".urdf": "a URDF"}
 _SINE_KEYS = {"amplitude", "frequency", "phase", "offset"}
 
 
@@ -323,7 +323,7 @@ def load_mechanism(path, return_model=False):
     p = model_path(path)
     if p.suffix.lower() in _ROBOT_SUFFIXES:
         raise MbkinError(
-            f"{p}: a {_ROBOT_SUFFIXES[p.suffix.lower()]} robot file, not a model file (.toml): load "
+            f"{p}: {_ROBOT_SUFFIXES[p.suffix.lower()]} robot file, not a model file (.toml): load "
             "it with mbkin.load_robot(path).mechanism(), add drivers in Python "
             "(Mechanism.add_driver) until it cannot move, then mbkin.analyze it")
     text = p.read_text(encoding="utf-8")

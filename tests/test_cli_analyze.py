@@ -6,6 +6,7 @@ import csv
 import math
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -102,3 +103,48 @@ def test_python_dash_m_runs_the_same_program(tmp_path):
     head, data = _read_csv(out)
     assert data.shape == (9, len(head)) and "link2_mid.vx [m/s]" in head
     assert "link2_mid.ax [m/s^2]" not in head
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--csv", "{dir}"], "--csv: '{dir}' is a directory"),
+    (["--plot", "{dir}"], "--plot: '{dir}' is a directory"),
+    (["--plot", "{dir}/x.pdfx"], "--plot: expected a file name ending in one of"),
+    (["--plot", "{dir}/out"], "(no extension)"),
+    (["--duration", "inf"], "--duration: expected a finite positive time [s], got inf"),
+    (["--duration", "nan"], "--duration: expected a finite positive time"),
+    (["--steps", "-3"], "--steps: expected an integer >= 1"),
+])
+def test_bad_options_are_refused_before_the_analysis(args, match, tmp_path, capsys):
+    # before: tracebacks (IsADirectoryError, matplotlib's unsupported format), a numpy
+    # RuntimeWarning for inf, or "wrote out" while matplotlib wrote out.png
+    argv = ["analyze", "fourbar", "--steps", "4"] + [a.format(dir=tmp_path) for a in args]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mbkin analyze: error:")
+    assert match.format(dir=tmp_path) in err[0]
+    assert [w for w in rec if not issubclass(w.category, DeprecationWarning)] == []
+    assert list(tmp_path.iterdir()) == []          # nothing written (no out.png either)
+
+
+@pytest.mark.parametrize("ext, magic", [("svg", b"<?xml"), ("pdf", b"%PDF"), ("PNG", b"\x89PNG")])
+def test_plot_format_follows_the_extension_and_the_exact_file_is_reported(ext, magic, tmp_path,
+                                                                          capsys):
+    out = tmp_path / f"plot.{ext}"
+    assert main(["analyze", "rssr", "--steps", "6", "--order", "1", "--plot", str(out)]) == 0
+    assert out.read_bytes()[:len(magic)] == magic
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
+    assert f"wrote {out}:" in capsys.readouterr().out
+
+
+def test_model_file_mistakes_are_one_line_errors(tmp_path, capsys):
+    from mbkin.models import model_path
+
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    for target, match in ((str(model_path("fourbar").with_suffix(".xml")), "load_robot(path)"),
+                          (str(empty), "empty.toml: no bodies")):
+        assert main(["analyze", target]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and match in err[0], err

@@ -9,13 +9,15 @@ and body over ``steps + 1`` equally spaced times from 0 to ``duration``.
   ``P.snap_x [m/s^4]``, and for each body its origin (``B.origin.x [m]`` ...), Euler
   parameters (``B.e0 [-]`` ...) and world angular velocity and its derivatives
   (``B.wx [rad/s]``, ``B.dwx [rad/s^2]``, ``B.d2wx [rad/s^3]``, ``B.d3wx [rad/s^4]``).
-- ``--plot FILE``: a PNG of position .. snap of one point (``--point``, default the model's
+- ``--plot FILE``: an image (format from the extension: ``.png``, ``.pdf``, ``.svg`` ...,
+  any of matplotlib's) of position .. snap of one point (``--point``, default the model's
   ``[analysis] point`` or its first named point; a body name plots its origin).
 - Neither: a short summary table.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -39,17 +41,44 @@ def add_arguments(parser):
                         help="derivative levels 0..4 (default 4: to snap)")
     parser.add_argument("--csv", metavar="FILE", help="write the time series to a CSV file")
     parser.add_argument("--plot", metavar="FILE",
-                        help="write a PNG of position..snap of --point over time")
+                        help="write an image of position..snap of --point over time "
+                        "(format from the extension: .png, .pdf, .svg, ...)")
     parser.add_argument("--point", metavar="NAME",
                         help="named point (or body) to plot and summarise")
 
 
 def _check_output(path, option):
+    """Refuse an output path that cannot be written as a file (before the analysis runs)."""
     from ..errors import InputError
 
+    if os.path.isdir(path):
+        raise InputError(f"{option}: {path!r} is a directory; expected a file name")
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise InputError(f"{option}: directory {folder!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{option}: directory {folder!r} is not writable")
+
+
+def _plot_format(path):
+    """The image format of the --plot file, from its extension (matplotlib's formats)."""
+    import shutil
+
+    import matplotlib
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from ..errors import InputError
+
+    formats = dict(FigureCanvasBase.get_supported_filetypes())   # {"png": "Portable ...", ...}
+    if shutil.which(matplotlib.rcParams["pgf.texsystem"]) is None:
+        formats.pop("pgf", None)   # written through LaTeX
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    if ext not in formats:
+        got = f"extension {'.' + ext!r}" if ext else "no extension"
+        raise InputError(f"--plot: expected a file name ending in one of "
+                         f"{', '.join('.' + f for f in sorted(formats))} (e.g. plot.png), "
+                         f"got {path!r} ({got})")
+    return ext
 
 
 def _point_series(sol, model, name):
@@ -124,7 +153,7 @@ def _write_plot(path, sol, model, name):
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{model.name}: point {name!r}, world frame")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, format=_plot_format(path))
     plt.close(fig)
 
 
@@ -159,23 +188,25 @@ def run(args):
     from ..errors import InputError
     from ..models import load_mechanism
 
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration: expected a finite positive time [s], got {args.duration}")
+    if args.steps is not None and args.steps < 1:
+        raise InputError(f"--steps: expected an integer >= 1 (steps + 1 >= 2 times), "
+                         f"got {args.steps}")
+    for path, option in ((args.csv, "--csv"), (args.plot, "--plot")):
+        if path is not None:
+            _check_output(path, option)
+    if args.plot is not None:
+        _plot_format(args.plot)
     m, model = load_mechanism(args.model, return_model=True)
     duration = model.analysis["duration"] if args.duration is None else args.duration
     steps = model.analysis["steps"] if args.steps is None else args.steps
     order = model.analysis["order"] if args.order is None else args.order
-    if not duration > 0:
-        raise InputError(f"--duration: expected a positive time [s], got {duration}")
-    if steps < 1:
-        raise InputError(f"--steps: expected at least 1, got {steps}")
     name = args.point or model.analysis["point"] or (m.body_names[0] if m.body_names else None)
     if name not in model.points and name not in m.body_names:
         raise InputError(f"--point: unknown point {name!r}; named points: "
                          f"{', '.join(model.points) or '(none)'}; bodies: "
                          f"{', '.join(m.body_names)}")
-    for path, option in ((args.csv, "--csv"), (args.plot, "--plot")):
-        if path is not None:
-            _check_output(path, option)
-
     times = np.linspace(0.0, duration, steps + 1)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as rec:
