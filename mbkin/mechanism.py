@@ -83,6 +83,11 @@ class Joint:
         Rows of the joint's equations in ``residual``/``jacobian``/``rhs``.
     driver_row : int or None
         Row of its driver, if driven.
+    point_i, point_j : ndarray, shape (3,)
+        The joint's point on body i / body j in that body's frame, [m] (read-only).
+    axis_i, axis_j : ndarray, shape (3,), or None
+        The joint's unit axis in body i's / body j's frame (read-only); None for
+        the kinds without axes (spherical, weld, distance).
     """
 
     name: str
@@ -93,6 +98,45 @@ class Joint:
     driver_row: int | None = None
     _params: dict = field(default_factory=dict, repr=False)
     _bodies: tuple = field(default=(), repr=False)
+
+    def _read_only(self, key):
+        v = self._params.get(key)
+        if v is None:
+            return None
+        v = v.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def point_i(self):
+        """Point on body i, body-i frame, (3,) [m] (read-only)."""
+        return self._read_only("si")
+
+    @property
+    def point_j(self):
+        """Point on body j, body-j frame, (3,) [m] (read-only)."""
+        return self._read_only("sj")
+
+    @property
+    def axis_i(self):
+        """Unit axis in body i's frame, (3,), or None (spherical, weld, distance)."""
+        return self._read_only("hi")
+
+    @property
+    def axis_j(self):
+        """Unit axis in body j's frame, (3,), or None (spherical, weld, distance)."""
+        return self._read_only("hj")
+
+
+def _time(t):
+    """The time argument ``t`` as a finite float, or InputError naming it."""
+    ok = (isinstance(t, (int, float, np.integer, np.floating)) and not isinstance(t, (bool, np.bool_))
+          ) or (isinstance(t, np.ndarray) and t.ndim == 0 and t.dtype.kind in "iuf")
+    if ok:
+        v = float(t)
+        if np.isfinite(v):
+            return v
+    raise InputError(f"t: expected a finite float time [s], got {t!r}")
 
 
 class _Pattern:
@@ -377,7 +421,8 @@ class Mechanism:
                              "vector at the initial poses; start from poses with the axes parallel")
         kind, s = spec
         row = len(self._labels)
-        self._specs.append((kind, {**s, "row": row, "bi": bi, "bj": bj, "motion": motion}))
+        self._specs.append((kind, {**s, "row": row, "bi": bi, "bj": bj, "motion": motion,
+                                   "joint": j.name}))
         self._labels.append(f"{j.name}.driver[0]")
         j.driver_row = row
         self._compiled = None
@@ -439,6 +484,7 @@ class Mechanism:
         -------
         ndarray, shape (m,) or (m + nb,)
         """
+        t = _time(t)
         c, st, Q = self._prepare(q)
         ev = Evaluation(st, c.table)
         out = c.scatter([P.residual(ev, t) for P in c.prims])
@@ -531,6 +577,7 @@ class Mechanism:
                 or not 1 <= order <= 4:
             raise InputError(f"order: expected 1, 2, 3 or 4, got {order!r}")
         order = int(order)
+        t = _time(t)
         nb = self.n_bodies
         xa = None
         if order > 1 or x is not None:

@@ -242,8 +242,7 @@ def test_driver_with_callable_equals_polynomial():
     for name, r0, p0 in zip(m.body_names, m._r0, m._p0):
         m2.add_body(name, r0, p0)
     j = m.joints["J"]
-    m2.add_revolute(j.body_i, j._params["si"], j._params["hi"], j.body_j, j._params["sj"],
-                    j._params["hj"], name="J")
+    m2.add_revolute(j.body_i, j.point_i, j.axis_i, j.body_j, j.point_j, j.axis_j, name="J")
     m2.add_driver("J", lambda t, k: c.deriv(k)(t) if k else c(t))
     for k in range(1, 5):
         np.testing.assert_allclose(m2.rhs(q, x, k, 0.6), m.rhs(q, x, k, 0.6), atol=1e-12)

@@ -275,11 +275,68 @@ def _pendulum():
     (lambda m: m.residual(np.r_[m.q0()[:3], 0.0, 0, 0, 0]), r"q: Euler parameters.*zero"),
     (lambda m: m.rhs(np.r_[m.q0()[:3], 0.0, 0, 0, 0], np.zeros((1, 3, 6)), 4),
      r"q: Euler parameters.*zero"),
+    (lambda m: m.residual(m.q0(), t=np.nan), r"t: expected a finite float time \[s\], got nan"),
+    (lambda m: m.residual(m.q0(), t=np.inf), r"t: expected a finite float time"),
+    (lambda m: m.residual(m.q0(), t="a"), r"t: expected a finite float time.*'a'"),
+    (lambda m: m.residual(m.q0(), t=[0.1, 0.2]), r"t: expected a finite float time"),
+    (lambda m: m.residual(m.q0(), t=True), r"t: expected a finite float time"),
+    (lambda m: m.rhs(m.q0(), None, 1, t=np.nan), r"t: expected a finite float time"),
+    (lambda m: m.rhs(m.q0(), np.zeros((1, 3, 6)), 4, t="a"), r"t: expected a finite float time"),
+    (lambda m: m.rhs(m.q0(), np.zeros((1, 3, 6)), 2.0), r"order: expected 1, 2, 3 or 4"),
+    (lambda m: m.rhs(m.q0(), np.zeros((1, 3, 6)), True), r"order: expected 1, 2, 3 or 4"),
+    (lambda m: m.rhs(m.q0(), np.zeros((1, 6)), 2), r"x: expected shape \(1, n, 6\).*got \(1, 6\)"),
+    (lambda m: m.rhs(m.q0(), np.zeros((1, 1, 6)), 3), r"x: expected shape \(1, n, 6\) with n >= 2"),
+    (lambda m: m.rhs(m.q0(), np.full((1, 1, 6), np.nan), 2), r"x: expected finite values"),
 ])
 def test_bad_input(call, match):
     m = _pendulum()
     with pytest.raises(mbkin.InputError, match=match):
         call(m)
+
+
+@pytest.mark.parametrize("value", ["x", None, [1.0, 2.0], np.nan, "1.5"])
+def test_callable_driver_returning_a_non_number(value):
+    m = _pendulum()
+    m.add_driver("A", lambda t, k: value)
+    with pytest.raises(mbkin.InputError, match=r"joint 'A': driver motion: expected f\(t, k\) "
+                                               r"to return a finite float.*k = 0"):
+        m.residual(m.q0(), t=0.5)
+    x = np.zeros((1, 3, 6))
+    with pytest.raises(mbkin.InputError, match=r"joint 'A': driver motion.*k = 4"):
+        m.rhs(m.q0(), x, 4, t=0.5)
+
+
+def test_time_accepts_numpy_and_int_scalars():
+    m = _pendulum()
+    m.add_driver("A", [0.0, 1.0])                       # theta = t
+    q = m.q0()
+    ref = m.residual(q, 0.25)
+    assert abs(ref[-1] + 0.25) < 1e-15                 # wrap(0 - t)
+    for t in (np.float64(0.25), np.array(0.25), np.float32(0.25)):
+        np.testing.assert_allclose(m.residual(q, t), ref, atol=1e-15)
+    np.testing.assert_allclose(m.rhs(q, None, 1, t=np.int64(2)), m.rhs(q, None, 1, t=2.0), atol=0)
+
+
+def test_joint_points_and_axes_are_public_and_read_only():
+    m = _pendulum()
+    m.add_body("ball", position=(2, 0, 0))
+    m.add_spherical("link", (0.5, 0, 0), "ball", (-1, 0, 0), name="S")
+    m.add_prismatic("ground", (1, 2, 3), (0, 0, 2), "ball", (0, 0, 0), (0, 3, 4), name="P")
+    A, S, P = m.joints["A"], m.joints["S"], m.joints["P"]
+    np.testing.assert_array_equal(A.point_i, [0, 0, 0])
+    np.testing.assert_array_equal(A.point_j, [-0.5, 0, 0])
+    np.testing.assert_array_equal(S.point_i, [0.5, 0, 0])
+    assert S.axis_i is None and S.axis_j is None
+    np.testing.assert_allclose(P.axis_i, [0, 0, 1], atol=1e-15)          # normalised
+    np.testing.assert_allclose(P.axis_j, [0, 0.6, 0.8], atol=1e-15)
+    np.testing.assert_array_equal(P.point_i, [1, 2, 3])
+    with pytest.raises(ValueError):
+        P.point_i[0] = 5.0
+    with pytest.raises(ValueError):
+        P.axis_j[:] = 0.0
+    np.testing.assert_array_equal(m.joints["P"].point_i, [1, 2, 3])
+    with pytest.raises(AttributeError):
+        P.point_i = np.zeros(3)
 
 
 def test_driver_on_a_joint_that_cannot_take_one():

@@ -45,6 +45,7 @@ import os
 
 import numpy as np
 
+from ..errors import InputError
 from ..kinematics import _BINOMIAL, _leibniz
 
 __all__ = ["BodyState", "VectorTable", "Evaluation", "Point", "Dot1", "Dot2", "Distance",
@@ -361,7 +362,8 @@ class _Timed:
         for n, p in enumerate(polys):
             if p is not None:
                 self.coef[n, :len(p)] = p
-        self.callables = [(n, m) for n, m in enumerate(motions) if callable(m)]
+        self.callables = [(n, m, s.get("joint")) for n, (m, s) in enumerate(zip(motions, specs))
+                          if callable(m)]
 
     def time_derivative(self, t, k):
         """k-th derivative of each instance's time function at t, shape (N,)."""
@@ -373,8 +375,17 @@ class _Timed:
             for i in range(k):
                 fac = fac * (j - i)
             out = self.coef[:, k:] @ (fac * float(t) ** (j - k))
-        for n, f in self.callables:
-            out[n] = float(f(t, k))
+        for n, f, joint in self.callables:
+            v = f(t, k)
+            try:
+                out[n] = float(v)
+                ok = np.isfinite(out[n]) and not isinstance(v, (str, bytes))
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise InputError(f"joint {joint!r}: driver motion: expected f(t, k) to return a "
+                                 f"finite float (the k-th derivative at t), got {v!r} for "
+                                 f"t = {float(t)!r}, k = {k}")
         return out
 
 

@@ -8,10 +8,8 @@ from ..errors import InputError
 
 
 def _joint_point(joint, side):
-    """Body-frame attachment point of a joint; `point_i`/`point_j`, else the Joint's private params."""
+    """Body-frame attachment point of a joint: its public `point_i` / `point_j` (3,) [m]."""
     point = getattr(joint, f"point_{side}", None)
-    if point is None:  # mbkin.mechanism.Joint keeps them in _params["si"/"sj"]
-        point = (getattr(joint, "_params", None) or {}).get(f"s{side}")
     if point is None:
         raise InputError(f"mechanism: joint {getattr(joint, 'name', joint)!r} has no point_{side}")
     return point
