@@ -485,6 +485,8 @@ def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path):
         (["panda", "--html", tmp_path / "x.html", "--point", "no_such_frame", 0, 0, 0], "unknown frame"),
         (["panda", "--html", tmp_path / "x.html", "--point", "panda_hand", "a", 0, 0], "--point"),
         ([FOURBAR.replace(".toml", ".xml"), "--html", tmp_path / "x.html", "--animate"], "loop closure"),
+        (["panda", "--html", tmp_path], f"--html: '{tmp_path}' is a directory"),
+        (["panda", "--html", tmp_path / "x.html", "--duration", "inf"], "--duration: expected a finite"),
     ]
     for argv, message in cases:
         code, out, err = run_cli(capsys, *argv)
@@ -561,6 +563,21 @@ def test_cli_model_file_html(capsys, tmp_path):
     np.testing.assert_allclose([k["value"] for k in keys[".position"]], expected, atol=1e-9)
     code, out, err = run_cli(capsys, FOURBAR, "--html", tmp_path / "b.html", "--point", "wheel", 0, 0, 0)
     assert code == 2 and "unknown body 'wheel'" in err
+
+
+def test_cli_model_redundancy_is_one_note_not_a_raw_warning(capsys, tmp_path):
+    # before: the RedundantConstraintWarning with its source line, from assemble and analyze
+    import warnings
+
+    from mbkin.analysis import RedundantConstraintWarning
+
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        code, out, err = run_cli(capsys, FOURBAR, "--html", tmp_path / "n.html", "--animate", "--frames", 3)
+    assert code == 0, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mbkin view: note: 3 redundant constraint row(s)")
+    assert [w for w in rec if issubclass(w.category, RedundantConstraintWarning)] == []
 
 
 def test_cli_live_prints_url_and_stops_the_server(tmp_path):

@@ -14,8 +14,11 @@ tangent direction ``u``: along that one-parameter path ``v = s' u``,
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
 import os
 import sys
+import warnings
 
 HELP = "show a robot or a model in meshcat (live, or as an offline HTML file)"
 
@@ -66,13 +69,18 @@ def _check_paths(args):
     if looks_like_path and not os.path.exists(target):
         raise InputError(f"ROBOT_OR_MODEL: file {target!r} does not exist")
     if args.html is not None:
+        if os.path.isdir(args.html):
+            raise InputError(f"--html: {args.html!r} is a directory; expected a file name "
+                             "(e.g. scene.html)")
         folder = os.path.dirname(os.path.abspath(args.html))
         if not os.path.isdir(folder):
             raise InputError(f"--html: directory {folder!r} does not exist")
+        if not os.access(folder, os.W_OK):
+            raise InputError(f"--html: directory {folder!r} is not writable")
     if args.frames < 2:
         raise InputError(f"--frames: expected at least 2, got {args.frames}")
-    if not args.duration > 0:
-        raise InputError(f"--duration: expected a positive time [s], got {args.duration}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration: expected a finite positive time [s], got {args.duration}")
     offset = None
     if args.point is not None:
         try:
@@ -82,6 +90,27 @@ def _check_paths(args):
                 f"--point: expected FRAME X Y Z with numbers, got {args.point}"
             ) from None
     return target.lower().endswith(_MODEL_SUFFIXES), offset
+
+
+@contextlib.contextmanager
+def _redundancy_noted():
+    """Print each RedundantConstraintWarning once as a ``note:`` line (as mbkin analyze does)."""
+    from ..analysis import RedundantConstraintWarning
+
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always", RedundantConstraintWarning)
+        try:
+            yield
+        finally:
+            seen = set()
+            for w in rec:
+                if issubclass(w.category, RedundantConstraintWarning):
+                    text = str(w.message)
+                    if text not in seen:
+                        seen.add(text)
+                        print(f"mbkin view: note: {text}", file=sys.stderr)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def demo_trajectory(model, times, duration, q0=None, amplitude=0.3):
@@ -151,12 +180,15 @@ def run(args):
                 raise InputError(
                     f"--point: unknown body {args.point[0]!r}; bodies: {', '.join(names)}"
                 )
-            q = assemble(mech)
-            viewer.show_mechanism(mech, q)
-            if args.animate or args.point is not None:
-                from .. import analyze
+            with _redundancy_noted():
+                q = assemble(mech)
+                sol = None
+                if args.animate or args.point is not None:
+                    from .. import analyze
 
-                sol = analyze(mech, times, order=4)
+                    sol = analyze(mech, times, order=4)
+            viewer.show_mechanism(mech, q)
+            if sol is not None:
                 points = {}
                 if args.point is not None:
                     points[args.point[0]] = sol.point(args.point[0], np.asarray(offset))
