@@ -42,7 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._validate import as_array, as_ep, as_rotation
-from .constraints.joints import DRIVABLE, JOINT_ROWS
+from .constraints.joints import DRIVABLE, JOINT_ROWS, perpendicular_pair
 from .constraints.joints import build as _build_joint
 from .constraints.joints import driver as _build_driver
 from .constraints.primitives import (
@@ -58,7 +58,7 @@ from .constraints.primitives import (
     rotational,
 )
 from .errors import InputError
-from .rotation import _ep_to_rotation
+from .rotation import _ep_to_rotation, _rotation_to_ep
 
 __all__ = ["Mechanism", "Joint"]
 
@@ -137,6 +137,24 @@ def _time(t):
         if np.isfinite(v):
             return v
     raise InputError(f"t: expected a finite float time [s], got {t!r}")
+
+
+def _rotation_text(R):
+    """'frames <angle>° apart about <axis>' for a relative rotation R (3, 3)."""
+    e = _rotation_to_ep(R)
+    sn = float(np.linalg.norm(e[1:]))
+    ang = np.degrees(2.0 * np.arctan2(sn, abs(e[0])))
+    if sn < 1e-12:
+        return "frames 0° apart"
+    u = e[1:] * (np.sign(e[0]) or 1.0) / sn
+    k = int(np.argmax(np.abs(u)))
+    if ang > 179.5 and u[k] < 0:                                   # about u = about -u
+        u = -u
+    if abs(u[k]) > 1 - 1e-6:
+        axis = ("-" if u[k] < 0 else "") + "xyz"[k]
+    else:
+        axis = "[" + ", ".join(f"{c:.3g}" for c in u) + "]"
+    return f"frames {ang:.0f}° apart about {axis} (of frame_i)"
 
 
 class _Pattern:
@@ -254,6 +272,9 @@ class Mechanism:
         self._labels = []         # one per row
         self._kind_count = {}
         self._compiled = None
+        # branch checks: (joint, what, bi, bj, u_i (3,), u_j (3,), value at the initial poses)
+        self._branch = []
+        self._branch_arrays = None
 
     # --- model building ----------------------------------------------------------------
 
@@ -593,6 +614,79 @@ class Mechanism:
         ev = Evaluation(st, c.table, order, point_levels=order if c.offsets else 0)
         return c.scatter([P.rhs(ev, order, t) for P in c.prims])
 
+    def flipped_joints(self, q):
+        r"""Joints whose pose at ``q`` lies on a mirror branch of their equations.
+
+        The dot-1 rows of revolute, cylindrical, prismatic and weld joints
+        (:math:`a_i^T a_j = 0`) fix body-fixed vectors up to a sign: their residual
+        also vanishes with the axes anti-parallel (revolute, cylindrical,
+        prismatic), the slider turned 180° about its axis (prismatic), or the two
+        frames of a weld 180° apart about one of their axes (or 120° apart about a
+        diagonal). Newton's method may converge to such a pose from a poor guess.
+        This check compares, at ``q``, the quantities those rows keep at ±1 with
+        their values at the bodies' initial poses (:meth:`q0`, recorded when the
+        joint was added):
+
+        - revolute, cylindrical, prismatic: :math:`h_i^T h_j` (world axes);
+        - prismatic: :math:`g_i^T m_j`, the lock vectors (``g_i`` ⊥ ``axis_i`` on
+          body i, ``m_j`` equal to it at the initial poses);
+        - weld: the diagonal of the relative rotation :math:`(A_i F_i)^T A_j F_j`.
+
+        A quantity v with value :math:`v_0` at the initial poses is flipped when
+        :math:`\operatorname{sign}(v_0)\, v < \min(1, |v_0|) / 2`: at an assembled
+        pose v is ±1 or 0, so this separates the branches, and it never flags
+        ``q0`` itself. Quantities with :math:`v_0 = 0` are not checked. Spherical,
+        universal (:math:`h_i \perp h_j` is one connected set: the half-turn that
+        reverses :math:`h_j` is a real motion of the joint) and distance joints
+        have no mirror branch; drivers neither (the angle is measured with atan2).
+
+        Parameters
+        ----------
+        q : array-like, shape (7 nb,)
+            Coordinates, normally an assembled configuration (residual ≈ 0).
+
+        Returns
+        -------
+        list of (str, str)
+            ``(joint name, reason)`` for each flipped joint, in the order the
+            joints were added; empty when every joint is on the branch of the
+            initial poses. E.g. ``[("W", "frames 180° apart about x")]``.
+        """
+        c, st, _ = self._prepare(q)
+        if not self._branch:
+            return []
+        if self._branch_arrays is None:
+            nb = self.n_bodies
+            B = np.array([[nb if b < 0 else b for b in (e[2], e[3])] for e in self._branch]).T
+            U = np.stack([np.stack([e[4] for e in self._branch], axis=1),
+                          np.stack([e[5] for e in self._branch], axis=1)], axis=1)   # (3, 2, N)
+            self._branch_arrays = (B, U, np.array([e[6] for e in self._branch]))
+        B, U, v0 = self._branch_arrays
+        Ab = st.A[:, :, B]                                          # (3, 3, 2, N)
+        w = np.einsum("clsn,lsn->csn", Ab, U)                       # world vectors (3, 2, N)
+        v = np.einsum("cn,cn->n", w[:, 0], w[:, 1])
+        s0 = np.sign(v0)
+        bad = (s0 != 0) & (s0 * v < 0.5 * np.minimum(1.0, np.abs(v0)))
+        found = {}
+        for n in np.flatnonzero(bad):
+            name, what = self._branch[n][:2]
+            reasons = found.setdefault(name, [])
+            if what == "axes":
+                word = "anti-parallel" if v[n] <= -0.5 else "parallel" if v[n] >= 0.5 else "not parallel"
+                reasons.append(f"axis_j {word} to "
+                               f"axis_i (axis_i·axis_j = {v[n]:+.2f}, {v0[n]:+.2f} at the "
+                               "initial poses)")
+            elif what == "lock":
+                ang = np.degrees(np.arccos(np.clip(s0[n] * v[n], -1.0, 1.0)))
+                reasons.append(f"turned {ang:.0f}° about the axis from the initial poses")
+            elif not any(r.startswith("frames") for r in reasons):
+                j = self._joints[name]
+                bi, bj = j._bodies
+                Fi = st.A[:, :, c.nb if bi < 0 else bi] @ j._params["Ri"]
+                Fj = st.A[:, :, c.nb if bj < 0 else bj] @ j._params["Rj"]
+                reasons.append(_rotation_text(Fi.T @ Fj))
+        return [(name, "; ".join(r)) for name, r in found.items()]
+
     def constraint_names(self, normalize=False):
         """One label per row, ``"<joint>.<kind>[k]"``, drivers ``"<joint>.driver[0]"``.
 
@@ -693,8 +787,23 @@ class Mechanism:
                                    GROUND if bj < 0 else self._body_names[bj],
                                    range(row0, row), None, p, (bi, bj))
         self._kind_count[kind] = self._kind_count.get(kind, 0) + 1
+        self._add_branch_checks(name, kind, p, prims, bi, bj, Ai0, Aj0)
         self._compiled = None
         return name
+
+    def _add_branch_checks(self, name, kind, p, prims, bi, bj, Ai0, Aj0):
+        # the quantities u_i . u_j (world) that the dot-1 rows keep at +-1 without fixing the sign
+        checks = []
+        if kind in ("revolute", "cylindrical", "prismatic"):
+            checks.append(("axes", p["hi"], p["hj"]))
+        if kind == "prismatic":                        # last primitive: dot1(f_i, m_j)
+            checks.append(("lock", perpendicular_pair(p["hi"])[1], prims[-1][1]["aj"]))
+        if kind == "weld":
+            checks += [("frame", p["Ri"][:, k], p["Rj"][:, k]) for k in range(3)]
+        for what, ui, uj in checks:
+            v0 = float((Ai0 @ ui) @ (Aj0 @ uj))
+            self._branch.append((name, what, bi, bj, np.array(ui, float), np.array(uj, float), v0))
+        self._branch_arrays = None
 
     def _q(self, q):
         nb = self.n_bodies

@@ -268,3 +268,115 @@ def test_cylinder_spinning_and_sliding():
     # the velocity level leaves exactly the slide (z) and the spin (omega_z) free
     assert np.linalg.matrix_rank(J) == 4
     np.testing.assert_allclose(J[:, [2, 5]], 0.0, atol=1e-14)
+
+
+# --- mirror branches of the dot-1 rows: Mechanism.flipped_joints -----------------------------
+
+def rot(u, th):
+    return jrot(u, jconst(th))[0]
+
+
+def turned(m, q, body, P, R):
+    """q with body b turned by the world rotation R about the world point P."""
+    q = q.copy()
+    b = m.body_index(body)
+    r, A = q[7 * b:7 * b + 3], _ep_to_rotation(q[7 * b + 3:7 * b + 7])
+    q[7 * b:7 * b + 3] = P + R @ (r - P)
+    q[7 * b + 3:7 * b + 7] = _rotation_to_ep(R @ A)
+    return q
+
+
+def joint_frame(m, q, kind):
+    """World point P_j and world f_i, g_i, h_i (or the weld's frame_i axes) of joint J at q."""
+    from mbkin.constraints.joints import perpendicular_pair
+
+    j = m.joints["J"]
+    Q = q.reshape(-1, 7)
+    bi, bj = m.body_index(j.body_i), m.body_index(j.body_j)
+    Ai = np.eye(3) if bi < 0 else _ep_to_rotation(Q[bi, 3:])
+    Aj = _ep_to_rotation(Q[bj, 3:])
+    P = Q[bj, :3] + Aj @ j.point_j
+    if kind == "weld":
+        return P, Ai @ j._params["Ri"]
+    f, g = perpendicular_pair(j.axis_i)
+    return P, Ai @ np.stack([f, g, j.axis_i], axis=1)
+
+
+# (kind, rotation about P_j: (column of the joint frame or "diag", angle), expected reason)
+FLIPS = [
+    ("revolute", (0, np.pi), r"axis_j anti-parallel to axis_i \(axis_i·axis_j = -1.00, \+1.00"),
+    ("revolute", (1, np.pi), r"axis_j anti-parallel"),
+    ("cylindrical", (0, np.pi), r"axis_j anti-parallel"),
+    ("prismatic", (2, np.pi), r"^turned 180° about the axis from the initial poses$"),
+    ("prismatic", (1, np.pi), r"^axis_j anti-parallel to axis_i[^;]*$"),          # g_i kept
+    ("prismatic", (0, np.pi), r"axis_j anti-parallel.*; turned 180° about the axis"),
+    ("weld", (0, np.pi), r"^frames 180° apart about x \(of frame_i\)$"),
+    ("weld", (1, np.pi), r"^frames 180° apart about y"),
+    ("weld", (2, np.pi), r"^frames 180° apart about z"),
+    ("weld", ("diag", 2 * np.pi / 3), r"^frames 120° apart about \[0.577, 0.577, 0.577\]"),
+]
+
+
+@pytest.mark.parametrize("to_ground", [False, True])
+@pytest.mark.parametrize("kind, flip, reason", FLIPS)
+def test_flipped_joint_is_named(kind, flip, reason, to_ground):
+    import re
+
+    rng = np.random.default_rng(300 + FLIPS.index((kind, flip, reason)) + 50 * to_ground)
+    m, q, _ = joint_case(kind, rng, 0.6, to_ground=to_ground)
+    assert m.flipped_joints(q) == [] and m.flipped_joints(m.q0()) == []
+    P, F = joint_frame(m, q, kind)
+    col, angle = flip
+    axis = F.sum(axis=1) if col == "diag" else F[:, col]
+    qf = turned(m, q, "b", P, rot(axis, angle))
+    # a mirror solution: the residual vanishes there, yet the joint is on another branch
+    np.testing.assert_allclose(m.residual(qf, 0.6), 0.0, atol=1e-12)
+    assert np.abs(qf - q).max() > 0.5
+    flips = m.flipped_joints(qf)
+    assert [n for n, _ in flips] == ["J"], flips
+    assert re.search(reason, flips[0][1]), flips[0][1]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_no_flip_along_admissible_motions(kind):
+    # every pose the joint allows continuously from the initial poses: no flip, and for the
+    # kinds without a mirror branch, not even after large turns that keep the residual zero
+    rng = np.random.default_rng(400 + KINDS.index(kind))
+    for t in (0.0, 0.9, -1.7, 2.5):
+        m, q, _ = joint_case(kind, np.random.default_rng(rng.integers(1 << 30)), t)
+        np.testing.assert_allclose(m.residual(q, t), 0.0, atol=1e-10)
+        assert m.flipped_joints(q) == []
+    P, F = joint_frame(m, q, "revolute") if kind not in ("spherical", "weld", "distance") \
+        else (None, None)
+    if kind == "universal":      # the half-turn about h_i reverses h_j: a real motion, no flip
+        qf = turned(m, q, "b", P, rot(F[:, 2], np.pi))
+        np.testing.assert_allclose(m.residual(qf, t), 0.0, atol=1e-12)
+        assert m.flipped_joints(qf) == []
+    if kind in ("revolute", "cylindrical"):   # a half-turn about the axis is the joint's motion
+        qf = turned(m, q, "b", P, rot(F[:, 2], np.pi))
+        np.testing.assert_allclose(m.residual(qf, t), 0.0, atol=1e-12)
+        assert m.flipped_joints(qf) == []
+
+
+def test_flip_reference_is_the_initial_poses():
+    # a revolute whose axes are anti-parallel at the initial poses: that is its branch
+    m = Mechanism()
+    m.add_body("b", position=(0, 0, 1))
+    m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "b", (0, 0, -1), (0, 0, -1), name="R")
+    m.add_driver("R", [0.0, 1.0])
+    assert m.flipped_joints(m.q0()) == []
+    q = np.r_[0, 0, -1, 0, 1, 0, 0]                 # turned 180° about x about the hinge
+    np.testing.assert_allclose(m.residual(q)[:5], 0.0, atol=1e-15)
+    assert m.flipped_joints(q) == [("R", "axis_j parallel to axis_i (axis_i·axis_j = +1.00, "
+                                         "-1.00 at the initial poses)")]
+
+
+def test_flipped_joints_bad_input():
+    import mbkin
+
+    m, q, _ = joint_case("weld", np.random.default_rng(3), 0.2)
+    with pytest.raises(mbkin.InputError, match=r"q: expected shape \(14,\)"):
+        m.flipped_joints(q[:7])
+    with pytest.raises(mbkin.InputError, match=r"q: expected finite values"):
+        m.flipped_joints(np.full(14, np.nan))
+    assert Mechanism().flipped_joints(np.zeros(0)) == []

@@ -483,3 +483,59 @@ def test_jacobian_data_fast_path_reuses_its_pattern():
                                       sp.csr_matrix((d2, pat2.indices, pat2.indptr),
                                                     shape=pat2.shape).toarray())
         assert m.jacobian(q2, wrt, normalize).nnz == d2.size
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "anymal"])
+def test_no_flipped_joints_on_robot_configurations(name):
+    # any configuration of the robot's own joints is on the branch of its neutral pose
+    import pinocchio as pin
+
+    robot = mbkin.load_robot(name)
+    m = robot.mechanism()
+    model = robot.model
+    rng = np.random.default_rng(["ur5", "panda", "anymal"].index(name) + 70)
+    qs = np.stack([pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv))
+                   for _ in range(20)])
+    q_abs, _ = robot.motion(qs).cartesian()
+    kinds = {j.kind for j in m.joints.values()}
+    assert kinds & {"revolute", "prismatic", "weld"}
+    for q in q_abs:
+        assert np.abs(m.residual(q)).max() < 1e-12
+        assert m.flipped_joints(q) == []
+    # and a hinge of the arm turned over (axis reversed) is named
+    j = next(j for j in m.joints.values() if j.kind == "revolute" and j.body_i != "ground")
+    b = m.body_index(j.body_j)
+    q = q_abs[0].copy()
+    A = _ep_to_rotation(q[7 * b + 3:7 * b + 7])
+    P = q[7 * b:7 * b + 3] + A @ j.point_j
+    n = np.cross(A @ j.axis_j, rng.normal(size=3))
+    n /= np.linalg.norm(n)
+    R = 2 * np.outer(n, n) - np.eye(3)                      # half-turn about n
+    q[7 * b:7 * b + 3] = P + R @ (q[7 * b:7 * b + 3] - P)
+    q[7 * b + 3:7 * b + 7] = mbkin.rotation_to_ep(R @ A)
+    assert np.abs(m.residual(q)[list(j.rows)]).max() < 1e-12
+    assert [n for n, _ in m.flipped_joints(q)][:1] == [j.name]
+
+
+def test_mjcf_weld_turned_over_by_the_ball_is_named():
+    # loop_fourbar.xml: an arm on a ball joint welded to the rocker; the ball turned by 180°
+    # about z keeps the weld's point and its dot-1 rows satisfied, on the mirror branch
+    import os
+
+    import pinocchio as pin
+
+    robot = mbkin.load_robot(os.path.join(os.path.dirname(__file__), "data", "loop_fourbar.xml"))
+    m, model = robot.mechanism(), robot.model
+    ball = next(j for j in model.joints if j.nq == 4)
+    rows = list(m.joints["weld0"].rows)
+    rng = np.random.default_rng(77)
+    for xyzw, expected in (([0, 0, 0, 1], []), ([0, 0, 1, 0], ["weld0"])):
+        for _ in range(3):
+            q = pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv))
+            q[ball.idx_q:ball.idx_q + 4] = xyzw
+            qa, _ = robot.motion(q).cartesian()
+            assert np.abs(m.residual(qa)[rows]).max() < 1e-12
+            flips = m.flipped_joints(qa)
+            assert [n for n, _ in flips] == expected
+            if expected:
+                assert flips[0][1] == "frames 180° apart about z (of frame_i)"
