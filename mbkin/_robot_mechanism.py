@@ -12,6 +12,8 @@ RX/RY/RZ, RevoluteUnaligned, RUBX/RUBY/RUBZ,    revolute (5 equations)
 RevoluteUnboundedUnaligned (continuous)
 PX/PY/PZ, PrismaticUnaligned                    prismatic (5)
 Spherical, SphericalZYX                         spherical (3)
+Universal (axis1 in the parent joint frame,     universal (4): axis_i = axis1
+axis2 in the child; perpendicular)              (parent), axis_j = axis2 (child)
 FreeFlyer                                       none
 anything else                                   :class:`~mbkin.UnsupportedJointError`
 ==============================================  ===========================
@@ -39,7 +41,8 @@ _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismat
 _SPHERICAL = {"JointModelSpherical", "JointModelSphericalZYX"}
 _FREE = {"JointModelFreeFlyer"}
 JOINT_MAP = {**{k: "revolute" for k in _REVOLUTE}, **{k: "prismatic" for k in _PRISMATIC},
-             **{k: "spherical" for k in _SPHERICAL}, **{k: None for k in _FREE}}
+             **{k: "spherical" for k in _SPHERICAL}, "JointModelUniversal": "universal",
+             **{k: None for k in _FREE}}
 
 
 def _axis(pin, jm, q):
@@ -86,7 +89,8 @@ def build(robot):
         if kind not in JOINT_MAP:
             raise UnsupportedJointError(
                 f"joint {name!r}: Pinocchio joint type {kind} has no mbkin counterpart "
-                f"(supported: revolute, continuous, prismatic, spherical, free-flyer)",
+                f"(supported: revolute, continuous, prismatic, spherical, universal, "
+                f"free-flyer)",
                 joint=name, joint_type=kind)
         mk = JOINT_MAP[kind]
         if mk is None:
@@ -99,11 +103,30 @@ def build(robot):
         if mk == "spherical":
             m.add_spherical(body_i, si, i - 1, zero, name=name)
             continue
+        if mk == "universal":
+            _add_universal(m, jm, name, body_i, si, Ri, i - 1)
+            continue
         S = _axis(pin, jm, q)
         a = S[3:] if mk == "revolute" else S[:3]                  # child (joint) frame
         getattr(m, f"add_{mk}")(body_i, si, Ri @ a, i - 1, zero, a, name=name)
     _add_equalities(pin, robot, model, data, m)
     return m
+
+
+def _add_universal(m, jm, name, body_i, si, Ri, body_j):
+    # Pinocchio: the child frame turns by R(axis1, q0) R(axis2, q1) in the joint placement
+    # frame, so axis1 stays fixed in the parent (Ri axis1 in its frame), axis2 in the child,
+    # and axis1 . (R axis2) = axis1 . axis2 for every q: with perpendicular axes, exactly
+    # the universal joint's dot-1 condition (and the spherical one at the joint origin)
+    u = jm.extract()
+    a1, a2 = np.array(u.axis1, dtype=float), np.array(u.axis2, dtype=float)
+    n1, n2 = np.linalg.norm(a1), np.linalg.norm(a2)
+    if not (n1 > 0 and n2 > 0) or abs(float(a1 @ a2)) > 1e-6 * n1 * n2:
+        raise UnsupportedJointError(
+            f"joint {name!r}: JointModelUniversal with axes {a1.tolist()} and {a2.tolist()}, "
+            "not perpendicular: mbkin's universal joint needs perpendicular axes",
+            joint=name, joint_type="JointModelUniversal")
+    m.add_universal(body_i, si, Ri @ (a1 / n1), body_j, np.zeros(3), a2 / n2, name=name)
 
 
 def _joint_of_body(pin, model, body, eq_name):

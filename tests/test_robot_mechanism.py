@@ -159,6 +159,80 @@ def test_joint_types_of_a_hand_built_model():
     np.testing.assert_allclose(m.residual(qa), 0.0, atol=1e-12)
 
 
+def _perpendicular_axes(rng):
+    a1 = rng.normal(size=3)
+    a1 /= np.linalg.norm(a1)
+    a2 = np.cross(a1, rng.normal(size=3))
+    return a1, a2 / np.linalg.norm(a2)
+
+
+def test_universal_joints_of_a_hand_built_model():
+    # Pinocchio's universal joint: R(axis1, q0) R(axis2, q1) in the joint placement frame.
+    # Two of them in a chain with a revolute, at random placements and axes; before, refused
+    # as UnsupportedJointError
+    model = pin.Model()
+    rng = np.random.default_rng(31)
+
+    def placement():
+        return pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
+
+    j1 = model.addJoint(0, pin.JointModelUniversal(*_perpendicular_axes(rng)), placement(), "u1")
+    j2 = model.addJoint(j1, pin.JointModelRY(), placement(), "ry")
+    model.addJoint(j2, pin.JointModelUniversal(*_perpendicular_axes(rng)), placement(), "u2")
+    robot = mbkin.Robot.from_model(model)
+    m = robot.mechanism()
+    assert [j.kind for j in m.joints.values()] == ["universal", "revolute", "universal"]
+    assert m.n_constraints == 4 + 5 + 4
+    T = 4
+    qs = np.stack([random_q(model, rng) for _ in range(T)])
+    v, a, jerk, snap = rng.normal(size=(4, T, model.nv))
+    q_abs, x = robot.motion(qs, v, a, jerk, snap).cartesian()
+    for s in range(T):
+        qa, xp = pinocchio_levels(model, qs[s], v[s], a[s])
+        Pa, Pb = q_abs[s].reshape(-1, 7), qa.reshape(-1, 7)      # same poses (ep up to sign)
+        np.testing.assert_allclose(Pa[:, :3], Pb[:, :3], atol=1e-12)
+        np.testing.assert_allclose(_ep_to_rotation(Pa[:, 3:]), _ep_to_rotation(Pb[:, 3:]), atol=1e-12)
+        np.testing.assert_allclose(x[s, :, :2], xp, atol=1e-10)     # Pinocchio's levels 1, 2
+        np.testing.assert_allclose(m.residual(q_abs[s]), 0.0, atol=1e-12)
+        J = m.jacobian(q_abs[s], "pi")
+        for k in (1, 2, 3, 4):
+            lhs = J @ x[s, :, k - 1].ravel()
+            np.testing.assert_allclose(lhs, m.rhs(q_abs[s], x[s], k),
+                                       atol=1e-10 * (1 + np.abs(lhs).max()), err_msg=f"order {k}")
+        sv = np.linalg.svd(J.toarray(), compute_uv=False)
+        assert J.shape[1] - int(np.sum(sv > 1e-9 * sv[0])) == model.nv
+    # a turn of u1's body about the one direction its joint forbids (child frame: axis1 as
+    # seen from the child, crossed with axis2) violates the joint's rows by about the angle
+    u1 = model.joints[j1].extract()
+    A_rel = np.asarray(model.jointPlacements[j1].rotation).T @ _ep_to_rotation(q_abs[0, 3:7])
+    n = np.cross(A_rel.T @ u1.axis1, u1.axis2)
+    dx = np.zeros(6 * m.n_bodies)
+    dx[3:6] = 1e-3 * n / np.linalg.norm(n)
+    res = m.residual(m.integrate(q_abs[0], dx))[list(m.joints["u1"].rows)]
+    np.testing.assert_allclose(res[:3], 0.0, atol=1e-12)             # the centre stays put
+    assert abs(abs(res[3]) - np.sin(1e-3)) < 1e-9                     # axis_i . axis_j
+
+
+def test_universal_with_oblique_axes_is_refused():
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelUniversal(np.array([1.0, 0.0, 0.0]),
+                                              np.array([0.6, 0.8, 0.0])), pin.SE3.Identity(), "u")
+    with pytest.raises(mbkin.UnsupportedJointError, match=r"'u'.*not perpendicular") as e:
+        mbkin.Robot.from_model(model).mechanism()
+    assert e.value.joint == "u" and e.value.joint_type == "JointModelUniversal"
+
+
+@pytest.mark.parametrize("joint", [pin.JointModelHelicalUnaligned(np.array([0.0, 0.0, 1.0]), 0.1),
+                                   pin.JointModelHZ(0.1), pin.JointModelPlanar(),
+                                   pin.JointModelTranslation()],
+                         ids=lambda j: j.shortname())
+def test_helical_planar_translation_stay_unsupported(joint):
+    model = pin.Model()
+    model.addJoint(0, joint, pin.SE3.Identity(), "j")
+    with pytest.raises(mbkin.UnsupportedJointError, match=joint.shortname()):
+        mbkin.Robot.from_model(model).mechanism()
+
+
 def test_unsupported_joint():
     model = pin.Model()
     model.addJoint(0, pin.JointModelPlanar(), pin.SE3.Identity(), "flat")
