@@ -249,25 +249,76 @@ def test_driver_with_callable_equals_polynomial():
     np.testing.assert_allclose(m2.residual(q, 0.6), 0.0, atol=1e-11)
 
 
-def test_cylinder_spinning_and_sliding():
-    # a body spinning at w about the world z axis and sliding as z = v t + a t^2 / 2 on a
-    # cylindrical joint with the ground: x in closed form by hand
-    w, v, a, t = 2.0, 0.3, -0.4, 0.7
+def _rot_derivative(u, rate, t, k):
+    """k-th time derivative of Rot(u, rate t) (Rodrigues, by hand): (3, 3)."""
+    U = _skew(np.asarray(u, float))
+    th = rate * t
+    if k == 0:
+        return np.eye(3) + np.sin(th) * U + (1 - np.cos(th)) * U @ U
+    return rate ** k * (np.sin(th + k * np.pi / 2) * U - np.cos(th + k * np.pi / 2) * U @ U)
+
+
+def test_cylinder_on_a_spinning_body():
+    # body a spins at W about the tilted world axis u and translates; the cylinder's axis h
+    # (fixed in a) turns with it, and body b slides along it as sigma(t) while spinning at w
+    # about it: A_a = Rot(u, W t), A_b = A_a Rot(h, w t),
+    # r_b = r_a + A_a (s_i + sigma h) - A_b s_j. Every level in closed form by hand:
+    # omega'_a = W u, omega'_b = W Rot(h, -w t) u + w h, r^(k) by Leibniz on the products.
+    W, w, t = 1.3, -2.1, 0.7
+    u, h = unit3([1.0, -0.4, 2.0]), unit3([0.3, 1.0, -0.5])
+    si, sj = np.array([0.2, -0.1, 0.4]), np.array([-0.3, 0.5, 0.1])
+    ra_c = np.array([[0.1, -0.2, 0.3], [0.4, 0.1, -0.2], [-0.3, 0.2, 0.5]])   # r_a = sum c t^k
+    sg = np.array([0.25, 0.6, -0.8])                                          # sigma = sum c t^k
+
+    def poly(c, k, tt):         # k-th derivative of sum_j c_j t^j
+        return sum((c[j] * np.prod(np.arange(j - k + 1, j + 1)) * tt ** (j - k)
+                    for j in range(k, len(c))), 0.0 * c[0])
+
+    def r_b(k):
+        out = poly(ra_c, k, t)
+        for n in range(k + 1):
+            y = (si + poly(sg, 0, t) * h) if k - n == 0 else poly(sg, k - n, t) * h
+            out = out + comb(k, n) * _rot_derivative(u, W, t, n) @ y
+            out = out - comb(k, n) * _rot_derivative(u, W, t, n) @ _rot_derivative(h, w, t, k - n) @ sj
+        return out
+
+    def omega_b(k):             # body-frame angular velocity of b, k-th derivative
+        out = W * _rot_derivative(h, -w, t, k) @ u
+        return out + w * h if k == 0 else out
+
     m = Mechanism()
-    m.add_body("rotor", position=(0.0, 0.0, 0.0))
-    m.add_cylindrical("ground", (0, 0, 0), (0, 0, 1), "rotor", (0, 0, 0), (0, 0, 1), name="C")
-    th = w * t
-    q = np.array([0.0, 0.0, v * t + a * t * t / 2, np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)])
-    x = np.zeros((1, 4, 6))
-    x[0, 0] = [0, 0, v + a * t, 0, 0, w]
-    x[0, 1] = [0, 0, a, 0, 0, 0]
+    Aa0, Ab0 = _rot_derivative(u, W, 0, 0), _rot_derivative(u, W, 0, 0) @ _rot_derivative(h, w, 0, 0)
+    m.add_body("a", poly(ra_c, 0, 0.0), _rotation_to_ep(Aa0))
+    m.add_body("b", poly(ra_c, 0, 0.0) + Aa0 @ (si + sg[0] * h) - Ab0 @ sj, _rotation_to_ep(Ab0))
+    m.add_cylindrical("a", si, 2 * h, "b", sj, -3 * h, name="C")      # any lengths, either sense
+    Aa, Ab = _rot_derivative(u, W, t, 0), _rot_derivative(u, W, t, 0) @ _rot_derivative(h, w, t, 0)
+    q = np.concatenate([poly(ra_c, 0, t), _rotation_to_ep(Aa), r_b(0), _rotation_to_ep(Ab)])
+    x = np.zeros((2, 4, 6))
+    for k in range(1, 5):
+        x[0, k - 1] = np.r_[poly(ra_c, k, t), W * u if k == 1 else np.zeros(3)]
+        x[1, k - 1] = np.r_[r_b(k), omega_b(k - 1)]
     np.testing.assert_allclose(m.residual(q), 0.0, atol=1e-14)
     J = m.jacobian(q).toarray()
     for k in range(1, 5):
-        np.testing.assert_allclose(J @ x[0, k - 1], m.rhs(q, x, k), atol=1e-13)
-    # the velocity level leaves exactly the slide (z) and the spin (omega_z) free
-    assert np.linalg.matrix_rank(J) == 4
-    np.testing.assert_allclose(J[:, [2, 5]], 0.0, atol=1e-14)
+        rhs = m.rhs(q, x, k)
+        # a non-trivial check at every order: the moving axis makes each row's rhs non-zero
+        # (order 1: nu = 0 without drivers, but each body's part of J x^(1) is not)
+        Ja = J[:, :6] @ x[0, k - 1]
+        assert np.abs(Ja if k == 1 else rhs).min() > 0.05, (k, rhs, Ja)
+        lhs = J @ x[:, k - 1].ravel()
+        scale = np.abs(Ja).max() + np.abs(rhs).max()
+        np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-13 * scale, err_msg=f"order {k}")
+    # the velocity level leaves b exactly the slide along and the spin about the axis
+    assert np.linalg.matrix_rank(J[:, 6:]) == 4
+    slide = np.r_[Aa @ h, 0, 0, 0]
+    P = r_b(0) + Ab @ sj                                  # b's point, on the axis
+    spin = np.r_[np.cross(Aa @ h, r_b(0) - P), h]          # omega' = h, the point P fixed
+    np.testing.assert_allclose(J[:, 6:] @ slide, 0.0, atol=1e-14)
+    np.testing.assert_allclose(J[:, 6:] @ spin, 0.0, atol=1e-14)
+
+
+def unit3(v):
+    return np.asarray(v, float) / np.linalg.norm(v)
 
 
 # --- mirror branches of the dot-1 rows: Mechanism.flipped_joints -----------------------------

@@ -125,7 +125,10 @@ def test_rank_of_each_joint_rows():
 
 
 def test_rhs_against_finite_differences_along_a_motion():
-    # along an arbitrary (not admissible) motion, d^k Phi/dt^k = J x^(k) - rhs_k
+    # along an arbitrary (not admissible) motion, d^k Phi/dt^k = J x^(k) - rhs_k; the
+    # derivatives of Phi(t) from its Chebyshev interpolant at 25 Chebyshev points on
+    # [t - h, t + h] (Phi is analytic there: resolved to the last coefficients)
+    from numpy.polynomial import chebyshev as C
     from test_constraints import free_motion, to_qx
 
     rng = np.random.default_rng(5)
@@ -136,21 +139,18 @@ def test_rhs_against_finite_differences_along_a_motion():
         qx = [to_qx(*free_motion(np.random.default_rng(s), tt)) for s in seeds]
         return np.concatenate([a for a, _ in qx]), np.stack([b for _, b in qx])
 
-    t, h = 0.2, 2e-2
-    ts = t + h * np.arange(-4, 5)
-    phis = np.stack([m.residual(state(tt)[0], tt) for tt in ts])   # (9, m)
-    # 9-point central stencils for the derivatives 1..4 (exact for polynomials of degree 8)
-    V = np.vander(np.arange(-4, 5), 9, increasing=True).T.astype(float)
+    t, h, n = 0.2, 0.2, 25
+    z = np.cos(np.pi * (np.arange(n) + 0.5) / n)                  # Chebyshev points on [-1, 1]
+    phis = np.stack([m.residual(state(t + h * zz)[0], t + h * zz) for zz in z])   # (n, m)
+    coef = C.chebfit(z, phis, n - 1)                              # interpolant (n, m)
+    assert np.abs(coef[-4:]).max() < 1e-12 * np.abs(coef).max()   # converged: no wrap, no kink
     q, x = state(t)
     J = m.jacobian(q, "pi")
-    from math import factorial
-    for k, tol in ((1, 1e-7), (2, 1e-6), (3, 1e-4), (4, 1e-3)):
-        e = np.zeros(9)
-        e[k] = factorial(k)
-        w = np.linalg.solve(V, e) / h ** k
-        dk = w @ phis
+    for k, tol in ((1, 1e-12), (2, 1e-10), (3, 1e-9), (4, 3e-8)):
+        dk = C.chebval(0.0, C.chebder(coef, k)) / h ** k
+        assert np.abs(dk).max() > 1.0                             # a real motion off the manifold
         pred = J @ x[:, k - 1].ravel() - m.rhs(q, x, k, t)
-        np.testing.assert_allclose(pred, dk, atol=tol * (1 + np.abs(dk).max()), err_msg=f"k={k}")
+        np.testing.assert_allclose(pred, dk, rtol=0, atol=tol * np.abs(dk).max(), err_msg=f"k={k}")
 
 
 def test_pattern_is_fixed_and_refilled():
