@@ -32,10 +32,9 @@ samples of a block, component-first with the samples last (``(3, N)``,
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
+from . import _numba
 from .errors import UnsupportedJointError
 from .rotation import _skew
 
@@ -241,20 +240,8 @@ _KERNEL = []  # [module or None] once looked up
 
 
 def kernel():
-    """The compiled kernel module :mod:`mbkin._tree_numba`, or None (numpy only).
-
-    None when numba cannot be imported or ``MBKIN_NUMBA=0`` is set; looked up once,
-    on first use (so that importing mbkin does not import numba).
-    """
-    if not _KERNEL:
-        mod = None
-        if os.environ.get("MBKIN_NUMBA", "1").strip().lower() not in ("0", "false", "no", "off"):
-            try:
-                from . import _tree_numba as mod
-            except Exception:  # numba missing or broken: the numpy code is complete
-                mod = None
-        _KERNEL.append(mod)
-    return _KERNEL[0]
+    """The compiled kernel module :mod:`mbkin._tree_numba`, or None (numpy only); see :mod:`mbkin._numba`."""
+    return _numba.load(_KERNEL, "mbkin._tree_numba")
 
 
 def empty_outputs(N, nb, n):

@@ -41,10 +41,9 @@ Body index ``nb`` (one past the last body) is the ground: r = 0, A = I, x = 0.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
+from .. import _numba
 from ..errors import InputError
 from ..kinematics import _BINOMIAL, _leibniz
 
@@ -293,20 +292,8 @@ _KERNEL = []  # [module or None] once looked up
 
 
 def _kernel():
-    """The compiled kernel module :mod:`._numba`, or None (numpy only).
-
-    None when numba cannot be imported or ``MBKIN_NUMBA=0`` is set; looked up
-    once, on first use (importing mbkin does not import numba).
-    """
-    if not _KERNEL:
-        mod = None
-        if os.environ.get("MBKIN_NUMBA", "1").strip().lower() not in ("0", "false", "no", "off"):
-            try:
-                from . import _numba as mod
-            except Exception:  # numba missing or broken: the numpy code is complete
-                mod = None
-        _KERNEL.append(mod)
-    return _KERNEL[0]
+    """The compiled kernel module :mod:`._numba`, or None (numpy only); see :mod:`mbkin._numba`."""
+    return _numba.load(_KERNEL, "mbkin.constraints._numba")
 
 
 class _Primitive:
