@@ -65,7 +65,11 @@ def load_robot(name_or_path):
     UnsupportedJointError
         The model has a joint type mbkin cannot treat.
     """
-    text = os.fspath(name_or_path)
+    try:
+        text = os.fspath(name_or_path)
+    except TypeError:
+        raise InputError(f"name_or_path: expected a robot name or a file path (str or os.PathLike), "
+                         f"got {type(name_or_path).__name__}") from None
     low = text.lower()
     if low.endswith(".urdf"):
         return _load_urdf(text)
@@ -79,7 +83,7 @@ def _load_example(name):
 
     if name not in ROBOTS:
         close = difflib.get_close_matches(name, ROBOTS, n=6, cutoff=0.5) or sorted(ROBOTS)[:8]
-        raise MbkinError(f"unknown robot {name!r}: not an example-robot-data name nor a .urdf/.xml "
+        raise InputError(f"unknown robot {name!r}: not an example-robot-data name nor a .urdf/.xml "
                          f"path; closest names: {', '.join(close)}")
     try:
         wrapper = ROBOTS[name]().robot
@@ -93,7 +97,7 @@ def _load_example(name):
 
 def _check_file(path):
     if not os.path.isfile(path):
-        raise MbkinError(f"robot file {path!r} does not exist")
+        raise InputError(f"robot file {path!r} does not exist")
 
 
 def _load_urdf(path):
@@ -434,6 +438,9 @@ class RobotMotion:
 
     def _joint_id(self, name_or_joint_id):
         model = self.robot.model
+        if isinstance(name_or_joint_id, (bool, np.bool_)):
+            raise InputError(f"name_or_joint_id: expected a joint id (int) or a name (str), "
+                             f"got {name_or_joint_id!r}")
         if isinstance(name_or_joint_id, (int, np.integer)):
             j = int(name_or_joint_id)
             if not 1 <= j < model.njoints:

@@ -358,3 +358,23 @@ def test_motion_chunks_errors_at_the_call():
     qq[1, 3:7] *= 1.01
     with pytest.raises(mbkin.InputError, match="normalise"):
         r.motion_chunks(qq, v[0])
+
+
+def test_load_robot_bad_names_are_value_errors():
+    with pytest.raises(mbkin.MbkinError, match="name_or_path") as info:
+        mbkin.load_robot(3)
+    assert isinstance(info.value, ValueError)
+    with pytest.raises(mbkin.MbkinError, match="closest names") as info:
+        mbkin.load_robot("pandda")
+    assert isinstance(info.value, ValueError)
+    with pytest.raises(mbkin.MbkinError, match="does not exist") as info:
+        mbkin.load_robot("/no/such/robot.urdf")
+    assert isinstance(info.value, ValueError)
+
+
+def test_body_refuses_a_boolean_id():
+    robot = mbkin.load_robot("double_pendulum")
+    mo = robot.motion(np.zeros(robot.nq), np.zeros(robot.nv))
+    with pytest.raises(mbkin.MbkinError, match="name_or_joint_id"):
+        mo.body(True)
+    assert np.abs(mo.body(1).position - mo.body(robot.bodies[0]).position).max() == 0.0
