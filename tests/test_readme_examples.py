@@ -10,7 +10,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_readme_snippets_run():
+def test_readme_snippets_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the viewer snippet writes panda.html
     blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
     assert len(blocks) >= 2
     ns = {}
@@ -21,10 +22,13 @@ def test_readme_snippets_run():
     assert ns["mo"].bodies.angular.shape == (ns["T"], ns["robot"].model.nv, 4, 3)
     assert ns["tip"].snap.shape == (201, 3)
     assert ns["sol"].residual.max() < 1e-10
+    html = (tmp_path / "panda.html").read_text()
+    assert len(html) > 1_000_000 and "<script src" not in html
+    assert np.abs(ns["snap_tip"] - ns["hand"].snap).max() < 1e-9 * np.abs(ns["snap_tip"]).max()
     # the hand-built crank: J x = nu with the crank spinning at 2 rad/s about its pivot
     x = np.zeros((1, 1, 6))
     x[0, 0, 3:] = [0.0, 0.0, 2.0]        # omega_local [rad/s]
-    x[0, 0, :3] = np.cross([0.0, 0.0, 2.0], ns["q"][:3])  # r_dot of the crank's centre [m/s]
+    x[0, 0, :3] = np.cross([0.0, 0.0, 2.0], ns["qm"][:3])  # r_dot of the crank's centre [m/s]
     assert np.abs(ns["J"] @ x[:, 0].ravel() - ns["nu"]).max() < 1e-12
 
 
