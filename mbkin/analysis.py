@@ -325,7 +325,20 @@ class _Solver:
                 F = None  # the chord (previous Jacobian) converges too slowly: full Newton
             norm = new
             it += 1
+        flips = m.flipped_joints(q)
+        if flips:
+            raise self._mirror_branch(q, t, flips, norm, it)
         return q, it, _halving(steps)
+
+    def _mirror_branch(self, q, t, flips, norm, it):
+        # the dot-1 rows also vanish on discrete mirror poses (axes anti-parallel, a weld
+        # turned half a turn): a root of Phi that is not the joint modelled
+        what = "; ".join(f"{name}: {reason}" for name, reason in flips)
+        return AssemblyError(
+            f"position analysis at t = {t:.9g} s converged to a mirror branch of "
+            f"{len(flips)} joint(s), where the residual vanishes too but the joint is not the "
+            f"one modelled ({what}); start from a guess nearer the intended pose",
+            residual_norm=norm, iterations=it, worst=[name for name, _ in flips])
 
     def _not_converged(self, q, t, phi, it):
         a = np.abs(phi)

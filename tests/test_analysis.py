@@ -484,3 +484,18 @@ def test_q_guess_is_checked_up_front_and_its_euler_parameters_normalised():
     scaled[:, 3:] *= rng.uniform(0.2, 3.0, (nb, 1))
     np.testing.assert_allclose(assemble(m, scaled.ravel(), t=0.2), assemble(m, guess, t=0.2),
                                atol=1e-12)
+
+
+def test_assemble_refuses_a_mirror_branch():
+    # a weld's three dot-1 rows also vanish with the body half a turn about x
+    m = mbkin.Mechanism()
+    m.add_body("b")
+    m.add_weld("ground", (0, 0, 0), "b", (0, 0, 0), name="W")
+    th = np.radians(150)
+    with pytest.raises(mbkin.AssemblyError, match="mirror branch.*W: frames 180") as info:
+        mbkin.assemble(m, q_guess=np.r_[0.1, 0, 0, np.cos(th / 2), np.sin(th / 2), 0, 0])
+    assert info.value.worst == ["W"]
+    assert info.value.residual_norm <= 1e-11
+    # from a guess on the right side it assembles to the initial pose
+    q = mbkin.assemble(m, q_guess=np.r_[0.1, 0, 0, np.cos(0.3), np.sin(0.3), 0, 0])
+    assert np.abs(q - m.q0()).max() < 1e-10  # assemble stops at max |Phi| <= 1e-11
