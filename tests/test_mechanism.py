@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from _fallback import HOWS, run_without_numba
 
 import mbkin
 from mbkin.mechanism import Mechanism
@@ -437,21 +438,9 @@ print(primitives._kernel() is None, sys.modules.get("numba") is not None,
 """
 
 
-@pytest.mark.parametrize("how", ["numba import fails", "MBKIN_NUMBA=0"])
+@pytest.mark.parametrize("how", HOWS)
 def test_numpy_fallback_in_a_fresh_process(how):
-    import os
-    import subprocess
-    import sys
-
-    block = "sys.modules['numba'] = None  # import numba -> ImportError" if how.startswith("numba") \
-        else ""
-    env = dict(os.environ)
-    if how.startswith("MBKIN"):
-        env["MBKIN_NUMBA"] = "0"
-    out = subprocess.run([sys.executable, "-c", _CHILD.format(block=block)], env=env,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    no_kernel, numba_loaded, value = out.stdout.split()
+    no_kernel, numba_loaded, value = run_without_numba(_CHILD, how)
     assert no_kernel == "True" and numba_loaded == "False"
     # the same numbers as this process (kernel) computes
     m = Mechanism()

@@ -1,12 +1,11 @@
 """The compiled kernel (numba) against the numpy reference of mbkin._tree, and the numpy fallback."""
 
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from _fallback import HOWS, run_without_numba
 from test_robot import DATA, HAND_BUILT, ROBOTS, _chain_with, robot
 
 import mbkin
@@ -87,17 +86,9 @@ print(_tree.kernel() is None, sys.modules.get("numba") is not None, float(np.abs
 """
 
 
-@pytest.mark.parametrize("how", ["numba import fails", "MBKIN_NUMBA=0"])
+@pytest.mark.parametrize("how", HOWS)
 def test_numpy_fallback_in_a_fresh_process(how):
-    block = "sys.modules['numba'] = None  # import numba -> ImportError" if how.startswith("numba") \
-        else ""
-    env = dict(os.environ)
-    if how.startswith("MBKIN"):
-        env["MBKIN_NUMBA"] = "0"
-    out = subprocess.run([sys.executable, "-c", _CHILD.format(block=block)], env=env,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    no_kernel, numba_loaded, lin = out.stdout.split()
+    no_kernel, numba_loaded, lin = run_without_numba(_CHILD, how)
     assert no_kernel == "True" and numba_loaded == "False"
     # the same numbers as this process (kernel) computes
     r = robot("double_pendulum")
