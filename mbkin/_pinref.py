@@ -62,9 +62,12 @@ def _jerk(model, data, pts, q, v, a, j):
     pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
     out = np.empty((len(pts), 6))
     for k, (jid, M) in enumerate(pts):
-        _, a_dq, a_dv, a_da = pin.getPointClassicAccelerationDerivatives(model, data, jid, M, LWA)
+        # the binding returns a (rows, 1) matrix as a 1-D array when nv = 1: reshape
+        _, a_dq, a_dv, a_da = (np.reshape(m, (3, model.nv)) for m in
+                               pin.getPointClassicAccelerationDerivatives(model, data, jid, M, LWA))
         out[k, :3] = a_dq @ v + a_dv @ a + a_da @ j
-        _, A_dq, A_dv, A_da = pin.getJointAccelerationDerivatives(model, data, jid, LWA)
+        _, A_dq, A_dv, A_da = (np.reshape(m, (6, model.nv)) for m in
+                               pin.getJointAccelerationDerivatives(model, data, jid, LWA))
         out[k, 3:] = A_dq[3:] @ v + A_dv[3:] @ a + A_da[3:] @ j
     return out
 

@@ -212,7 +212,8 @@ def pin_route_a(model, data, q, v, a):
 def _jerk_one(pin, model, data, rf, q, v, a, jerk, out):
     pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
     for j in range(1, model.njoints):
-        _, a_dq, a_dv, a_da = pin.getJointAccelerationDerivatives(model, data, j, rf)
+        _, a_dq, a_dv, a_da = (np.reshape(m, (6, model.nv)) for m in  # 1-D when nv = 1
+                               pin.getJointAccelerationDerivatives(model, data, j, rf))
         out[j - 1] = a_dq @ v + a_dv @ a + a_da @ jerk
 
 

@@ -439,6 +439,16 @@ def vector_derivatives(rotation, angular, v_local):
     return _vector_derivatives(_matvec(A, v), w)
 
 
+def _batch_index(index, batch_shape):
+    # an index of the batch dimensions only: never the trailing (n, 3) or (3, 3) axes
+    if not isinstance(index, tuple):
+        index = (index,)
+    if len(index) > len(batch_shape) or any(i is Ellipsis or i is None for i in index):
+        raise InputError(f"index: expected at most {len(batch_shape)} batch indices "
+                         f"(batch shape {batch_shape}; no Ellipsis or None), got {index!r}")
+    return index
+
+
 class BodyMotion:
     """Pose of a body and `order` time derivatives, world components.
 
@@ -518,11 +528,7 @@ class BodyMotion:
 
     def __getitem__(self, index):
         """Index the batch dimensions: ``body[3]`` is the motion at sample 3."""
-        if not isinstance(index, tuple):
-            index = (index,)
-        if len(index) > len(self.batch_shape) or any(i is Ellipsis for i in index):
-            raise InputError(f"index: expected at most {len(self.batch_shape)} batch indices "
-                             f"(batch shape {self.batch_shape}), got {index!r}")
+        index = _batch_index(index, self.batch_shape)
         return BodyMotion._trusted(self.position[index], self.rotation[index],
                                    self.linear[index], self.angular[index])
 
@@ -549,6 +555,7 @@ class PointMotion:
 
     @property
     def order(self):
+        """Number of time derivatives carried: 1 velocity … 4 snap."""
         return self.derivatives.shape[-2]
 
     def _level(self, k):
@@ -579,6 +586,8 @@ class PointMotion:
         return self._level(4)
 
     def __getitem__(self, index):
+        """Index the batch dimensions: ``pm[3]`` is the point's motion at sample 3."""
+        index = _batch_index(index, self.position.shape[:-1])
         return PointMotion(self.position[index], self.derivatives[index])
 
     def __repr__(self):

@@ -477,17 +477,30 @@ class RobotMotion:
     def _frame_parts(self, frame_name):
         model = self.robot.model
         if not isinstance(frame_name, str) or not model.existFrame(frame_name):
-            raise _unknown("frame", frame_name, self.robot.frame_names())
-        f = model.frames[model.getFrameId(frame_name)]
+            raise _unknown("frame", frame_name, list(dict.fromkeys(self.robot.frame_names())))
+        f = model.frames[_frame_id(model, frame_name)]
         return f.parentJoint, np.array(f.placement.translation), np.array(f.placement.rotation)
 
     def frame(self, frame_name):
         """Motion of a Pinocchio frame (placement fixed on its parent joint).
 
+        Parameters
+        ----------
+        frame_name : str
+            A name of ``robot.model.frames``. Where several frames share the name (an
+            MJCF hinge named like its body), the link's BODY frame is taken, then an
+            operational, fixed-joint, joint or sensor frame, in that order.
+
         Returns
         -------
         BodyMotion, batch shape (...)
-            Origin and orientation of the frame (``data.oMf``) and derivatives.
+            Origin and orientation of the frame (``data.oMf``) and their time
+            derivatives, world frame.
+
+        Raises
+        ------
+        InputError
+            Unknown frame name (the message lists the closest names).
         """
         j, p, R = self._frame_parts(frame_name)
         body = self._slot_motion(j)
@@ -542,13 +555,24 @@ class RobotMotion:
         """
         bm = self.bodies
         q_abs = np.concatenate([bm.position, _rotation_to_ep(bm.rotation)], axis=-1)
-        q_abs = q_abs.reshape(self.batch_shape + (-1,))
+        q_abs = q_abs.reshape(self.batch_shape + (7 * bm.position.shape[-2],))
         x = np.concatenate([bm.linear, _angular_to_local(bm.rotation, bm.angular)], axis=-1)
         return q_abs, x
 
     def __repr__(self):
         return (f"RobotMotion({self.robot.name!r}, batch_shape={self.batch_shape}, "
                 f"order={self.order})")
+
+
+def _frame_id(model, name):
+    # a name may stand for several frames (an MJCF hinge named like its body gives a JOINT and a
+    # BODY frame): prefer the link (BODY), then operational, fixed-joint, joint and sensor frames
+    import pinocchio as pin
+
+    T = pin.FrameType
+    rank = {T.BODY: 0, T.OP_FRAME: 1, T.FIXED_JOINT: 2, T.JOINT: 3, T.SENSOR: 4}
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    return min(ids, key=lambda i: rank.get(model.frames[i].type, 5))
 
 
 def _body_type():

@@ -227,3 +227,20 @@ def test_property_world_body_and_point_forms(seed, scale):
     assert np.abs(world - local).max() < 1e-12 * mag
     pm = mbkin.point_motion(mbkin.BodyMotion(np.zeros(3), A, np.zeros((4, 3)), w), s)
     assert np.abs(pm.derivatives - world @ s).max() < 1e-12 * mag * max(1.0, np.abs(s).max())
+
+
+def test_indexing_touches_batch_dimensions_only():
+    rng = np.random.default_rng(30)
+    _, A = random_rotation(rng, (5,))
+    body = mbkin.BodyMotion(rng.normal(size=(5, 3)), A, rng.normal(size=(5, 2, 3)), rng.normal(size=(5, 2, 3)))
+    pm = mbkin.point_motion(body, [0.1, 0.2, 0.3])
+    one = pm[2]
+    assert one.order == 2 and np.abs(one.derivatives - pm.derivatives[2]).max() == 0.0
+    assert pm[1:3].derivatives.shape == (2, 2, 3)
+    for bad in [(slice(None), 0), Ellipsis, None]:
+        with pytest.raises(mbkin.MbkinError, match="index"):
+            pm[bad]
+        with pytest.raises(mbkin.MbkinError, match="index"):
+            body[bad]
+    with pytest.raises(mbkin.MbkinError, match="index"):
+        pm[2][0]  # an unbatched motion has no batch index
