@@ -499,3 +499,12 @@ def test_assemble_refuses_a_mirror_branch():
     # from a guess on the right side it assembles to the initial pose
     q = mbkin.assemble(m, q_guess=np.r_[0.1, 0, 0, np.cos(0.3), np.sin(0.3), 0, 0])
     assert np.abs(q - m.q0()).max() < 1e-10  # assemble stops at max |Phi| <= 1e-11
+
+
+@pytest.mark.parametrize("name", ["stewart", "delta"])
+def test_taylor_predictor_lands_within_one_newton_iteration(name):
+    # the predictor q(t + h) = q (+) (h x1 + h^2/2 x2 + ...) of analyze: with it, one Newton
+    # iteration per step on these smooth, square systems (without it, four or more)
+    sol = mbkin.analyze(mbkin.load_mechanism(name), np.linspace(0.0, 1.0, 51))
+    assert np.mean(sol.iterations[1:]) <= 1.2
+    assert sol.residual.max() <= 1e-11
