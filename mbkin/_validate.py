@@ -36,7 +36,7 @@ def as_array(x, name, tail=(), finite=True):
     return a
 
 
-def as_ep(ep, name="ep"):
+def as_ep(ep, name="ep", layout="Euler parameters [e0, e1, e2, e3]"):
     """Unit Euler parameters (..., 4); refuses a norm off 1 by more than 1e-6.
 
     Parameters within the tolerance are returned normalised, so that the rotation
@@ -47,7 +47,7 @@ def as_ep(ep, name="ep"):
     bad = np.abs(n - 1.0) > EP_TOLERANCE
     if np.any(bad):
         worst = float(n.flat[np.argmax(np.abs(n - 1.0))])
-        raise InputError(f"{name}: expected unit Euler parameters [e0, e1, e2, e3] "
+        raise InputError(f"{name}: expected unit {layout} "
                          f"(| |p| - 1 | <= {EP_TOLERANCE:g}), got norm {worst:.9g}; "
                          "normalise them first (mbkin.ep_normalize)")
     # renormalise what is off by more than rounding; exact unit input stays bit for bit

@@ -472,7 +472,7 @@ class RobotMotion:
         body_frames = [f.name for f in model.frames if f.type == _body_type()]
         if name in body_frames:
             return self.frame(name)
-        raise _unknown("body", name, self.robot.bodies + body_frames)
+        raise _unknown("name_or_joint_id", name, self.robot.bodies + body_frames)
 
     def _frame_parts(self, frame_name):
         model = self.robot.model

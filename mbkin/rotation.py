@@ -204,7 +204,7 @@ def ep_from_pin(quat_xyzw):
     ndarray, shape (..., 4)
         Scalar first; the sign is kept (no ``e0 >= 0`` flip).
     """
-    q = as_ep(quat_xyzw, "quat_xyzw")
+    q = as_ep(quat_xyzw, "quat_xyzw", "quaternion [x, y, z, w]")
     return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
 
 

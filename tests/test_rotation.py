@@ -135,3 +135,8 @@ def test_near_unit_ep_is_normalised():
     assert np.abs(G @ G.T - np.eye(3)).max() < 1e-15
     assert np.abs(mbkin.rotation_to_ep(A) - p / np.linalg.norm(p)).max() < 1e-15
     mbkin.BodyMotion(np.zeros(3), A, np.zeros((1, 3)), np.zeros((1, 3)))  # must not raise
+
+
+def test_pin_quaternion_message_names_its_layout():
+    with pytest.raises(mbkin.MbkinError, match=r"quat_xyzw: expected unit quaternion \[x, y, z, w\]"):
+        mbkin.ep_from_pin([0.0, 0.0, 0.5, 0.5])
