@@ -605,6 +605,7 @@ class Solution:
 
     @property
     def order(self):
+        """Derivative levels carried by ``x``: 1 velocity … 4 snap."""
         return self.x.shape[2]
 
     def __len__(self):

@@ -213,7 +213,21 @@ class Robot:
 
     @classmethod
     def from_model(cls, model, visual_model=None, collision_model=None, name=None):
-        """Wrap a :class:`pinocchio.Model` built by hand (e.g. with ``addJoint``)."""
+        """Wrap a :class:`pinocchio.Model` built by hand (e.g. with ``addJoint``).
+
+        Parameters
+        ----------
+        model : pinocchio.Model
+            The kinematic tree; its joint types are checked (``UnsupportedJointError``).
+        visual_model, collision_model : pinocchio.GeometryModel, optional
+            Geometry for the viewer (none: the robot cannot be drawn with meshes).
+        name : str, optional
+            Label used in messages and by ``mbkin verify``.
+
+        Returns
+        -------
+        Robot
+        """
         return cls(model, visual_model, collision_model, name=name)
 
     @property
@@ -227,7 +241,27 @@ class Robot:
         return self.model.nv
 
     def mechanism(self):
-        """The robot as a :class:`mbkin.Mechanism` in absolute coordinates (+ MJCF loop closures)."""
+        """The robot as a :class:`mbkin.Mechanism` in absolute coordinates (+ MJCF loop closures).
+
+        One body per Pinocchio joint, in :attr:`bodies` order, whose frame is the joint
+        frame (``data.oMi``), at the initial poses of ``pin.neutral``. Each joint becomes
+        its constraint between the parent body (or ``"ground"``) and the child at the
+        joint placement: revolute and continuous → revolute, prismatic → prismatic,
+        spherical → spherical, universal → universal, free-flyer → none. An MJCF
+        ``<connect>`` becomes a spherical joint and a ``<weld>`` a weld, named after the
+        equality. Close further loops with any ``add_*`` method of the result
+        (``examples/close_loop_on_urdf.py``).
+
+        Returns
+        -------
+        Mechanism
+            Its ``q`` for a state is the first output of ``motion(...).cartesian()``.
+
+        Raises
+        ------
+        UnsupportedJointError
+            A joint type without a library joint (helical, planar, translation, ...).
+        """
         from . import _robot_mechanism
 
         return _robot_mechanism.build(self)
