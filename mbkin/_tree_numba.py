@@ -1,12 +1,14 @@
 r"""Compiled kernel of :func:`mbkin._tree.forward` (private; needs numba).
 
-The numpy code of :mod:`mbkin._tree` is the source of truth (the one the
-Pinocchio tests check); this module computes the same recursion, term by term in
-the same order, with one compiled loop over the samples: for each sample the
-whole tree is walked step by step through a few hundred doubles of scratch that
-stay in registers and L1, and each body's results are written once to the
-sample-major outputs. The tests compare it with the numpy code on every joint
-type and order (``tests/test_tree_numba.py``).
+The numpy code of :mod:`mbkin._tree` is the source of truth; this module
+computes the same recursion, term by term in the same order, with one compiled
+loop over the samples: for each sample the whole tree is walked step by step
+through a few hundred doubles of scratch that stay in registers and L1, and each
+body's results are written once to the sample-major outputs. The Pinocchio
+comparisons of ``tests/test_robot.py`` run on both (this kernel on every robot
+and joint type, the numpy code on every hand-built joint type, the small MJCF/URDF
+files and two robots), and ``tests/test_tree_numba.py`` compares the two on every
+joint type and order.
 
 Importing this module raises ImportError when numba is missing; :mod:`mbkin._tree`
 then keeps to numpy. ``MBKIN_NUMBA=0`` in the environment also selects numpy.

@@ -6,7 +6,9 @@ kinematics: each body is ``A(t) = Rot(u1, th1(t)) A0 Rot(u2, th2(t))`` (or the
 joint's relative motion composed on the other body), so the body-frame angular
 velocity and its derivatives come from ``L = A^T A_dot`` by Leibniz. On such a
 motion the constraints hold for all t, so residual = 0 and
-``J_pi x^(k) = rhs_k`` for k = 1..4, with and without drivers.
+``J_pi x^(k) = rhs_k`` for k = 1..4, with and without drivers; the 7-coordinate
+Jacobian is checked against finite differences at |p| != 1. These run on both the
+compiled constraint kernel and the numpy code (fixture ``kernel``).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 import pytest
 
 from mbkin.mechanism import Mechanism
-from mbkin.rotation import _ep_to_rotation, _rotation_to_ep, _skew
+from mbkin.rotation import _ep_G, _ep_to_rotation, _rotation_to_ep, _skew
 
 K = 4  # derivative levels carried by the jets (snap)
 
@@ -184,6 +186,42 @@ ROWS = {"spherical": 3, "revolute": 5, "universal": 4, "cylindrical": 4, "prisma
         "weld": 6, "distance": 1}
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def kernel(request, monkeypatch):
+    """Run the test on the compiled constraint kernel and on the numpy code (the reference)."""
+    from mbkin.constraints import primitives
+
+    if request.param == "numpy":
+        monkeypatch.setattr(primitives, "_KERNEL", [None])
+    else:
+        from mbkin.constraints import _numba  # numba is a dependency: no skip if it fails
+
+        monkeypatch.setattr(primitives, "_KERNEL", [_numba])
+    return request.param
+
+
+def check_p_form(m, q, t, rng, h=1e-6):
+    """The 7-coordinate Jacobian at |p| != 1 two ways: finite differences of the residual
+    (which uses p/|p|) and 2 [.pi] G(p) / |p|^2 per body."""
+    Q = q.reshape(-1, 7).copy()
+    Q[:, 3:] *= rng.uniform(0.6, 1.8, size=(len(Q), 1))
+    qs = Q.ravel()
+    Jp = m.jacobian(qs, "p").toarray()
+    fd = np.empty(Jp.shape)
+    for c in range(Jp.shape[1]):
+        dq = np.zeros(Jp.shape[1])
+        dq[c] = h
+        fd[:, c] = (m.residual(qs + dq, t) - m.residual(qs - dq, t)) / (2 * h)
+    np.testing.assert_allclose(Jp, fd, rtol=0, atol=1e-7 * (1.0 + np.abs(fd).max()))
+    Jpi = m.jacobian(qs, "pi").toarray()
+    for b in range(len(Q)):
+        p = Q[b, 3:]
+        np.testing.assert_allclose(Jp[:, 7 * b + 3:7 * b + 7],
+                                   2 * Jpi[:, 6 * b + 3:6 * b + 6] @ _ep_G(p) / (p @ p),
+                                   rtol=0, atol=1e-12 * (1.0 + np.abs(Jpi).max()))
+        np.testing.assert_allclose(Jp[:, 7 * b:7 * b + 3], Jpi[:, 6 * b:6 * b + 3], rtol=0, atol=0)
+
+
 def test_jets_against_finite_differences():
     # the jet machinery itself: derivatives of a composed rotation against central differences
     rng = np.random.default_rng(1)
@@ -205,7 +243,7 @@ def test_jets_against_finite_differences():
 
 @pytest.mark.parametrize("to_ground", [False, True])
 @pytest.mark.parametrize("kind", KINDS)
-def test_joint_closed_form_motion(kind, to_ground):
+def test_joint_closed_form_motion(kind, to_ground, kernel):
     rng = np.random.default_rng(100 + KINDS.index(kind) + 10 * to_ground)
     for t in (0.0, 0.37, -0.8):
         m, q, x = joint_case(kind, np.random.default_rng(rng.integers(1 << 30)), t,
@@ -218,10 +256,11 @@ def test_joint_closed_form_motion(kind, to_ground):
             rhs = m.rhs(q, x, k, t)
             scale = 1.0 + np.abs(lhs).max()
             np.testing.assert_allclose(lhs, rhs, atol=1e-10 * scale, err_msg=f"order {k}")
+        check_p_form(m, q, t, rng)
 
 
 @pytest.mark.parametrize("kind", ["revolute", "prismatic"])
-def test_driven_joint_closed_form_motion(kind):
+def test_driven_joint_closed_form_motion(kind, kernel):
     rng = np.random.default_rng(7 if kind == "revolute" else 8)
     for t in (0.0, 0.45, 1.3):
         m, q, x = joint_case(kind, np.random.default_rng(rng.integers(1 << 30)), t, driven=True)
@@ -232,6 +271,7 @@ def test_driven_joint_closed_form_motion(kind):
             lhs = J @ x[:, k - 1].ravel()
             np.testing.assert_allclose(lhs, m.rhs(q, x, k, t),
                                        atol=1e-10 * (1.0 + np.abs(lhs).max()), err_msg=f"order {k}")
+        check_p_form(m, q, t, rng)
 
 
 def test_driver_with_callable_equals_polynomial():

@@ -33,14 +33,32 @@ def _frames_and_points(model, rng, nframes=4):
     return pts
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def kernel(request, monkeypatch):
+    """Run the test on the compiled kernel and on the numpy code (the reference)."""
+    from mbkin import _tree
+
+    if request.param == "numpy":
+        monkeypatch.setattr(_tree, "_KERNEL", [None])
+    else:
+        from mbkin import _tree_numba  # numba is a dependency: no skip if it fails
+
+        monkeypatch.setattr(_tree, "_KERNEL", [_tree_numba])
+    return request.param
+
+
+NUMPY_ROBOTS = ("panda", "anymal")  # the numpy runs (3x slower) on a subset of the robots
+
+
 def _assert_rows(rows):
     for lvl, _, rel, tol, ok in rows:
         assert rel <= tol, f"{lvl}: worst relative error {rel:.3e} > {tol:g}"
         assert ok
 
 
-@pytest.mark.parametrize("name", ROBOTS)
-def test_example_robots_against_pinocchio(name):
+@pytest.mark.parametrize("name,kernel", [(n, "compiled") for n in ROBOTS]
+                         + [(n, "numpy") for n in NUMPY_ROBOTS], indirect=["kernel"])
+def test_example_robots_against_pinocchio(name, kernel):
     rng = np.random.default_rng(1)
     r = robot(name)
     rows = _pinref.compare(r, samples=3, seed=7, points=_frames_and_points(r.model, rng))
@@ -49,7 +67,7 @@ def test_example_robots_against_pinocchio(name):
 
 
 @pytest.mark.parametrize("path", ["robot_joints.xml", "robot_joints.urdf"])
-def test_small_files_every_parsed_joint_type(path):
+def test_small_files_every_parsed_joint_type(path, kernel):
     rng = np.random.default_rng(2)
     r = mbkin.load_robot(os.path.join(DATA, path))
     types = {r.model.joints[i].shortname() for i in range(1, r.model.njoints)}
@@ -97,7 +115,7 @@ def _chain_with(jm, rng):
 
 
 @pytest.mark.parametrize("kind", sorted(HAND_BUILT))
-def test_hand_built_joint_types(kind):
+def test_hand_built_joint_types(kind, kernel):
     rng = np.random.default_rng(4)
     model = _chain_with(HAND_BUILT[kind](rng), rng)
     r = Robot.from_model(model)
@@ -122,7 +140,7 @@ def _fd_levels(r, q, v, a, j, s, frame, offset, h=1e-3):
 
 @pytest.mark.parametrize("name,frame", [("anymal", "LF_FOOT"), ("panda", "panda_hand"),
                                         ("urdf", "tool")])
-def test_each_order_is_the_time_derivative_of_the_one_below(name, frame):
+def test_each_order_is_the_time_derivative_of_the_one_below(name, frame, kernel):
     rng = np.random.default_rng(6)
     r = mbkin.load_robot(os.path.join(DATA, "robot_joints.urdf")) if name == "urdf" else robot(name)
     q, v, a, j, s = _pinref.random_state(r.model, rng)
