@@ -10,6 +10,8 @@ sqrt(b^2 - a^2 sin^2(theta)).
 Run:  python examples/slider_crank_by_hand.py
 """
 
+from math import factorial
+
 import numpy as np
 import scipy.sparse.linalg as spla
 
@@ -34,18 +36,34 @@ x = np.zeros((m.n_bodies, 4, 6))
 for k in range(1, 5):
     x[:, k - 1] = lu.solve(m.rhs(q, x, k, t)).reshape(m.n_bodies, 6)
 
-# the closed form of the slider's x, differentiated independently: a degree-12 polynomial
-# fitted to exact positions around t (Taylor coefficients k! c_k)
+# the closed form of the slider's x, differentiated exactly and independently of mbkin:
+# Taylor series in tau = t' - t. With theta = w t', cos(theta0 + w tau) has the
+# coefficients w^k cos(theta0 + k pi/2) / k!, and b^2 - a^2 sin^2(theta) =
+# b^2 - a^2/2 + a^2/2 cos(2 theta); the series of its square root s = sqrt(u) follows
+# from s^2 = u: s_k = (u_k - sum_{j=1}^{k-1} s_j s_(k-j)) / (2 s_0). Derivative k = k! x_k.
 def slider_x(tt):
     th = w * tt
     return a * np.cos(th) + np.sqrt(b**2 - (a * np.sin(th)) ** 2)
 
 
-dt = 0.02 * np.arange(-12, 13)                   # [s]
-c = np.polynomial.polynomial.polyfit(dt, slider_x(t + dt), 12)
-ref = [c[1], 2 * c[2], 6 * c[3], 24 * c[4]]
+def slider_derivatives(tt, n=4):
+    """[x', x'', x''', x''''] of the closed form at tt [s], exact up to rounding."""
+    th0 = w * tt
+    cos_k = [w**k * np.cos(th0 + k * np.pi / 2) / factorial(k) for k in range(n + 1)]
+    u = [(a * a / 2) * (2 * w) ** k * np.cos(2 * th0 + k * np.pi / 2) / factorial(k)
+         for k in range(n + 1)]
+    u[0] += b * b - a * a / 2
+    s = [np.sqrt(u[0])]
+    for k in range(1, n + 1):
+        s.append((u[k] - sum(s[j] * s[k - j] for j in range(1, k))) / (2 * s[0]))
+    return [factorial(k) * (a * cos_k[k] + s[k]) for k in range(1, n + 1)]
+
+
+ref = slider_derivatives(t)
 i = m.body_index("slider")
 print(f"slider x at t = {t} s: {q[7 * i]:.9f} m (closed form {slider_x(t):.9f} m)")
 for k, name, unit in zip(range(4), ("velocity", "acceleration", "jerk", "snap"),
                          ("m/s", "m/s^2", "m/s^3", "m/s^4")):
-    print(f"slider {name:>12}: {x[i, k, 0]: .9f} {unit:6} (closed form: {ref[k]: .9f})")
+    rel = abs(x[i, k, 0] - ref[k]) / abs(ref[k])
+    print(f"slider {name:>12}: {x[i, k, 0]: .12f} {unit:6} (closed form: {ref[k]: .12f}, "
+          f"relative difference {rel:.1e})")

@@ -362,10 +362,23 @@ def test_slider_crank_example(capsys):
 
     path = os.path.join(os.path.dirname(__file__), "..", "examples", "slider_crank_by_hand.py")
     ns = runpy.run_path(path, run_name="__main__")
-    assert "snap" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "snap" in out
     i, x, q = ns["i"], ns["x"], ns["q"]
     assert abs(q[7 * i] - ns["slider_x"](ns["t"])) < 1e-12
-    np.testing.assert_allclose(x[i, :, 0], ns["ref"], rtol=1e-7)
+    np.testing.assert_allclose(x[i, :, 0], ns["ref"], rtol=1e-10, atol=0)
+    # the example's exact (Taylor-series) reference against Cauchy's integral formula
+    # f^(k)(t) = k!/(2 pi i) \oint f(z)/(z - t)^(k+1) dz of the analytic closed form,
+    # on a circle of radius 0.4 s (trapezoidal rule, exponentially accurate)
+    from math import factorial
+
+    f, t, r = ns["slider_x"], ns["t"], 0.4
+    phi = 2 * np.pi * np.arange(64) / 64
+    fz = f(t + r * np.exp(1j * phi))
+    cauchy = [(factorial(k) / (64 * r**k) * np.sum(fz * np.exp(-1j * k * phi))).real
+              for k in range(1, 5)]
+    np.testing.assert_allclose(ns["ref"], cauchy, rtol=1e-12, atol=0)
+    assert "relative difference" in out
     np.testing.assert_allclose(x[i, :, 1:], 0.0, atol=1e-12)      # the slider only slides
 
 
