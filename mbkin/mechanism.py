@@ -299,7 +299,19 @@ class Mechanism:
         return len(self._labels)
 
     def body_index(self, body):
-        """Index of a body given by name or index; ``"ground"`` gives -1."""
+        """Index of a body given by name or index; ``"ground"`` gives -1.
+
+        Parameters
+        ----------
+        body : str or int
+            A body name, ``"ground"``, or an index in ``range(n_bodies)`` (returned as is).
+
+        Returns
+        -------
+        int
+            The body's coordinates are ``q[7 i: 7 i + 7]`` and its velocity level
+            ``x[i]``; -1 for the ground.
+        """
         return self._body(body, "body_index", "body")
 
     def add_body(self, name, position=(0.0, 0.0, 0.0), ep=(1.0, 0.0, 0.0, 0.0)):
@@ -355,8 +367,23 @@ class Mechanism:
     def add_revolute(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
         """Revolute joint (5 equations): spherical + axis_i parallel to axis_j.
 
-        ``axis_i``, ``axis_j`` (3,) are in each body's frame (any non-zero length).
         Drivable: the driver sets the angle of body j relative to body i about axis_i.
+
+        Parameters
+        ----------
+        body_i, body_j : str or int
+            Body names or indices, or ``"ground"``.
+        point_i, point_j : array-like, shape (3,)
+            The joint centre (a point on the hinge axis) in each body's frame, [m].
+        axis_i, axis_j : array-like, shape (3,)
+            The hinge axis in each body's frame (any non-zero length, unitless).
+        name : str, optional
+            Joint name (default ``"revolute<k>"``).
+
+        Returns
+        -------
+        str
+            The joint's name.
         """
         return self._add("revolute", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
@@ -364,11 +391,46 @@ class Mechanism:
         """Universal (Hooke) joint (4 equations): spherical + axis_i ⊥ axis_j.
 
         The axes must be perpendicular at the bodies' initial poses (to 1e-6 in cos).
+
+        Parameters
+        ----------
+        body_i, body_j : str or int
+            Body names or indices, or ``"ground"``.
+        point_i, point_j : array-like, shape (3,)
+            The cross's centre in each body's frame, [m].
+        axis_i, axis_j : array-like, shape (3,)
+            The cross's arms: axis_i in body i's frame, axis_j in body j's frame
+            (any non-zero length, unitless).
+        name : str, optional
+            Joint name (default ``"universal<k>"``).
+
+        Returns
+        -------
+        str
+            The joint's name.
         """
         return self._add("universal", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
     def add_cylindrical(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
-        """Cylindrical joint (4 equations): axes parallel, point_j on the line (point_i, axis_i)."""
+        """Cylindrical joint (4 equations): axes parallel, point_j on the line (point_i, axis_i).
+
+        Parameters
+        ----------
+        body_i, body_j : str or int
+            Body names or indices, or ``"ground"``.
+        point_i, point_j : array-like, shape (3,)
+            A point on the joint axis in each body's frame, [m].
+        axis_i, axis_j : array-like, shape (3,)
+            The joint axis in each body's frame (any non-zero length, either sense,
+            unitless).
+        name : str, optional
+            Joint name (default ``"cylindrical<k>"``).
+
+        Returns
+        -------
+        str
+            The joint's name.
+        """
         return self._add("cylindrical", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
     def add_prismatic(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
@@ -376,6 +438,22 @@ class Mechanism:
 
         The relative rotation about the axis is locked at its value at the initial poses.
         Drivable: the driver sets the slide of point_j along axis_i from its initial value.
+
+        Parameters
+        ----------
+        body_i, body_j : str or int
+            Body names or indices, or ``"ground"``.
+        point_i, point_j : array-like, shape (3,)
+            A point on the sliding axis in each body's frame, [m].
+        axis_i, axis_j : array-like, shape (3,)
+            The sliding axis in each body's frame (any non-zero length, unitless).
+        name : str, optional
+            Joint name (default ``"prismatic<k>"``).
+
+        Returns
+        -------
+        str
+            The joint's name.
         """
         return self._add("prismatic", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
@@ -384,16 +462,44 @@ class Mechanism:
 
         Parameters
         ----------
+        body_i, body_j : str or int
+            Body names or indices, or ``"ground"``.
+        point_i, point_j : array-like, shape (3,)
+            The coinciding points in each body's frame, [m].
+        name : str, optional
+            Joint name (default ``"weld<k>"``).
         frame_i, frame_j : array-like, shape (3, 3), optional
             Rotations fixed in body i and j (columns: the frame's axes in the body
             frame) that must coincide, :math:`A_i F_i = A_j F_j`. Default: identity
             for body i and the relative orientation of the initial poses for body j.
+
+        Returns
+        -------
+        str
+            The joint's name.
         """
         return self._add("weld", name, body_i, point_i, None, body_j, point_j, None,
                          frames=(frame_i, frame_j))
 
     def add_distance(self, body_i, point_i, body_j, point_j, length, name=None):
-        """Distance constraint (1 equation): :math:`|P_j - P_i|^2 - l^2 = 0`, length l > 0 in [m]."""
+        """Distance constraint (1 equation): :math:`|P_j - P_i|^2 - l^2 = 0`.
+
+        Parameters
+        ----------
+        body_i, body_j : str or int
+            Body names or indices, or ``"ground"``.
+        point_i, point_j : array-like, shape (3,)
+            The points :math:`P_i`, :math:`P_j` in each body's frame, [m].
+        length : float
+            The distance l > 0 between them, [m].
+        name : str, optional
+            Joint name (default ``"distance<k>"``).
+
+        Returns
+        -------
+        str
+            The joint's name.
+        """
         return self._add("distance", name, body_i, point_i, None, body_j, point_j, None,
                          length=length)
 
@@ -452,7 +558,14 @@ class Mechanism:
     # --- coordinates -------------------------------------------------------------------
 
     def q0(self):
-        """Initial poses, shape (7 nb,): ``[r_0, p_0, r_1, p_1, ...]``."""
+        """Initial poses of the bodies, as given to :meth:`add_body`.
+
+        Returns
+        -------
+        ndarray, shape (7 nb,)
+            ``[r_0, p_0, r_1, p_1, ...]``: positions (world frame, [m]) and unit Euler
+            parameters (body to world, scalar first); empty without bodies.
+        """
         if not self._body_names:
             return np.zeros(0)
         return np.concatenate([np.concatenate([r, p]) for r, p in zip(self._r0, self._p0)])
@@ -463,9 +576,18 @@ class Mechanism:
         .. math:: r \leftarrow r + \delta r, \qquad p \leftarrow p \otimes \exp(\delta\pi'/2)
                   \quad (A \leftarrow A \exp(\widetilde{\delta\pi'}))
 
+        Parameters
+        ----------
+        q : array-like, shape (7 nb,)
+            Coordinates; the Euler parameters are normalised first.
+        dx : array-like, shape (6 nb,)
+            Per body: the translation :math:`\delta r` (world frame, [m]) and the
+            rotation vector :math:`\delta\pi'` (body frame, [rad]).
+
         Returns
         -------
         ndarray, shape (7 nb,)
+            The new coordinates, unit Euler parameters.
         """
         nb = self.n_bodies
         Q = self._q(q).reshape(nb, 7)
@@ -522,7 +644,9 @@ class Mechanism:
         wrt : {"pi", "p"}
             ``"pi"``: coefficient of ``x = [r_dot_b, omega_local_b]`` (m, 6 nb);
             ``"p"``: coefficient of ``[r_dot_b, p_dot_b]`` (m, 7 nb),
-            :math:`\Phi_p = 2 \Phi_\pi G / |p|` (the gradient of the residual).
+            :math:`\Phi_p = 2 \Phi_\pi G(p) / |p|^2 = 2 \Phi_\pi G(p/|p|) / |p|`
+            per body (the gradient of the residual, which reads :math:`A(p/|p|)`;
+            :math:`2 \Phi_\pi G(p)` on the unit sphere).
         normalize : bool
             ``wrt="p"`` only: append the rows :math:`2 p_b^T` of the
             normalisation constraints (m + nb rows).
@@ -690,7 +814,17 @@ class Mechanism:
     def constraint_names(self, normalize=False):
         """One label per row, ``"<joint>.<kind>[k]"``, drivers ``"<joint>.driver[0]"``.
 
-        With ``normalize=True`` the normalisation rows follow as ``"<body>.ep_norm[0]"``.
+        Parameters
+        ----------
+        normalize : bool
+            Also label the nb Euler-parameter normalisation rows of
+            ``residual(..., normalize=True)`` and ``jacobian(..., "p", normalize=True)``:
+            they follow as ``"<body>.ep_norm[0]"``.
+
+        Returns
+        -------
+        list of str
+            m labels (m + nb with ``normalize``), in row order.
         """
         names = list(self._labels)
         if normalize:
