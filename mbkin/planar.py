@@ -18,21 +18,61 @@ __all__ = ["rotation", "rotation_derivative", "point_jacobian", "point_position"
 
 
 def rotation(phi):
-    """A(φ), (...) -> (..., 2, 2)."""
+    r"""Planar rotation matrix :math:`A(\varphi)`, body frame to world.
+
+    .. math:: A = \begin{bmatrix} \cos\varphi & -\sin\varphi \\ \sin\varphi & \cos\varphi \end{bmatrix}
+
+    Parameters
+    ----------
+    phi : array-like, shape (...)
+        Body angle, [rad].
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 2)
+    """
     f = as_array(phi, "phi")
     c, s = np.cos(f), np.sin(f)
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
 def rotation_derivative(phi):
-    """B(φ) = dA/dφ, (...) -> (..., 2, 2)."""
+    r"""Derivative of the planar rotation in the angle, :math:`B(\varphi) = dA/d\varphi = A J`.
+
+    .. math:: B = \begin{bmatrix} -\sin\varphi & -\cos\varphi \\ \cos\varphi & -\sin\varphi \end{bmatrix}
+
+    Parameters
+    ----------
+    phi : array-like, shape (...)
+        Body angle, [rad].
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 2)
+        [1/rad].
+    """
     f = as_array(phi, "phi")
     c, s = np.cos(f), np.sin(f)
     return np.stack([np.stack([-s, -c], -1), np.stack([c, -s], -1)], -2)
 
 
 def point_position(position, phi, s_local):
-    """r^P = r + A(φ) s'; position (..., 2), phi (...), s_local (..., 2) -> (..., 2)."""
+    r"""World position of a body-fixed point in the plane, :math:`r^P = r + A(\varphi) s'`.
+
+    Parameters
+    ----------
+    position : array-like, shape (..., 2)
+        Body position r, world frame, [m].
+    phi : array-like, shape (...)
+        Body angle, [rad].
+    s_local : array-like, shape (..., 2)
+        The point in the body frame, [m].
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        :math:`r^P`, world frame, [m] (the batch shapes broadcast).
+    """
     r = as_array(position, "position", (2,))
     s = as_array(s_local, "s_local", (2,))
     return r + np.einsum("...ij,...j->...i", rotation(phi), s)

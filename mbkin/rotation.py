@@ -183,7 +183,23 @@ def ep_E(ep):
 
 
 def ep_normalize(ep):
-    """Euler parameters scaled to unit norm, (..., 4) -> (..., 4); refuses a zero vector."""
+    """Euler parameters scaled to unit norm.
+
+    Parameters
+    ----------
+    ep : array-like, shape (..., 4)
+        Euler parameters ``[e0, e1, e2, e3]`` (scalar first), any non-zero norm.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``ep / |ep|`` (the same rotation).
+
+    Raises
+    ------
+    InputError
+        A vector of norm below 1e-12.
+    """
     p = as_array(ep, "ep", (4,))
     n = np.linalg.norm(p, axis=-1, keepdims=True)
     if np.any(n < 1e-12):
