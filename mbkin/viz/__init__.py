@@ -222,10 +222,22 @@ class Viewer:
 
     # ------------------------------------------------------------------ camera
     def set_camera(self, target, position):
-        """Look at `target` (3,) [m] from `position` (3,) [m], world frame.
+        """Point the viewer's camera at `target` from `position`.
 
         Written as properties of ``/Cameras/default`` (Pinocchio's
-        ``setCameraTarget`` does not work with meshcat 0.3.2).
+        ``setCameraTarget`` does not work with meshcat 0.3.2); the camera stays
+        z-up and orbits about `target` in the browser.
+
+        Parameters
+        ----------
+        target : array-like, shape (3,)
+            The point looked at, world frame, [m].
+        position : array-like, shape (3,)
+            The camera's position, world frame, [m].
+
+        Returns
+        -------
+        None
         """
         target = np.asarray(target, dtype=float).reshape(3)
         offset = np.asarray(position, dtype=float).reshape(3) - target
@@ -663,14 +675,36 @@ class Viewer:
 
     # ------------------------------------------------------------------ export
     def static_html(self):
-        """The scene as one self-contained HTML document (meshcat's ``static_html()``)."""
+        """The scene as one self-contained HTML document (meshcat's ``static_html()``).
+
+        Returns
+        -------
+        str
+            The document: the viewer's JavaScript, the meshes, the current poses
+            and any animation set, inlined (opens from ``file://`` with no network).
+        """
         return self.vis.static_html()
 
     def save_html(self, path):
-        """Write :meth:`static_html` to `path`; returns its size in bytes.
+        """Write :meth:`static_html` to `path` (UTF-8, overwritten if it exists).
 
         The file inlines the viewer's JavaScript, the meshes and the animation,
         and opens from ``file://`` with no network.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write, in an existing directory.
+
+        Returns
+        -------
+        int
+            The file's size, [bytes].
+
+        Raises
+        ------
+        InputError
+            The directory of `path` does not exist.
         """
         path = os.fspath(path)
         folder = os.path.dirname(os.path.abspath(path))
