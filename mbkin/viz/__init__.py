@@ -225,8 +225,7 @@ class Viewer:
         """Point the viewer's camera at `target` from `position`.
 
         Written as properties of ``/Cameras/default`` (Pinocchio's
-        ``setCameraTarget`` does not work with meshcat 0.3.2); the camera stays
-        z-up and orbits about `target` in the browser.
+        ``setCameraTarget`` does not work with meshcat 0.3.2).
 
         Parameters
         ----------
