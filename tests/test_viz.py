@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from _net import free_port, listening
 
 import mbkin
 from mbkin.cli import main
@@ -66,27 +67,6 @@ def float32s(packed):
 
 def object_paths(cmds):
     return {c["path"] for c in cmds if c["type"] == "set_object"}
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def listening(port):
-    """Local addresses (hex, as in /proc/net/tcp*) of LISTEN sockets on `port`."""
-    out = []
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        if not os.path.exists(table):
-            continue
-        with open(table) as f:
-            for line in f.readlines()[1:]:
-                fields = line.split()
-                addr, hexport = fields[1].split(":")
-                if fields[3] == "0A" and int(hexport, 16) == port:
-                    out.append(addr)
-    return out
 
 
 def point_motion(rng, T=None, n=4):
@@ -493,6 +473,25 @@ def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path):
         assert code == 2, (argv, err)
         assert message in err
         assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_cli_unknown_frame_lists_each_name_once(capsys, tmp_path):
+    # in MJCF files a body and its joint share a name: two Pinocchio frames, one name listed
+    xml = FOURBAR.replace(".toml", ".xml")
+    frames = [f.name for f in mbkin.load_robot(xml).model.frames]
+    assert frames.count("crank") == 2
+    code, out, err = run_cli(capsys, xml, "--html", tmp_path / "x.html", "--point", "nope", 0, 0, 0)
+    assert code == 2
+    listed = err.strip().split("frames: ")[1].split(", ")
+    assert listed == ["universe", "base", "crank", "coupler", "rocker"]
+
+
+def test_cli_help_metavars_and_defaults(capsys):
+    assert main(["view", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--duration T trajectory duration [s] (default: 2)" in text
+    assert "--frames N trajectory samples (default: 61)" in text
+    assert "DURATION" not in text and "FRAMES " not in text
 
 
 def test_cli_writes_html_with_point_and_animation(capsys, tmp_path):

@@ -9,13 +9,13 @@ three.js scene) and compared with Pinocchio and with the input arrays.
 import base64
 import io
 import os
-import socket
 import tempfile
 import time
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from _net import free_port, listening
 
 import mbkin
 from mbkin.viz import ORDER_NAMES, Viewer
@@ -206,30 +206,14 @@ def test_animation_has_the_frames_and_moves_the_arrows(opened, scene, panda):
         np.testing.assert_allclose(tail, gdata.oMg[g].translation, atol=1e-5)
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _listening(port):
-    out = []
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        with open(table) as f:
-            for line in f.readlines()[1:]:
-                fields = line.split()
-                addr, hexport = fields[1].split(":")
-                if fields[3] == "0A" and int(hexport, 16) == port:
-                    out.append(addr)
-    return out
 
 
 def test_live_display_moves_a_link_in_the_browser(browser, panda):
-    port = _free_port()
+    port = free_port()
     with Viewer(port=port) as viewer:
         # served on loopback only
         assert viewer.url == f"http://127.0.0.1:{port}/static/"
-        assert _listening(port) == ["0100007F"]
+        assert listening(port) == ["0100007F"]
         viewer.show_robot(panda, panda.q0)
         browser.get(viewer.url)
         wait_for_meshes(browser, panda)
@@ -257,4 +241,4 @@ def test_live_display_moves_a_link_in_the_browser(browser, panda):
         np.testing.assert_allclose(now, target, atol=1e-5)
         proc = viewer.server.process
     assert proc.poll() is not None  # the server mbkin started is stopped
-    assert _listening(port) == []
+    assert listening(port) == []

@@ -42,8 +42,10 @@ def add_arguments(parser):
         "(a robot frame, or a model's body), offset X Y Z [m] in that frame",
     )
     parser.add_argument("--animate", action="store_true", help="animate the demonstration motion")
-    parser.add_argument("--duration", type=float, default=2.0, help="trajectory duration [s] (2)")
-    parser.add_argument("--frames", type=int, default=61, help="trajectory samples (61)")
+    parser.add_argument("--duration", type=float, default=2.0, metavar="T",
+                        help="trajectory duration [s] (default: 2)")
+    parser.add_argument("--frames", type=int, default=61, metavar="N",
+                        help="trajectory samples (default: 61)")
     parser.add_argument(
         "--scale",
         nargs=4,
@@ -57,7 +59,7 @@ def add_arguments(parser):
         default="127.0.0.1",
         help="interface to serve on (default 127.0.0.1: this machine only)",
     )
-    parser.add_argument("--port", type=int, default=7000, help="web port (next free one if taken)")
+    parser.add_argument("--port", type=int, default=7000, help="web port (default: 7000; the next free one if taken)")
     parser.add_argument("--no-wait", action="store_true", help=argparse.SUPPRESS)  # tests
 
 
@@ -203,7 +205,7 @@ def run(args):
         robot = load_robot(args.target)
         model = robot.model
         if args.point is not None and not model.existFrame(args.point[0]):
-            frames = [f.name for f in model.frames]
+            frames = list(dict.fromkeys(f.name for f in model.frames))  # a body and its joint
             raise InputError(
                 f"--point: unknown frame {args.point[0]!r}; frames: {', '.join(frames[:12])}"
                 + (", ..." if len(frames) > 12 else "")
