@@ -396,3 +396,25 @@ def test_body_refuses_a_boolean_id():
     with pytest.raises(mbkin.MbkinError, match="name_or_joint_id"):
         mo.body(True)
     assert np.abs(mo.body(1).position - mo.body(robot.bodies[0]).position).max() == 0.0
+
+
+def test_verify_notes_the_loop_closures_it_does_not_check(capsys):
+    from mbkin.cli import main
+
+    fourbar = os.path.join(os.path.dirname(__file__), "..", "models", "fourbar.xml")
+    assert mbkin.load_robot(fourbar).equalities[0]["name"] == "C"
+    assert main(["verify", fourbar, "--samples", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1] == ("# note: only the open kinematic tree is checked: the random states do not "
+                        "satisfy the file's loop closures (1: C)")
+    assert main(["verify", "double_pendulum", "--samples", "2"]) == 0
+    assert "note" not in capsys.readouterr().out
+
+
+def test_verify_help_states_the_exit_codes(capsys):
+    from mbkin.cli import main
+
+    assert main(["verify", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert ("exit status: 0 when every order is within its tolerance, 1 when some order exceeds "
+            "it, 2 for a usage error") in text

@@ -7,6 +7,10 @@ the linear and angular velocity .. snap (world) are compared with Pinocchio:
 the analytic kinematic derivatives for the jerk, and a Richardson central
 difference of that jerk along the manifold path for the snap. Exit 0 when all
 orders are within tolerance, 1 otherwise, 2 for a usage error.
+
+The check covers the open kinematic tree: the loop closures of an MJCF file
+(``<equality>``, ``robot.equalities``) are not imposed on the random states, and
+a note line says so.
 """
 
 from __future__ import annotations
@@ -14,9 +18,12 @@ from __future__ import annotations
 from . import positive_int, seed_int
 
 HELP = "check mbkin's kinematics of every body, position to snap, against Pinocchio"
+EPILOG = ("exit status: 0 when every order is within its tolerance, 1 when some order "
+          "exceeds it, 2 for a usage error (unknown robot, bad option)")
 
 
 def add_arguments(parser):
+    parser.epilog = EPILOG
     parser.add_argument("robot", nargs="?", default="panda",
                         help="example-robot-data name or .urdf / .xml path (default: panda)")
     parser.add_argument("--samples", type=positive_int, default=20, metavar="N",
@@ -24,10 +31,18 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 
 
-def format_table(robot, rows, samples, seed, fd_joints=()):
-    """The verify report as text lines (one header, one row per order, a verdict)."""
+def format_table(robot, rows, samples, seed, fd_joints=(), equalities=()):
+    """The verify report as text lines (one header, notes, one row per order, a verdict).
+
+    `equalities`: the robot's loop closures (``robot.equalities``), named in a note
+    line as not checked.
+    """
     lines = [f"# mbkin verify {robot.name}: {len(robot.bodies)} bodies, nq={robot.nq}, "
              f"nv={robot.nv}, {samples} samples, seed {seed}"]
+    if equalities:
+        names = ", ".join(str(e.get("name") or e.get("kind")) for e in equalities)
+        lines.append(f"# note: only the open kinematic tree is checked: the random states do not "
+                     f"satisfy the file's loop closures ({len(equalities)}: {names})")
     if fd_joints:
         lines.append("# jerk/snap reference: finite differences of Pinocchio's acceleration "
                      f"(its kinematic derivatives do not cover joints {', '.join(fd_joints)})")
@@ -49,6 +64,7 @@ def run(args):
     robot = load_robot(args.robot)
     rows = _pinref.compare(robot, samples=args.samples, seed=args.seed)
     lines, ok = format_table(robot, rows, args.samples, args.seed,
-                             _pinref.needs_fd_jerk(robot.model))
+                             _pinref.needs_fd_jerk(robot.model),
+                             getattr(robot, "equalities", ()))
     print("\n".join(lines))
     return 0 if ok else 1
