@@ -51,6 +51,16 @@ def pinocchio_levels(model, q, v, a):
     return qa, x
 
 
+def assert_levels_satisfy_constraints(m, q, x):
+    """J x^(k) = rhs_k for k = 1..4 (x (nb, 4, 6)) at q (7 nb,); returns J (sparse, "pi" form)."""
+    J = m.jacobian(q, "pi")
+    for k in (1, 2, 3, 4):
+        lhs = J @ x[:, k - 1].ravel()
+        np.testing.assert_allclose(lhs, m.rhs(q, x, k),
+                                   atol=1e-10 * (1 + np.abs(lhs).max()), err_msg=f"order {k}")
+    return J
+
+
 def test_local_angular_acceleration_is_plain_derivative():
     # the angular part of Pinocchio's LOCAL spatial acceleration is d/dt omega_local
     robot, _ = robot_and_mechanism("panda")
@@ -95,11 +105,7 @@ def test_robot_jerk_and_snap_levels(name):
         qa, xp = pinocchio_levels(model, qs[s], v[s], a[s])
         np.testing.assert_allclose(x[s, :, :2], xp, atol=1e-10)       # same levels 1, 2
         np.testing.assert_allclose(m.residual(q_abs[s]), 0.0, atol=1e-12)
-        J = m.jacobian(q_abs[s], "pi")
-        for k in (1, 2, 3, 4):
-            lhs = J @ x[s, :, k - 1].ravel()
-            np.testing.assert_allclose(lhs, m.rhs(q_abs[s], x[s], k),
-                                       atol=1e-10 * (1 + np.abs(lhs).max()), err_msg=f"order {k}")
+        assert_levels_satisfy_constraints(m, q_abs[s], x[s])
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -194,11 +200,7 @@ def test_universal_joints_of_a_hand_built_model():
         np.testing.assert_allclose(_ep_to_rotation(Pa[:, 3:]), _ep_to_rotation(Pb[:, 3:]), atol=1e-12)
         np.testing.assert_allclose(x[s, :, :2], xp, atol=1e-10)     # Pinocchio's levels 1, 2
         np.testing.assert_allclose(m.residual(q_abs[s]), 0.0, atol=1e-12)
-        J = m.jacobian(q_abs[s], "pi")
-        for k in (1, 2, 3, 4):
-            lhs = J @ x[s, :, k - 1].ravel()
-            np.testing.assert_allclose(lhs, m.rhs(q_abs[s], x[s], k),
-                                       atol=1e-10 * (1 + np.abs(lhs).max()), err_msg=f"order {k}")
+        J = assert_levels_satisfy_constraints(m, q_abs[s], x[s])
         sv = np.linalg.svd(J.toarray(), compute_uv=False)
         assert J.shape[1] - int(np.sum(sv > 1e-9 * sv[0])) == model.nv
     # a turn of u1's body about the one direction its joint forbids (child frame: axis1 as
