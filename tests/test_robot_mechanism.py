@@ -91,8 +91,18 @@ def test_robot_levels_against_pinocchio(name):
         np.testing.assert_allclose(J @ x[:, 1].ravel(), m.rhs(qa, x, 2), atol=1e-11)
 
 
+@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
 @pytest.mark.parametrize("name", ROBOTS)
-def test_robot_jerk_and_snap_levels(name):
+def test_robot_jerk_and_snap_levels(name, kernel, monkeypatch):
+    # robot.motion on the compiled kernel and on the numpy code (the reference)
+    from mbkin import _tree
+
+    if kernel == "numpy":
+        monkeypatch.setattr(_tree, "_KERNEL", [None])
+    else:
+        from mbkin import _tree_numba  # numba is a dependency: no skip if it fails
+
+        monkeypatch.setattr(_tree, "_KERNEL", [_tree_numba])
     robot, m = robot_and_mechanism(name)
     model = robot.model
     rng = np.random.default_rng(10 + ROBOTS.index(name))
