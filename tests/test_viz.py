@@ -629,3 +629,14 @@ def test_example_writes_html(tmp_path):
     assert out_file.stat().st_size > 5e6
     cmds = commands(out_file.read_text(encoding="utf-8"))
     assert any(c["type"] == "set_animation" for c in cmds)
+
+
+@pytest.mark.parametrize("name", ["fourbar", "fourbar.toml"])
+def test_cli_takes_a_shipped_model_by_name(capsys, tmp_path, monkeypatch, name):
+    # as `mbkin analyze fourbar` does; from a folder without a models/ of its own
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_cli(capsys, name, "--html", tmp_path / "n.html")
+    assert code == 0, err
+    paths = object_paths(commands((tmp_path / "n.html").read_text(encoding="utf-8")))
+    m = mbkin.load_mechanism("fourbar")
+    assert {f"/meshcat/mechanism/bodies/{n}/origin" for n in m.body_names} <= paths

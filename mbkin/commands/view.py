@@ -67,6 +67,13 @@ def _check_paths(args):
     from ..errors import InputError
 
     target = args.target
+    if os.sep not in target and not os.path.exists(target):
+        # a shipped model by name, as `mbkin analyze` takes it: fourbar, fourbar.toml
+        from ..models import available_models, model_path
+
+        stem = target[:-5] if target.lower().endswith(".toml") else target
+        if stem in available_models():
+            target = args.target = str(model_path(stem))
     looks_like_path = os.sep in target or target.lower().endswith(_MODEL_SUFFIXES + _ROBOT_SUFFIXES)
     if looks_like_path and not os.path.exists(target):
         raise InputError(f"ROBOT_OR_MODEL: file {target!r} does not exist")
