@@ -17,6 +17,7 @@ from math import comb
 
 import numpy as np
 import pytest
+from _fallback import select_kernel
 
 from mbkin.mechanism import Mechanism
 from mbkin.rotation import _ep_G, _ep_to_rotation, _rotation_to_ep, _skew
@@ -191,13 +192,7 @@ def kernel(request, monkeypatch):
     """Run the test on the compiled constraint kernel and on the numpy code (the reference)."""
     from mbkin.constraints import primitives
 
-    if request.param == "numpy":
-        monkeypatch.setattr(primitives, "_KERNEL", [None])
-    else:
-        from mbkin.constraints import _numba  # numba is a dependency: no skip if it fails
-
-        monkeypatch.setattr(primitives, "_KERNEL", [_numba])
-    return request.param
+    return select_kernel(monkeypatch, primitives, "mbkin.constraints._numba", request.param)
 
 
 def check_p_form(m, q, t, rng, h=1e-6):

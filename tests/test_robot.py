@@ -5,6 +5,7 @@ import os
 import numpy as np
 import pinocchio as pin
 import pytest
+from _fallback import select_kernel
 
 import mbkin
 from mbkin import _pinref
@@ -38,13 +39,7 @@ def kernel(request, monkeypatch):
     """Run the test on the compiled kernel and on the numpy code (the reference)."""
     from mbkin import _tree
 
-    if request.param == "numpy":
-        monkeypatch.setattr(_tree, "_KERNEL", [None])
-    else:
-        from mbkin import _tree_numba  # numba is a dependency: no skip if it fails
-
-        monkeypatch.setattr(_tree, "_KERNEL", [_tree_numba])
-    return request.param
+    return select_kernel(monkeypatch, _tree, "mbkin._tree_numba", request.param)
 
 
 NUMPY_ROBOTS = ("panda", "anymal")  # the numpy runs (3x slower) on a subset of the robots
