@@ -27,7 +27,7 @@ sparsity pattern is computed once (and again after the model changes), with
 the position in the CSR ``data`` of every value, so that each call writes the
 values straight into ``data`` (no COO->CSR conversion). The per-body state, the
 derivative levels of the body-fixed vectors and the rotational Jacobian entries
-go through small numba kernels (:mod:`mbkin.constraints._numba`) when numba
+go through small numba kernels (:mod:`mbkin._kernels.constraints`) when numba
 imports; the numpy code is the reference they are tested against
 (``MBKIN_NUMBA=0`` selects it). On this project's 2-core machine: ``jacobian``
 about 0.4 µs and ``rhs(order 4)`` about 0.3 µs per revolute joint from 10^3 to

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import mbkin
-from mbkin import _pinref
+from mbkin.robot import reference as _pinref
 from mbkin.cli import main
 
 

@@ -192,7 +192,7 @@ def kernel(request, monkeypatch):
     """Run the test on the compiled constraint kernel and on the numpy code (the reference)."""
     from mbkin.constraints import primitives
 
-    return select_kernel(monkeypatch, primitives, "mbkin.constraints._numba", request.param)
+    return select_kernel(monkeypatch, primitives, "mbkin._kernels.constraints", request.param)
 
 
 def check_p_form(m, q, t, rng, h=1e-6):

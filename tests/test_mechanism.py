@@ -385,7 +385,7 @@ def test_slider_crank_example(capsys):
 # --- the compiled kernels (numba) against the numpy reference ------------------------------
 
 def test_compiled_kernels_equal_numpy_reference(monkeypatch):
-    from mbkin.constraints import _numba as kn  # numba is a dependency: no skip if it fails
+    from mbkin._kernels import constraints as kn  # numba is a dependency: no skip if it fails
     from mbkin.constraints import primitives
     from mbkin.constraints.primitives import BodyState
 
@@ -416,7 +416,7 @@ def test_compiled_kernels_equal_numpy_reference(monkeypatch):
 
 
 def test_mechanism_without_numba_gives_the_same_numbers(monkeypatch):
-    from mbkin.constraints import _numba as kn
+    from mbkin._kernels import constraints as kn
     from mbkin.constraints import primitives
 
     monkeypatch.setattr(primitives, "_KERNEL", [kn])

@@ -8,7 +8,7 @@ import pytest
 from _fallback import select_kernel
 
 import mbkin
-from mbkin import _pinref
+from mbkin.robot import reference as _pinref
 from mbkin.robot import Robot
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
@@ -37,9 +37,9 @@ def _frames_and_points(model, rng, nframes=4):
 @pytest.fixture(params=["compiled", "numpy"])
 def kernel(request, monkeypatch):
     """Run the test on the compiled kernel and on the numpy code (the reference)."""
-    from mbkin import _tree
+    from mbkin.robot import tree as _tree
 
-    return select_kernel(monkeypatch, _tree, "mbkin._tree_numba", request.param)
+    return select_kernel(monkeypatch, _tree, "mbkin._kernels.tree", request.param)
 
 
 NUMPY_ROBOTS = ("panda", "anymal")  # the numpy runs (3x slower) on a subset of the robots
@@ -340,7 +340,7 @@ def test_motion_chunks_equal_one_call():
 
 @pytest.mark.parametrize("kernel", ["compiled", "numpy"])
 def test_motion_chunks_reuse_one_set_of_arrays(kernel, monkeypatch):
-    from mbkin import _tree
+    from mbkin.robot import tree as _tree
 
     if kernel == "numpy":
         monkeypatch.setattr(_tree, "_KERNEL", [None])

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import mbkin
-from mbkin import _pinref
+from mbkin.robot import reference as _pinref
 from mbkin.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent

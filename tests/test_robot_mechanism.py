@@ -95,12 +95,12 @@ def test_robot_levels_against_pinocchio(name):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_robot_jerk_and_snap_levels(name, kernel, monkeypatch):
     # robot.motion on the compiled kernel and on the numpy code (the reference)
-    from mbkin import _tree
+    from mbkin.robot import tree as _tree
 
     if kernel == "numpy":
         monkeypatch.setattr(_tree, "_KERNEL", [None])
     else:
-        from mbkin import _tree_numba  # numba is a dependency: no skip if it fails
+        from mbkin._kernels import tree as _tree_numba  # numba is a dependency: no skip if it fails
 
         monkeypatch.setattr(_tree, "_KERNEL", [_tree_numba])
     robot, m = robot_and_mechanism(name)

@@ -9,8 +9,9 @@ from _fallback import HOWS, run_without_numba
 from test_robot import DATA, HAND_BUILT, ROBOTS, _chain_with, robot
 
 import mbkin
-from mbkin import _pinref, _tree
-from mbkin import _tree_numba as tn  # numba is a dependency: no skip if it fails
+from mbkin.robot import reference as _pinref
+from mbkin.robot import tree as _tree
+from mbkin._kernels import tree as tn  # numba is a dependency: no skip if it fails
 from mbkin.robot import Robot
 
 RTOL = 1e-14  # of each array's largest entry
@@ -78,7 +79,8 @@ import sys
 {block}
 import numpy as np
 import mbkin
-from mbkin import _pinref, _tree
+from mbkin.robot import reference as _pinref
+from mbkin.robot import tree as _tree
 r = mbkin.load_robot("double_pendulum")
 q, v, a = _pinref.random_state(r.model, np.random.default_rng(0), (3,))[:3]
 b = r.motion(q, v, a).bodies

@@ -26,7 +26,7 @@ def add_arguments(parser):
 def run(args):
     import numpy as np
 
-    from .. import _pinref
+    from ..robot import reference as _pinref
     from ..robot import load_robot
 
     robot = load_robot(args.robot)

@@ -55,7 +55,7 @@ def format_table(robot, rows, samples, seed, fd_joints=(), equalities=()):
 
 
 def run(args):
-    from .. import _pinref
+    from ..robot import reference as _pinref
     from ..errors import InputError
     from ..robot import load_robot
 

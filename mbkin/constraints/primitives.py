@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _numba
+from .. import _kernels as _numba
 from ..errors import InputError
 from ..kinematics import _BINOMIAL, _leibniz
 
@@ -293,7 +293,7 @@ _KERNEL = []  # [module or None] once looked up
 
 def _kernel():
     """The compiled kernel module :mod:`._numba`, or None (numpy only); see :mod:`mbkin._numba`."""
-    return _numba.load(_KERNEL, "mbkin.constraints._numba")
+    return _numba.load(_KERNEL, "mbkin._kernels.constraints")
 
 
 class _Primitive:

@@ -62,7 +62,7 @@ from importlib import metadata
 
 import numpy as np
 
-from .errors import MbkinError
+from ..errors import MbkinError
 
 __all__ = [
     "FULL",
@@ -157,7 +157,7 @@ def machine_info():
         usable = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         usable = os.cpu_count()
-    from . import __version__
+    from .. import __version__
 
     return {
         "cpu": model, "logical_cores": os.cpu_count(), "physical_cores": physical,
@@ -180,7 +180,7 @@ def write_bandwidth(mib=256, repeat=3):
 
 def random_trajectory(model, samples, rng):
     """q (T, nq) on the manifold and v, a, jerk, snap (T, nv) standard normal."""
-    from . import _pinref
+    from ..robot import reference as _pinref
 
     return _pinref.random_state(model, rng, batch=(samples,))
 
@@ -283,7 +283,7 @@ def _agreement(bodies, vel, acc, jerk_b, snap_c):
 
 
 def _kernel_name():
-    from . import _tree
+    from ..robot import tree as _tree
 
     kern = _tree.kernel()
     return "numpy: MBKIN_NUMBA=0 or numba not importable" if kern is None else f"numba {_version('numba')}"
@@ -304,7 +304,7 @@ def trajectory_bench(robot_name, samples=4000, repeat=3, seed=0, pin_samples=Non
         Time the per-sample Pinocchio routes on the first `pin_samples` samples only
         (their cost per sample does not depend on T); default: all T.
     """
-    from .robot import load_robot
+    from ..robot import load_robot
 
     robot = load_robot(robot_name)
     model = robot.model
@@ -354,7 +354,7 @@ def _centres(parents, length=1.0):
 
 def build_mechanism(n, joint="revolute", tree=False, length=1.0):
     """mbkin Mechanism: n unit links along x, a revolute (about z) or spherical joint each."""
-    from .mechanism import Mechanism
+    from ..mechanism import Mechanism
 
     parents = _parents(n, tree)
     centres = _centres(parents, length)
@@ -373,8 +373,8 @@ def build_mechanism(n, joint="revolute", tree=False, length=1.0):
 
 def _newton_step_time(m, q_guess, repeat):
     """One Newton step of assemble: t(max_iter=2) - t(max_iter=1) from q_guess, in [s]."""
-    from .analysis import assemble
-    from .errors import AssemblyError
+    from ..analysis import assemble
+    from ..errors import AssemblyError
 
     def run(k):
         try:
@@ -576,7 +576,7 @@ def _memory_child(robot_name, samples, chunk, seed=0):
     import gc
     import tracemalloc
 
-    from .robot import load_robot
+    from ..robot import load_robot
 
     robot = load_robot(robot_name)
     rng = np.random.default_rng(seed)

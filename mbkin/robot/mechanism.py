@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import MbkinError, UnsupportedJointError
-from .mechanism import Mechanism
-from .rotation import _ep_to_rotation, _rotation_to_ep
+from ..errors import MbkinError, UnsupportedJointError
+from ..mechanism import Mechanism
+from ..rotation import _ep_to_rotation, _rotation_to_ep
 
 __all__ = ["build", "JOINT_MAP"]
 

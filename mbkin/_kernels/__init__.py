@@ -1,7 +1,7 @@
 """The switch for mbkin's compiled kernels (private).
 
-Kernels live in modules that import numba (:mod:`mbkin._tree_numba`,
-:mod:`mbkin.constraints._numba`); each has a complete numpy twin that is the
+Kernels live in modules that import numba (:mod:`mbkin._kernels.tree`,
+:mod:`mbkin._kernels.constraints`); each has a complete numpy twin that is the
 tested source of truth. A kernel module is looked up once, on first use, so
 ``import mbkin`` never imports numba. ``MBKIN_NUMBA=0`` (or false/no/off) in the
 environment, or a numba that fails to import, selects numpy.

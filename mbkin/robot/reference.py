@@ -169,7 +169,7 @@ def reference(pts, q, v, a=None, j=None, s=None, h=2e-3, jerk="analytic"):
 
 def ours(mo, pts):
     """The same quantities from an mbkin RobotMotion with batch shape (S,): level -> (S, P, ·)."""
-    from .kinematics import _vector_derivatives
+    from ..kinematics import _vector_derivatives
 
     out = {lvl: [] for lvl in LEVELS[:mo.order + 1]}
     for jid, M in pts.points:

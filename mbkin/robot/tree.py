@@ -34,9 +34,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _numba
-from .errors import UnsupportedJointError
-from .rotation import _skew
+from .. import _kernels as _numba
+from ..errors import UnsupportedJointError
+from ..rotation import _skew
 
 CHUNK = 2048  # samples evaluated together (cache-sized blocks)
 _BINOM = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
@@ -240,8 +240,8 @@ _KERNEL = []  # [module or None] once looked up
 
 
 def kernel():
-    """The compiled kernel module :mod:`mbkin._tree_numba`, or None (numpy only); see :mod:`mbkin._numba`."""
-    return _numba.load(_KERNEL, "mbkin._tree_numba")
+    """The compiled kernel module :mod:`mbkin._kernels.tree`, or None (numpy only); see :mod:`mbkin._kernels`."""
+    return _numba.load(_KERNEL, "mbkin._kernels.tree")
 
 
 def empty_outputs(N, nb, n):

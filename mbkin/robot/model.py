@@ -3,7 +3,7 @@ r"""URDF and MJCF robots through Pinocchio: forward kinematics of every body to 
 Pinocchio loads the model and gives position, velocity and acceleration; the
 jerk and snap levels are mbkin's own, built from the body-fixed-vector
 recursion of :mod:`mbkin.kinematics` (a child joint's origin is a point fixed on
-its parent; a joint axis is a vector fixed on both), see :mod:`mbkin._tree`.
+its parent; a joint axis is a vector fixed on both), see :mod:`mbkin.robot.tree`.
 
 .. code-block:: python
 
@@ -24,11 +24,11 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from . import _tree
-from ._validate import EP_TOLERANCE, as_array, broadcast_batch
-from .errors import InputError, MbkinError
-from .kinematics import BodyMotion, PointMotion, _angular_to_local, _matvec, _vector_derivatives
-from .rotation import _rotation_to_ep
+from . import tree as _tree
+from .._validate import EP_TOLERANCE, as_array, broadcast_batch
+from ..errors import InputError, MbkinError
+from ..kinematics import BodyMotion, PointMotion, _angular_to_local, _matvec, _vector_derivatives
+from ..rotation import _rotation_to_ep
 
 __all__ = ["load_robot", "Robot", "RobotMotion"]
 
@@ -262,7 +262,7 @@ class Robot:
         UnsupportedJointError
             A joint type without a library joint (helical, planar, translation, ...).
         """
-        from . import _robot_mechanism
+        from . import mechanism as _robot_mechanism
 
         return _robot_mechanism.build(self)
 
@@ -286,8 +286,8 @@ class Robot:
         Notes
         -----
         All samples are evaluated by one compiled loop (numba, see
-        :mod:`mbkin._tree_numba`) when numba imports, else by the numpy
-        implementation of :mod:`mbkin._tree` (the reference; same numbers to
+        :mod:`mbkin._kernels.tree`) when numba imports, else by the numpy
+        implementation of :mod:`mbkin.robot.tree` (the reference; same numbers to
         ~1e-15 relative); ``MBKIN_NUMBA=0`` selects numpy. The results take
         ``8 (12 + 6 n)`` bytes per body and sample; for trajectories too long to
         hold at once, use :meth:`motion_chunks`.

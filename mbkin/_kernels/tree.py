@@ -1,6 +1,6 @@
-r"""Compiled kernel of :func:`mbkin._tree.forward` (private; needs numba).
+r"""Compiled kernel of :func:`mbkin.robot.tree.forward` (private; needs numba).
 
-The numpy code of :mod:`mbkin._tree` is the source of truth; this module
+The numpy code of :mod:`mbkin.robot.tree` is the source of truth; this module
 computes the same recursion, term by term in the same order, with one compiled
 loop over the samples: for each sample the whole tree is walked step by step
 through a few hundred doubles of scratch that stay in registers and L1, and each
@@ -10,7 +10,7 @@ and joint type, the numpy code on every hand-built joint type, the small MJCF/UR
 files and two robots), and ``tests/test_tree_numba.py`` compares the two on every
 joint type and order.
 
-Importing this module raises ImportError when numba is missing; :mod:`mbkin._tree`
+Importing this module raises ImportError when numba is missing; :mod:`mbkin.robot.tree`
 then keeps to numpy. ``MBKIN_NUMBA=0`` in the environment also selects numpy.
 """
 
@@ -36,7 +36,7 @@ _BINOM = np.array([[1.0, 0, 0, 0, 0], [1, 1, 0, 0, 0], [1, 2, 1, 0, 0], [1, 3, 3
 
 def pack(steps):
     """Integer and float descriptions of the steps, ``(nsteps, NMETA)`` and ``(nsteps, NCONST)``."""
-    from . import _tree
+    from ..robot import tree as _tree
 
     meta = np.full((len(steps), NMETA), -1, dtype=np.int64)
     cst = np.zeros((len(steps), NCONST))
@@ -273,7 +273,7 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
 
 
 def forward(meta, cst, nbodies, q, V, out=None):
-    """Same outputs as :func:`mbkin._tree.forward`, from :func:`pack`'s descriptions.
+    """Same outputs as :func:`mbkin.robot.tree.forward`, from :func:`pack`'s descriptions.
 
     `out`: optional (pos, rot, lin, ang) C-contiguous float arrays of the output
     shapes, filled and returned instead of new arrays.
@@ -281,7 +281,7 @@ def forward(meta, cst, nbodies, q, V, out=None):
     N, n = q.shape[0], len(V)
     nb = int(nbodies)
     if out is None:
-        from ._tree import empty_outputs
+        from ..robot.tree import empty_outputs
 
         out = empty_outputs(N, nb, n)
     nv = V[0].shape[1] if n else 1

@@ -1,0 +1,15 @@
+"""URDF and MJCF robots through Pinocchio (the Pinocchio bridge of mbkin).
+
+Lives here: loading and :class:`Robot` / :class:`RobotMotion` (:mod:`.model`),
+the batched tree recursion to snap (:mod:`.tree`, numpy reference; its compiled
+twin is :mod:`mbkin._kernels.tree`), robot -> :class:`mbkin.Mechanism`
+(:mod:`.mechanism`) and the one Pinocchio reference that ``mbkin verify``,
+``mbkin point``, the bench and the tests use (:mod:`.reference`).
+May import: the core, :mod:`mbkin._kernels`, Pinocchio and example-robot-data.
+"""
+
+from __future__ import annotations
+
+from .model import Robot, RobotMotion, load_robot, robot_names
+
+__all__ = ["load_robot", "Robot", "RobotMotion", "robot_names"]
