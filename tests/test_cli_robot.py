@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import mbkin
-from mbkin.robot import reference as _pinref
 from mbkin.cli import main
+from mbkin.robot import reference as _pinref
 
 
 def _rows(out):

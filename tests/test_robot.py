@@ -8,8 +8,8 @@ import pytest
 from _fallback import select_kernel
 
 import mbkin
-from mbkin.robot import reference as _pinref
 from mbkin.robot import Robot
+from mbkin.robot import reference as _pinref
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 ROBOTS = ["panda", "ur5", "double_pendulum", "anymal", "a1", "allegro_right_hand"]

@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 import mbkin
-from mbkin.robot import reference as _pinref
 from mbkin.cli import main
+from mbkin.robot import reference as _pinref
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -9,10 +9,10 @@ from _fallback import HOWS, run_without_numba
 from test_robot import DATA, HAND_BUILT, ROBOTS, _chain_with, robot
 
 import mbkin
-from mbkin.robot import reference as _pinref
-from mbkin.robot import tree as _tree
 from mbkin._kernels import tree as tn  # numba is a dependency: no skip if it fails
 from mbkin.robot import Robot
+from mbkin.robot import reference as _pinref
+from mbkin.robot import tree as _tree
 
 RTOL = 1e-14  # of each array's largest entry
 

@@ -26,8 +26,8 @@ def add_arguments(parser):
 def run(args):
     import numpy as np
 
-    from ..robot import reference as _pinref
     from ..robot import load_robot
+    from ..robot import reference as _pinref
 
     robot = load_robot(args.robot)
     rng = np.random.default_rng(args.seed)

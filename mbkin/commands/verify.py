@@ -55,9 +55,9 @@ def format_table(robot, rows, samples, seed, fd_joints=(), equalities=()):
 
 
 def run(args):
-    from ..robot import reference as _pinref
     from ..errors import InputError
     from ..robot import load_robot
+    from ..robot import reference as _pinref
 
     if args.samples < 1:
         raise InputError(f"--samples: expected a positive integer, got {args.samples}")

@@ -24,11 +24,11 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from . import tree as _tree
 from .._validate import EP_TOLERANCE, as_array, broadcast_batch
 from ..errors import InputError, MbkinError
 from ..kinematics import BodyMotion, PointMotion, _angular_to_local, _matvec, _vector_derivatives
 from ..rotation import _rotation_to_ep
+from . import tree as _tree
 
 __all__ = ["load_robot", "Robot", "RobotMotion"]
 
