@@ -1,6 +1,12 @@
-"""The exceptions mbkin raises; every one derives from :class:`MbkinError`."""
+"""The exceptions mbkin raises (every one derives from :class:`MbkinError`) and its warnings.
+
+Imports nothing but the standard library, so every module (and ``mbkin/__init__``) can
+import it eagerly.
+"""
 
 from __future__ import annotations
+
+from collections.abc import Iterable
 
 __all__ = [
     "MbkinError",
@@ -8,6 +14,7 @@ __all__ = [
     "AssemblyError",
     "SingularConfigurationError",
     "UnsupportedJointError",
+    "RedundantConstraintWarning",
 ]
 
 
@@ -35,7 +42,8 @@ class AssemblyError(MbkinError):
         Names of the constraint rows with the largest residuals, worst first.
     """
 
-    def __init__(self, message, residual_norm=float("nan"), iterations=0, worst=()):
+    def __init__(self, message: str, residual_norm: float = float("nan"), iterations: int = 0,
+                 worst: Iterable[str] = ()) -> None:
         super().__init__(message)
         self.residual_norm = float(residual_norm)
         self.iterations = int(iterations)
@@ -53,7 +61,8 @@ class SingularConfigurationError(MbkinError):
         Time of the analysis at which it happened, when known.
     """
 
-    def __init__(self, message, constraints=(), time=None):
+    def __init__(self, message: str, constraints: Iterable[str] = (),
+                 time: float | None = None) -> None:
         super().__init__(message)
         self.constraints = list(constraints)
         self.time = time
@@ -62,7 +71,16 @@ class SingularConfigurationError(MbkinError):
 class UnsupportedJointError(MbkinError):
     """A joint type mbkin cannot treat; names the joint and its type."""
 
-    def __init__(self, message, joint=None, joint_type=None):
+    def __init__(self, message: str, joint: str | None = None,
+                 joint_type: str | None = None) -> None:
         super().__init__(message)
         self.joint = joint
         self.joint_type = joint_type
+
+
+class RedundantConstraintWarning(UserWarning):
+    """Some constraint rows are redundant (dependent on the others); the analysis goes on.
+
+    Emitted once per analysis by :func:`mbkin.assemble` and :func:`mbkin.analyze`, naming
+    the rows (a planar linkage modelled with spatial revolute joints has such rows).
+    """

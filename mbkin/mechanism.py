@@ -22,48 +22,48 @@ The residual reads the rotation of each body from its normalised Euler
 parameters, :math:`A(p / |p|)`, so it is defined (and differentiable) off
 the unit sphere too, and its p-gradient is exactly ``jacobian(q, "p")``.
 
-Evaluation is vectorised per primitive kind over all joints of that kind; the
-sparsity pattern is computed once (and again after the model changes), with
-the position in the CSR ``data`` of every value, so that each call writes the
-values straight into ``data`` (no COO->CSR conversion). The per-body state, the
-derivative levels of the body-fixed vectors and the rotational Jacobian entries
-go through small numba kernels (:mod:`mbkin._kernels.constraints`) when numba
-imports; the numpy code is the reference they are tested against
-(``MBKIN_NUMBA=0`` selects it). On this project's 2-core machine: ``jacobian``
-about 0.4 µs and ``rhs(order 4)`` about 0.3 µs per revolute joint from 10^3 to
-10^4 joints (0.6-0.8 µs at 100).
+This module is the builder (bodies, joints, drivers) and the facade that checks
+the arguments of ``residual``/``jacobian``/``rhs``; the evaluation is
+:mod:`mbkin.constraints.assembly` (vectorised per primitive kind over all joints
+of that kind, the CSR pattern computed once, values written straight into the
+CSR ``data``), the equations :mod:`mbkin.constraints.primitives` (numba kernels
+in :mod:`mbkin._kernels.constraints` when numba imports; the numpy code is the
+reference, ``MBKIN_NUMBA=0`` selects it), the mirror-branch diagnostics
+:mod:`mbkin.constraints.branches`. A joint's way through ``rhs`` is
+mechanism → assembly → primitives → kernel. On this project's 2-core machine:
+``jacobian`` about 0.4 µs and ``rhs(order 4)`` about 0.3 µs per revolute joint
+from 10^3 to 10^4 joints (0.6-0.8 µs at 100).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, as_ep, as_rotation
-from .constraints.joints import DRIVABLE, JOINT_ROWS, perpendicular_pair
-from .constraints.joints import build as _build_joint
-from .constraints.joints import driver as _build_driver
-from .constraints.primitives import (
-    PRIMITIVES,
-    BodyState,
-    Distance,
-    Dot2,
-    Evaluation,
-    Point,
-    VectorTable,
-    _kernel,
-    p_form,
-    rotational,
-)
+from .constraints.assembly import Assembly, Pattern
+from .constraints.branches import BranchChecks
+from .constraints.joints import DRIVABLE, JOINT_ROWS, driver_primitive, joint_primitives
+from .constraints.primitives import PRIMITIVES
 from .errors import InputError
-from .rotation import _ep_to_rotation, _rotation_to_ep
+from .rotation import ep_to_rotation
 
-__all__ = ["Mechanism", "Joint"]
+if TYPE_CHECKING:
+    from .models import Model
+
+__all__ = ["Mechanism", "Joint", "GROUND"]
+
+#: A body given by name (``"ground"`` for the fixed frame) or by index.
+BodyRef = str | int
+#: A driver's motion: polynomial coefficients, or ``f(t, k)`` giving the k-th derivative.
+Motion = ArrayLike | Callable[[float, int], float]
 
 GROUND = "ground"
-_KIND_ORDER = ("point", "dot1", "dot2", "distance", "angle")
 _PERP_TOL = 1e-6  # |cos| allowed between the axes of a universal joint at the initial poses
 
 
@@ -96,39 +96,36 @@ class Joint:
     body_j: str
     rows: range
     driver_row: int | None = None
-    _params: dict = field(default_factory=dict, repr=False)
-    _bodies: tuple = field(default=(), repr=False)
+    _params: dict[str, Any] = field(default_factory=dict, repr=False)
+    _bodies: tuple[int, int] = field(default=(-1, -1), repr=False)
 
-    def _read_only(self, key):
-        v = self._params.get(key)
-        if v is None:
-            return None
-        v = v.view()
+    def _view(self, key: str) -> NDArray[np.float64]:
+        v = self._params[key].view()
         v.flags.writeable = False
         return v
 
     @property
-    def point_i(self):
+    def point_i(self) -> NDArray[np.float64]:
         """Point on body i, body-i frame, (3,) [m] (read-only)."""
-        return self._read_only("si")
+        return self._view("si")
 
     @property
-    def point_j(self):
+    def point_j(self) -> NDArray[np.float64]:
         """Point on body j, body-j frame, (3,) [m] (read-only)."""
-        return self._read_only("sj")
+        return self._view("sj")
 
     @property
-    def axis_i(self):
+    def axis_i(self) -> NDArray[np.float64] | None:
         """Unit axis in body i's frame, (3,), or None (spherical, weld, distance)."""
-        return self._read_only("hi")
+        return self._view("hi") if "hi" in self._params else None
 
     @property
-    def axis_j(self):
+    def axis_j(self) -> NDArray[np.float64] | None:
         """Unit axis in body j's frame, (3,), or None (spherical, weld, distance)."""
-        return self._read_only("hj")
+        return self._view("hj") if "hj" in self._params else None
 
 
-def _time(t):
+def _time(t: Any) -> float:
     """The time argument ``t`` as a finite float, or InputError naming it."""
     ok = (isinstance(t, (int, float, np.integer, np.floating)) and not isinstance(t, (bool, np.bool_))
           ) or (isinstance(t, np.ndarray) and t.ndim == 0 and t.dtype.kind in "iuf")
@@ -137,115 +134,6 @@ def _time(t):
         if np.isfinite(v):
             return v
     raise InputError(f"t: expected a finite float time [s], got {t!r}")
-
-
-def _rotation_text(R):
-    """'frames <angle>° apart about <axis>' for a relative rotation R (3, 3)."""
-    e = _rotation_to_ep(R)
-    sn = float(np.linalg.norm(e[1:]))
-    ang = np.degrees(2.0 * np.arctan2(sn, abs(e[0])))
-    if sn < 1e-12:
-        return "frames 0° apart"
-    u = e[1:] * (np.sign(e[0]) or 1.0) / sn
-    k = int(np.argmax(np.abs(u)))
-    if ang > 179.5 and u[k] < 0:                                   # about u = about -u
-        u = -u
-    if abs(u[k]) > 1 - 1e-6:
-        axis = ("-" if u[k] < 0 else "") + "xyz"[k]
-    else:
-        axis = "[" + ", ".join(f"{c:.3g}" for c in u) + "]"
-    return f"frames {ang:.0f}° apart about {axis} (of frame_i)"
-
-
-class _Pattern:
-    """CSR pattern of the Jacobian for one (wrt, normalize), with where each value goes.
-
-    ``template`` (nnz + 1,) holds the constant entries (the ±I blocks of point
-    rows, zeros); ``rot[P]``, ``trans[P]`` the data positions of primitive P's
-    rotational (w - 3, R, 2, N) and translational (3, R, 2, N) values, ``norm``
-    (nb, 4) those of the normalisation rows. Entries of the ground go to the
-    spare slot ``nnz``.
-    """
-
-    __slots__ = ("nnz", "indices", "indptr", "shape", "template", "rot", "trans", "norm")
-
-
-class _Compiled:
-    """Primitive arrays, the shared vector table and sparsity patterns for one state of the model."""
-
-    def __init__(self, nb, m, specs):
-        self.nb, self.m = nb, m
-        by_kind = {k: [] for k in _KIND_ORDER}
-        for kind, spec in specs:
-            s = dict(spec)
-            s["bi"] = nb if s["bi"] < 0 else s["bi"]
-            s["bj"] = nb if s["bj"] < 0 else s["bj"]
-            by_kind[kind].append(s)
-        self.table = VectorTable()
-        self.prims = [PRIMITIVES[k](v, self.table) for k, v in by_kind.items() if v]
-        self.table.freeze()
-        for P in self.prims:
-            P.bind(self.table)
-        self.offsets = any(isinstance(P, (Dot2, Distance)) for P in self.prims)
-        self.patterns = {}
-
-    def pattern(self, wrt, normalize):
-        key = (wrt, normalize)
-        if key in self.patterns:
-            return self.patterns[key]
-        w = 6 if wrt == "pi" else 7
-        rows, cols, bases = [], [], []
-        base = 0
-        for P in self.prims:
-            R = P.rows
-            shape = (R, 2, w, P.n)                                  # the value layout
-            r = np.broadcast_to(P.row + np.arange(R)[:, None, None, None], shape)
-            body = P.B[None, :, None, :]                            # (1, 2, 1, N)
-            c = np.broadcast_to(w * body + np.arange(w)[:, None], shape)
-            c = np.where(np.broadcast_to(body, shape) == self.nb, -1, c)   # ground: dropped
-            rows.append(r.ravel())
-            cols.append(c.ravel())
-            bases.append(base)
-            base += r.size
-        m = self.m
-        if normalize:
-            b = np.arange(self.nb)
-            rows.append(np.repeat(m + b, 4))
-            cols.append((7 * b[:, None] + 3 + np.arange(4)).ravel())
-            m = m + self.nb
-        rows = np.concatenate(rows) if rows else np.zeros(0, np.intp)
-        cols = np.concatenate(cols) if cols else np.zeros(0, np.intp)
-        keep = np.flatnonzero(cols >= 0)
-        take = keep[np.lexsort((cols[keep], rows[keep]))]          # CSR order -> value index
-        pat = _Pattern()
-        pat.nnz = nnz = len(take)
-        pos = np.full(len(rows), nnz, dtype=np.intp)                # value index -> CSR position
-        pos[take] = np.arange(nnz)
-        indptr = np.zeros(m + 1, dtype=np.int32)
-        np.cumsum(np.bincount(rows[take], minlength=m), out=indptr[1:])
-        pat.indices, pat.indptr = cols[take].astype(np.int32), indptr
-        pat.shape = (m, w * self.nb)
-        pat.template = np.zeros(nnz + 1)
-        pat.rot, pat.trans = [], []
-        for P, b0 in zip(self.prims, bases):
-            F = pos[b0:b0 + P.rows * 2 * w * P.n].reshape(P.rows, 2, w, P.n)
-            pat.rot.append(np.ascontiguousarray(F[:, :, 3:].transpose(2, 0, 1, 3)))
-            trans = np.ascontiguousarray(F[:, :, :3].transpose(2, 0, 1, 3))
-            pat.trans.append(trans)
-            if isinstance(P, Point):                                # [I, -I]
-                eye = np.eye(3)[:, :, None, None] * np.array([1.0, -1.0])[:, None]
-                pat.template[trans] = np.broadcast_to(eye, trans.shape)
-        pat.template[nnz] = 0.0
-        pat.norm = pos[base:].reshape(-1, 4) if normalize else None
-        self.patterns[key] = pat
-        return pat
-
-    def scatter(self, values):
-        # per-primitive row values ((N,) or (rows, N)) into one (m,) vector
-        out = np.empty(self.m)
-        for P, v in zip(self.prims, values):
-            out[P.rowidx] = v
-        return out
 
 
 class Mechanism:
@@ -260,45 +148,51 @@ class Mechanism:
         m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "link", (-0.5, 0, 0), (0, 0, 1), name="A")
         m.add_driver("A", [0.0, 1.0])                                     # theta = t [rad]
         m.residual(m.q0(), t=0.0)                                         # (6,) zeros
+
+    Attributes
+    ----------
+    model : Model or None
+        The model file this mechanism was read from (:func:`mbkin.load_mechanism` sets
+        it): its named points are what :meth:`mbkin.analysis.Solution.point` finds by
+        name. None for a mechanism built in code.
     """
 
-    def __init__(self):
-        self._body_names = []
-        self._r0 = []
-        self._p0 = []
-        self._index = {}
-        self._joints = {}
-        self._specs = []          # (primitive kind, spec with row/bi/bj)
-        self._labels = []         # one per row
-        self._kind_count = {}
-        self._compiled = None
-        # branch checks: (joint, what, bi, bj, u_i (3,), u_j (3,), value at the initial poses)
-        self._branch = []
-        self._branch_arrays = None
+    def __init__(self) -> None:
+        self._body_names: list[str] = []
+        self._r0: list[NDArray[np.float64]] = []
+        self._p0: list[NDArray[np.float64]] = []
+        self._index: dict[str, int] = {}
+        self._joints: dict[str, Joint] = {}
+        self._specs: list[tuple[str, dict[str, Any]]] = []   # (primitive kind, spec with row/bi/bj)
+        self._labels: list[str] = []                         # one per row
+        self._kind_count: dict[str, int] = {}
+        self._compiled: Assembly | None = None               # built on first evaluation
+        self._branches = BranchChecks()
+        self.model: Model | None = None
 
     # --- model building ----------------------------------------------------------------
 
     @property
-    def n_bodies(self):
+    def n_bodies(self) -> int:
         """Number of moving bodies nb (the ground is not counted)."""
         return len(self._body_names)
 
     @property
-    def body_names(self):
+    def body_names(self) -> tuple[str, ...]:
         """Names of the moving bodies, in coordinate order (tuple of str)."""
         return tuple(self._body_names)
 
     @property
-    def joints(self):
+    def joints(self) -> dict[str, Joint]:
         """The joints, ``{name: Joint}`` in the order they were added."""
         return dict(self._joints)
 
     @property
-    def n_constraints(self):
+    def n_constraints(self) -> int:
         """Number of constraint rows m (joints and drivers, no normalisation rows)."""
         return len(self._labels)
 
-    def body_index(self, body):
+    def body_index(self, body: BodyRef) -> int:
         """Index of a body given by name or index; ``"ground"`` gives -1.
 
         Parameters
@@ -314,7 +208,8 @@ class Mechanism:
         """
         return self._body(body, "body_index", "body")
 
-    def add_body(self, name, position=(0.0, 0.0, 0.0), ep=(1.0, 0.0, 0.0, 0.0)):
+    def add_body(self, name: str, position: ArrayLike = (0.0, 0.0, 0.0),
+                 ep: ArrayLike = (1.0, 0.0, 0.0, 0.0)) -> int:
         """Add a moving body with its initial pose.
 
         Parameters
@@ -345,7 +240,8 @@ class Mechanism:
         self._compiled = None
         return self._index[name]
 
-    def add_spherical(self, body_i, point_i, body_j, point_j, name=None):
+    def add_spherical(self, body_i: BodyRef, point_i: ArrayLike, body_j: BodyRef,
+                      point_j: ArrayLike, name: str | None = None) -> str:
         """Spherical joint (3 equations): point_i of body_i coincides with point_j of body_j.
 
         Parameters
@@ -364,7 +260,9 @@ class Mechanism:
         """
         return self._add("spherical", name, body_i, point_i, None, body_j, point_j, None)
 
-    def add_revolute(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+    def add_revolute(self, body_i: BodyRef, point_i: ArrayLike, axis_i: ArrayLike,
+                     body_j: BodyRef, point_j: ArrayLike, axis_j: ArrayLike,
+                     name: str | None = None) -> str:
         """Revolute joint (5 equations): spherical + axis_i parallel to axis_j.
 
         Drivable: the driver sets the angle of body j relative to body i about axis_i.
@@ -387,7 +285,9 @@ class Mechanism:
         """
         return self._add("revolute", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
-    def add_universal(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+    def add_universal(self, body_i: BodyRef, point_i: ArrayLike, axis_i: ArrayLike,
+                     body_j: BodyRef, point_j: ArrayLike, axis_j: ArrayLike,
+                     name: str | None = None) -> str:
         """Universal (Hooke) joint (4 equations): spherical + axis_i ⊥ axis_j.
 
         The axes must be perpendicular at the bodies' initial poses (to 1e-6 in cos).
@@ -411,7 +311,9 @@ class Mechanism:
         """
         return self._add("universal", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
-    def add_cylindrical(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+    def add_cylindrical(self, body_i: BodyRef, point_i: ArrayLike, axis_i: ArrayLike,
+                     body_j: BodyRef, point_j: ArrayLike, axis_j: ArrayLike,
+                     name: str | None = None) -> str:
         """Cylindrical joint (4 equations): axes parallel, point_j on the line (point_i, axis_i).
 
         Parameters
@@ -433,7 +335,9 @@ class Mechanism:
         """
         return self._add("cylindrical", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
-    def add_prismatic(self, body_i, point_i, axis_i, body_j, point_j, axis_j, name=None):
+    def add_prismatic(self, body_i: BodyRef, point_i: ArrayLike, axis_i: ArrayLike,
+                     body_j: BodyRef, point_j: ArrayLike, axis_j: ArrayLike,
+                     name: str | None = None) -> str:
         """Prismatic (translational) joint (5 equations): cylindrical + no rotation about the axis.
 
         The relative rotation about the axis is locked at its value at the initial poses.
@@ -457,7 +361,9 @@ class Mechanism:
         """
         return self._add("prismatic", name, body_i, point_i, axis_i, body_j, point_j, axis_j)
 
-    def add_weld(self, body_i, point_i, body_j, point_j, name=None, frame_i=None, frame_j=None):
+    def add_weld(self, body_i: BodyRef, point_i: ArrayLike, body_j: BodyRef, point_j: ArrayLike,
+                 name: str | None = None, frame_i: ArrayLike | None = None,
+                 frame_j: ArrayLike | None = None) -> str:
         """Weld (fixed) joint (6 equations): points coincide and two body-fixed frames coincide.
 
         Parameters
@@ -481,7 +387,8 @@ class Mechanism:
         return self._add("weld", name, body_i, point_i, None, body_j, point_j, None,
                          frames=(frame_i, frame_j))
 
-    def add_distance(self, body_i, point_i, body_j, point_j, length, name=None):
+    def add_distance(self, body_i: BodyRef, point_i: ArrayLike, body_j: BodyRef,
+                     point_j: ArrayLike, length: float, name: str | None = None) -> str:
         """Distance constraint (1 equation): :math:`|P_j - P_i|^2 - l^2 = 0`.
 
         Parameters
@@ -503,7 +410,7 @@ class Mechanism:
         return self._add("distance", name, body_i, point_i, None, body_j, point_j, None,
                          length=length)
 
-    def add_driver(self, joint_name, motion):
+    def add_driver(self, joint_name: str, motion: Motion) -> str:
         """Drive a revolute (angle) or prismatic (slide) joint: one more equation.
 
         Parameters
@@ -542,7 +449,7 @@ class Mechanism:
         bi, bj = j._bodies
         Ai0, ri0 = self._pose0(bi)
         Aj0, rj0 = self._pose0(bj)
-        spec = _build_driver(j.kind, j._params, Ai0, Aj0, ri0, rj0)
+        spec = driver_primitive(j.kind, j._params, Ai0, Aj0, ri0, rj0)
         if spec is None:
             raise InputError(f"joint {j.name!r}: axis_j: lies along the driver's reference "
                              "vector at the initial poses; start from poses with the axes parallel")
@@ -557,7 +464,7 @@ class Mechanism:
 
     # --- coordinates -------------------------------------------------------------------
 
-    def q0(self):
+    def q0(self) -> NDArray[np.float64]:
         """Initial poses of the bodies, as given to :meth:`add_body`.
 
         Returns
@@ -570,7 +477,7 @@ class Mechanism:
             return np.zeros(0)
         return np.concatenate([np.concatenate([r, p]) for r, p in zip(self._r0, self._p0)])
 
-    def integrate(self, q, dx):
+    def integrate(self, q: ArrayLike, dx: ArrayLike) -> NDArray[np.float64]:
         r"""Apply a step ``dx = [dr_b, dpi'_b]`` (6 nb,) to ``q``, keeping the Euler parameters unit.
 
         .. math:: r \leftarrow r + \delta r, \qquad p \leftarrow p \otimes \exp(\delta\pi'/2)
@@ -611,7 +518,8 @@ class Mechanism:
 
     # --- evaluation --------------------------------------------------------------------
 
-    def residual(self, q, t=0.0, normalize=False):
+    def residual(self, q: ArrayLike, t: float = 0.0, normalize: bool = False
+                 ) -> NDArray[np.float64]:
         r"""Constraint residual :math:`\Phi(q, t)`.
 
         Parameters
@@ -628,14 +536,10 @@ class Mechanism:
         ndarray, shape (m,) or (m + nb,)
         """
         t = _time(t)
-        c, st, Q = self._prepare(q)
-        ev = Evaluation(st, c.table)
-        out = c.scatter([P.residual(ev, t) for P in c.prims])
-        if normalize:
-            out = np.concatenate([out, st.n2[:-1] - 1.0])
-        return out
+        return self._assembly().residual(self._Q(q), t, bool(normalize))
 
-    def jacobian(self, q, wrt="pi", normalize=False):
+    def jacobian(self, q: ArrayLike, wrt: str = "pi", normalize: bool = False
+                 ) -> sp.csr_matrix:
         r"""Constraint Jacobian as a ``scipy.sparse.csr_matrix``.
 
         Parameters
@@ -666,7 +570,8 @@ class Mechanism:
         data, pat = self._jacobian_data(q, wrt, normalize)
         return sp.csr_matrix((data, pat.indices.copy(), pat.indptr.copy()), shape=pat.shape)
 
-    def _jacobian_data(self, q, wrt="pi", normalize=False):
+    def _jacobian_data(self, q: ArrayLike, wrt: str = "pi", normalize: bool = False
+                       ) -> tuple[NDArray[np.float64], Pattern]:
         """CSR ``data`` of :meth:`jacobian` and its fixed pattern (no checks of wrt/normalize).
 
         Returns ``(data, pattern)``: ``data`` (nnz,) is new at each call; ``pattern.indices``,
@@ -674,27 +579,10 @@ class Mechanism:
         the model changes (read-only: do not modify them), so a caller that keeps a
         symbolic factorisation or a CSR->CSC permutation can reuse it.
         """
-        c, st, Q = self._prepare(q)
-        ev = Evaluation(st, c.table, 0, c.offsets)
-        pat = c.pattern(wrt, normalize)
-        data = pat.template.copy()
-        kernel = _kernel()
-        if wrt == "p" and kernel is None:
-            E = st.p * (2.0 / st.n2)                                 # 2 p / |p|^2: 2 G(p/|p|) / |p|
-        for P, pos_rot, pos_trans in zip(c.prims, pat.rot, pat.trans):
-            kind, V, trans = P.jacobian(ev)
-            if kernel is not None:
-                kernel.fill(data, pos_rot, kind, V, st.A, P.B, st.p, st.n2, wrt == "p")
-            else:
-                rot = rotational(kind, V, st.A, P.B)
-                data[pos_rot] = p_form(rot, E[:, P.B]) if wrt == "p" else rot
-            if trans is not None:
-                data[pos_trans] = trans
-        if normalize:
-            data[pat.norm] = 2.0 * Q[:, 3:]
-        return data[:pat.nnz], pat
+        return self._assembly().jacobian_data(self._Q(q), wrt, normalize)
 
-    def rhs(self, q, x, order, t=0.0):
+    def rhs(self, q: ArrayLike, x: ArrayLike | None, order: int, t: float = 0.0
+            ) -> NDArray[np.float64]:
         r"""Right-hand side of the k-th time derivative of the constraints, k = ``order``.
 
         .. math:: \Phi_\pi(q)\, x^{(k)} = \text{rhs}_k
@@ -733,12 +621,9 @@ class Mechanism:
             if xa.ndim != 3 or xa.shape[0] != nb or xa.shape[1] < order - 1:
                 raise InputError(f"x: expected shape ({nb}, n, 6) with n >= {order - 1} for "
                                  f"order {order}, got {xa.shape}")
-        c, st, _ = self._prepare(q, xa, order)
-        # points need r^(l) below the top level only for dot-2 and distance rows
-        ev = Evaluation(st, c.table, order, point_levels=order if c.offsets else 0)
-        return c.scatter([P.rhs(ev, order, t) for P in c.prims])
+        return self._assembly().rhs(self._Q(q), xa, order, t)
 
-    def flipped_joints(self, q):
+    def flipped_joints(self, q: ArrayLike) -> list[tuple[str, str]]:
         r"""Joints whose pose at ``q`` lies on a mirror branch of their equations.
 
         The dot-1 rows of revolute, cylindrical, prismatic and weld joints
@@ -776,42 +661,10 @@ class Mechanism:
             joints were added; empty when every joint is on the branch of the
             initial poses. E.g. ``[("W", "frames 180° apart about x")]``.
         """
-        c, st, _ = self._prepare(q)
-        if not self._branch:
-            return []
-        if self._branch_arrays is None:
-            nb = self.n_bodies
-            B = np.array([[nb if b < 0 else b for b in (e[2], e[3])] for e in self._branch]).T
-            U = np.stack([np.stack([e[4] for e in self._branch], axis=1),
-                          np.stack([e[5] for e in self._branch], axis=1)], axis=1)   # (3, 2, N)
-            self._branch_arrays = (B, U, np.array([e[6] for e in self._branch]))
-        B, U, v0 = self._branch_arrays
-        Ab = st.A[:, :, B]                                          # (3, 3, 2, N)
-        w = np.einsum("clsn,lsn->csn", Ab, U)                       # world vectors (3, 2, N)
-        v = np.einsum("cn,cn->n", w[:, 0], w[:, 1])
-        s0 = np.sign(v0)
-        bad = (s0 != 0) & (s0 * v < 0.5 * np.minimum(1.0, np.abs(v0)))
-        found = {}
-        for n in np.flatnonzero(bad):
-            name, what = self._branch[n][:2]
-            reasons = found.setdefault(name, [])
-            if what == "axes":
-                word = "anti-parallel" if v[n] <= -0.5 else "parallel" if v[n] >= 0.5 else "not parallel"
-                reasons.append(f"axis_j {word} to "
-                               f"axis_i (axis_i·axis_j = {v[n]:+.2f}, {v0[n]:+.2f} at the "
-                               "initial poses)")
-            elif what == "lock":
-                ang = np.degrees(np.arccos(np.clip(s0[n] * v[n], -1.0, 1.0)))
-                reasons.append(f"turned {ang:.0f}° about the axis from the initial poses")
-            elif not any(r.startswith("frames") for r in reasons):
-                j = self._joints[name]
-                bi, bj = j._bodies
-                Fi = st.A[:, :, c.nb if bi < 0 else bi] @ j._params["Ri"]
-                Fj = st.A[:, :, c.nb if bj < 0 else bj] @ j._params["Rj"]
-                reasons.append(_rotation_text(Fi.T @ Fj))
-        return [(name, "; ".join(r)) for name, r in found.items()]
+        st = self._assembly().state(self._Q(q))
+        return self._branches.flipped(st.A)
 
-    def constraint_names(self, normalize=False):
+    def constraint_names(self, normalize: bool = False) -> list[str]:
         """One label per row, ``"<joint>.<kind>[k]"``, drivers ``"<joint>.driver[0]"``.
 
         Parameters
@@ -831,20 +684,20 @@ class Mechanism:
             names += [f"{b}.ep_norm[0]" for b in self._body_names]
         return names
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"Mechanism({self.n_bodies} bodies, {len(self._joints)} joints, "
                 f"{self.n_constraints} equations)")
 
     # --- internals ---------------------------------------------------------------------
 
     @staticmethod
-    def _exact(v, name, shape):
+    def _exact(v: Any, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
         a = as_array(v, name, shape)
         if a.shape != shape:
             raise InputError(f"{name}: expected shape {shape}, got {a.shape}")
         return a
 
-    def _body(self, body, joint, arg):
+    def _body(self, body: BodyRef, joint: str, arg: str) -> int:
         if isinstance(body, str):
             if body == GROUND:
                 return -1
@@ -857,20 +710,23 @@ class Mechanism:
         raise InputError(f"joint {joint!r}: {arg}: unknown body {body!r}; known bodies: {known} "
                          f"(or an index 0..{self.n_bodies - 1})")
 
-    def _pose0(self, b):
+    def _pose0(self, b: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        # (A, r) of body b at its initial pose; the ground for b < 0
         if b < 0:
             return np.eye(3), np.zeros(3)
-        return _ep_to_rotation(self._p0[b]), self._r0[b]
+        return ep_to_rotation(self._p0[b]), self._r0[b]
 
-    def _axis(self, v, joint, arg):
+    def _axis(self, v: Any, joint: str, arg: str) -> NDArray[np.float64]:
         a = self._exact(v, f"joint {joint!r}: {arg}", (3,))
         n = np.linalg.norm(a)
         if n < 1e-12:
             raise InputError(f"joint {joint!r}: {arg}: expected a non-zero axis, got {a.tolist()}")
         return a / n
 
-    def _add(self, kind, name, body_i, point_i, axis_i, body_j, point_j, axis_j,
-             frames=(None, None), length=None):
+    def _add(self, kind: str, name: str | None, body_i: BodyRef, point_i: ArrayLike,
+             axis_i: ArrayLike | None, body_j: BodyRef, point_j: ArrayLike,
+             axis_j: ArrayLike | None, frames: tuple[ArrayLike | None, ArrayLike | None] = (None, None),
+             length: float | None = None) -> str:
         if name is None:
             k = self._kind_count.get(kind, 0)
             while f"{kind}{k}" in self._joints:
@@ -885,8 +741,8 @@ class Mechanism:
         if bi == bj:
             raise InputError(f"joint {name!r}: body_j: expected a body other than body_i, got "
                              f"{body_j!r} on both sides")
-        p = {"si": self._exact(point_i, f"joint {name!r}: point_i", (3,)),
-             "sj": self._exact(point_j, f"joint {name!r}: point_j", (3,))}
+        p: dict[str, Any] = {"si": self._exact(point_i, f"joint {name!r}: point_i", (3,)),
+                             "sj": self._exact(point_j, f"joint {name!r}: point_j", (3,))}
         Ai0, _ = self._pose0(bi)
         Aj0, _ = self._pose0(bj)
         if axis_i is not None:
@@ -909,7 +765,7 @@ class Mechanism:
                 raise InputError(f"joint {name!r}: length: expected a positive distance [m], "
                                  f"got {float(ln)}")
             p["length"] = float(ln)
-        prims = _build_joint(kind, p, Ai0, Aj0)
+        prims = joint_primitives(kind, p, Ai0, Aj0)
         row0 = len(self._labels)
         row = row0
         for pk, spec in prims:
@@ -921,25 +777,12 @@ class Mechanism:
                                    GROUND if bj < 0 else self._body_names[bj],
                                    range(row0, row), None, p, (bi, bj))
         self._kind_count[kind] = self._kind_count.get(kind, 0) + 1
-        self._add_branch_checks(name, kind, p, prims, bi, bj, Ai0, Aj0)
+        self._branches.add_joint(name, kind, p, prims, bi, bj, Ai0, Aj0)
         self._compiled = None
         return name
 
-    def _add_branch_checks(self, name, kind, p, prims, bi, bj, Ai0, Aj0):
-        # the quantities u_i . u_j (world) that the dot-1 rows keep at +-1 without fixing the sign
-        checks = []
-        if kind in ("revolute", "cylindrical", "prismatic"):
-            checks.append(("axes", p["hi"], p["hj"]))
-        if kind == "prismatic":                        # last primitive: dot1(f_i, m_j)
-            checks.append(("lock", perpendicular_pair(p["hi"])[1], prims[-1][1]["aj"]))
-        if kind == "weld":
-            checks += [("frame", p["Ri"][:, k], p["Rj"][:, k]) for k in range(3)]
-        for what, ui, uj in checks:
-            v0 = float((Ai0 @ ui) @ (Aj0 @ uj))
-            self._branch.append((name, what, bi, bj, np.array(ui, float), np.array(uj, float), v0))
-        self._branch_arrays = None
-
-    def _q(self, q):
+    def _q(self, q: ArrayLike) -> NDArray[np.float64]:
+        # q checked: finite, shape (7 nb,)
         nb = self.n_bodies
         a = as_array(q, "q", ())
         if a.shape != (7 * nb,):
@@ -947,13 +790,12 @@ class Mechanism:
                              f"[r_b, ep_b], got {a.shape}")
         return a
 
-    def _prepare(self, q, x=None, order=0):
+    def _Q(self, q: ArrayLike) -> NDArray[np.float64]:
+        # q checked, as (nb, 7) rows [r_b, ep_b]
+        return self._q(q).reshape(self.n_bodies, 7)
+
+    def _assembly(self) -> Assembly:
+        # the evaluation engine of the current model, rebuilt after it changed
         if self._compiled is None:
-            self._compiled = _Compiled(self.n_bodies, self.n_constraints, self._specs)
-        Q = self._q(q).reshape(self.n_bodies, 7)
-        st = BodyState(Q, x, order)
-        if not np.all(st.n2 >= 1e-24):
-            b = int(np.argmin(np.where(np.isnan(st.n2), -1.0, st.n2)))
-            raise InputError(f"q: Euler parameters of body {self._body_names[b]!r} "
-                             f"(q[{7 * b + 3}:{7 * b + 7}]) are zero")
-        return self._compiled, st, Q
+            self._compiled = Assembly(self._body_names, self.n_constraints, self._specs)
+        return self._compiled

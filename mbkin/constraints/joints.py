@@ -25,27 +25,35 @@ two bodies) and return the primitive specifications without rows; the
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
-__all__ = ["JOINT_ROWS", "DRIVABLE", "perpendicular_pair", "build"]
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["JOINT_ROWS", "DRIVABLE", "perpendicular_pair", "joint_primitives", "driver_primitive"]
+
+#: A primitive specification: (primitive kind, fields), as :mod:`.assembly` reads it.
+Spec = tuple[str, dict[str, Any]]
 
 JOINT_ROWS = {"spherical": 3, "revolute": 5, "universal": 4, "cylindrical": 4,
               "prismatic": 5, "weld": 6, "distance": 1}
 DRIVABLE = ("revolute", "prismatic")
 
 
-def perpendicular_pair(h):
+def perpendicular_pair(h: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Unit f, g with (f, g, h) right-handed orthonormal, for a unit h (3,)."""
     # f = h x e / |h x e| with e the coordinate axis least aligned with h
     x, y, z = (float(c) for c in h)
     k = int(np.argmin(np.abs(h)))
-    f = (np.array([0.0, z, -y]), np.array([-z, 0.0, x]), np.array([y, -x, 0.0]))[k]
+    f: NDArray[np.float64] = (np.array([0.0, z, -y]), np.array([-z, 0.0, x]),
+                              np.array([y, -x, 0.0]))[k]
     f /= np.linalg.norm(f)
     g = np.array([y * f[2] - z * f[1], z * f[0] - x * f[2], x * f[1] - y * f[0]])
     return f, g
 
 
-def _carried(Ai0, Aj0, v_i, h_j):
+def _carried(Ai0: NDArray[np.float64], Aj0: NDArray[np.float64], v_i: NDArray[np.float64],
+             h_j: NDArray[np.float64]) -> NDArray[np.float64] | None:
     # body-j vector equal to body-i vector v_i at the initial poses, made perpendicular to h_j
     m = Aj0.T @ Ai0 @ v_i
     m = m - (m @ h_j) * h_j
@@ -53,7 +61,8 @@ def _carried(Ai0, Aj0, v_i, h_j):
     return m / n if n > 1e-9 else None
 
 
-def build(kind, p, Ai0, Aj0):
+def joint_primitives(kind: str, p: dict[str, Any], Ai0: NDArray[np.float64],
+                     Aj0: NDArray[np.float64]) -> list[Spec]:
     """Primitive specs of a joint.
 
     Parameters
@@ -69,9 +78,10 @@ def build(kind, p, Ai0, Aj0):
     Returns
     -------
     list of (primitive_kind, dict)
+        In row order; the assembly adds ``row``, ``bi`` and ``bj``.
     """
     si, sj = p["si"], p["sj"]
-    pt = ("point", {"si": si, "sj": sj})
+    pt: Spec = ("point", {"si": si, "sj": sj})
     if kind == "spherical":
         return [pt]
     if kind == "distance":
@@ -83,10 +93,10 @@ def build(kind, p, Ai0, Aj0):
     if kind == "universal":
         return [pt, ("dot1", {"ai": hi, "aj": hj})]
     fi, gi = perpendicular_pair(hi)
-    parallel = [("dot1", {"ai": fi, "aj": hj}), ("dot1", {"ai": gi, "aj": hj})]
+    parallel: list[Spec] = [("dot1", {"ai": fi, "aj": hj}), ("dot1", {"ai": gi, "aj": hj})]
     if kind == "revolute":
         return [pt] + parallel
-    along = [("dot2", {"ai": fi, "si": si, "sj": sj}), ("dot2", {"ai": gi, "si": si, "sj": sj})]
+    along: list[Spec] = [("dot2", {"ai": fi, "si": si, "sj": sj}), ("dot2", {"ai": gi, "si": si, "sj": sj})]
     if kind == "cylindrical":
         return parallel + along
     if kind == "prismatic":
@@ -97,7 +107,9 @@ def build(kind, p, Ai0, Aj0):
     raise KeyError(kind)
 
 
-def driver(kind, p, Ai0, Aj0, ri0, rj0):
+def driver_primitive(kind: str, p: dict[str, Any], Ai0: NDArray[np.float64],
+                     Aj0: NDArray[np.float64], ri0: NDArray[np.float64],
+                     rj0: NDArray[np.float64]) -> Spec | None:
     """Primitive spec of a driver on a revolute or prismatic joint (without its motion).
 
     Returns ``(primitive_kind, dict)`` or None when the initial poses leave the

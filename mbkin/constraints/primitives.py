@@ -306,8 +306,8 @@ class _Primitive:
     """
 
     rows = 1
-    fields = {}
-    scalars = ()
+    fields: dict[str, tuple[str, bool]] = {}
+    scalars: tuple[str, ...] = ()
 
     def __init__(self, specs, table):
         n = self.n = len(specs)
@@ -327,6 +327,38 @@ class _Primitive:
     def bind(self, table):
         """Read the slots of the fields once the table is frozen."""
         self.sl = {f: table.slot(h) for f, h in self._handles.items()}
+
+    def residual(self, ev, t):
+        """Residual rows at the evaluation `ev` and time t: (N,), or (rows, N)."""
+        raise NotImplementedError
+
+    def jacobian(self, ev):
+        """``(kind, V, trans)``: the rotational data of :func:`rotational` and the
+        translational values (3, R, 2, N) or None (point rows: constant ±I)."""
+        raise NotImplementedError
+
+    def rhs(self, ev, k, t):
+        """Right-hand side of order k at `ev` and t: (N,), or (rows, N)."""
+        raise NotImplementedError
+
+    def fill_jacobian(self, ev, data, pos_rot, pos_trans, pform):
+        """Write this primitive's Jacobian values into the CSR ``data`` of an assembly.
+
+        ``pos_rot`` (w - 3, R, 2, N) and ``pos_trans`` (3, R, 2, N) are the positions of
+        the rotational and translational values (:class:`~.assembly.Pattern`);
+        ``pform``: rotational values in the Euler-parameter form (:func:`p_form`)
+        instead of π'. Through the compiled kernel when there is one.
+        """
+        kind, V, trans = self.jacobian(ev)
+        st = ev.state
+        kernel = _kernel()
+        if kernel is not None:
+            kernel.fill(data, pos_rot, kind, V, st.A, self.B, st.p, st.n2, pform)
+        else:
+            rot = rotational(kind, V, st.A, self.B)
+            data[pos_rot] = p_form(rot, ev.ep_scale()[:, self.B]) if pform else rot
+        if trans is not None:
+            data[pos_trans] = trans
 
     def _get(self, X, f, count=1):
         # field f (and the count - 1 fields after it) of a table array X (..., M): (..., [count,] N)
@@ -544,13 +576,20 @@ class Evaluation:
     the point offsets :math:`A s'` (without r) for :meth:`offset`.
     """
 
-    __slots__ = ("state", "V", "L", "offsets", "p0")
+    __slots__ = ("state", "V", "L", "offsets", "p0", "_ep_scale")
 
     def __init__(self, state, table, order=0, offsets=False, point_levels=None):
         self.state = state
         self.L, self.offsets = table.evaluate(state, order, offsets, point_levels)
         self.V = self.L[0]
         self.p0 = table.p0
+        self._ep_scale = None
+
+    def ep_scale(self):
+        """:math:`2 p / |p|^2` (4, nb + 1) of every body (for :func:`p_form`), computed once."""
+        if self._ep_scale is None:
+            self._ep_scale = self.state.p * (2.0 / self.state.n2)   # 2 G(p/|p|) / |p|
+        return self._ep_scale
 
     def offset(self, prim, f):
         """A s' (3, N) of point field f of a primitive."""
