@@ -50,18 +50,32 @@ Tolerances (documented defaults, overridable per call):
 from __future__ import annotations
 
 import math
-import sys
 import warnings
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array
-from .errors import AssemblyError, InputError, MbkinError, SingularConfigurationError
-from .kinematics import BodyMotion, _angular_to_world, point_motion
-from .rotation import _ep_to_rotation
+from .errors import (
+    AssemblyError,
+    InputError,
+    MbkinError,
+    RedundantConstraintWarning,
+    SingularConfigurationError,
+)
+from .kinematics import BodyMotion, PointMotion, angular_to_world, point_motion
+from .rotation import ep_to_rotation
+
+if TYPE_CHECKING:
+    from .mechanism import Mechanism
+
+#: ``progress(done, total)``: called by :func:`analyze` after each solved time step.
+Progress = Callable[[int, int], None]
 
 __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
            "TOLERANCE", "MAX_ITERATIONS", "SINGULAR_RCOND", "DROP_RCOND", "DROP_RATIO",
@@ -77,10 +91,6 @@ LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a
 LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along one direction
 DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
 _NAMES_SHOWN = 12
-
-
-class RedundantConstraintWarning(UserWarning):
-    """Some constraint rows are redundant (dependent on the others); the analysis goes on."""
 
 
 def _names_text(names, limit=_NAMES_SHOWN):
@@ -436,7 +446,8 @@ def _solve_position(solver, q, t, F=None, prev_rcond=None):
     return q, it, J, solver.factor_checked(J, t, prev_rcond, linear)
 
 
-def assemble(m, q_guess=None, t=0.0, *, tol=TOLERANCE, max_iter=MAX_ITERATIONS):
+def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
+             tol: float = TOLERANCE, max_iter: int = MAX_ITERATIONS) -> NDArray[np.float64]:
     r"""Position analysis: the configuration q with :math:`\Phi(q, t) = 0`, by Newton–Raphson.
 
     Newton iterations in the virtual rotations π' (:math:`\Phi_\pi \delta x = -\Phi`,
@@ -494,8 +505,9 @@ def _predict(m, q, x, h):
     return m.integrate(q, dx.ravel())
 
 
-def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATIONS,
-            progress=None):
+def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | None = None,
+            tol: float = TOLERANCE, max_iter: int = MAX_ITERATIONS,
+            progress: Progress | None = None) -> Solution:
     r"""Kinematic analysis over time: positions, then velocity, acceleration, jerk and snap.
 
     At each time the position is found by Newton, warm-started by a Taylor predictor from
@@ -518,9 +530,10 @@ def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATION
         :func:`assemble`.
     tol, max_iter :
         As in :func:`assemble`.
-    progress : bool, optional
-        Show a tqdm progress bar; default: when stderr is a terminal and the run lasts
-        more than a second.
+    progress : callable ``progress(done, total)``, optional
+        Called after each solved time step with the number of steps done and T (e.g.
+        to drive a progress bar; ``mbkin analyze`` passes a tqdm bar). None (or False):
+        no reporting. The analysis itself prints nothing.
 
     Returns
     -------
@@ -533,6 +546,14 @@ def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATION
     SingularConfigurationError
         The mechanism reaches a singular configuration (the time is in the message and in
         ``error.time``).
+
+    Examples
+    --------
+    A progress bar from tqdm::
+
+        from tqdm import tqdm
+        with tqdm(total=len(times), unit="step") as bar:
+            sol = analyze(m, times, progress=lambda done, total: bar.update(1))
     """
     t_arr = as_array(times, "times", ())
     if t_arr.ndim != 1 or t_arr.size == 0:
@@ -543,33 +564,31 @@ def analyze(m, times, order=4, *, q0=None, tol=TOLERANCE, max_iter=MAX_ITERATION
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 0 <= order <= 4:
         raise InputError(f"order: expected an integer 0 .. 4 (4: to snap), got {order!r}")
     order = int(order)
+    if progress is False:
+        progress = None
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress: expected a callable progress(done, total) or None, got "
+                         f"{progress!r} (for a bar, pass e.g. a tqdm bar's update: see the "
+                         "docstring)")
     solver = _Solver(m, tol, max_iter)
     nb, T = m.n_bodies, t_arr.size
     Q = np.empty((T, 7 * nb))
     X = np.empty((T, nb, order, 6))
     res = np.empty(T)
     its = np.empty(T, dtype=int)
-
-    from tqdm.auto import tqdm
-
-    show = sys.stderr.isatty() if progress is None else bool(progress)
-    bar = tqdm(total=T, disable=not show, mininterval=1.0, delay=0.0 if progress else 1.0,
-               desc="mbkin analyze", unit="step", file=sys.stderr, leave=False)
     q = _q_start(m, q0, "q0")
     F = None
     x = np.zeros((nb, order, 6))
-    try:
-        for i, t in enumerate(t_arr):
-            t = float(t)
-            if i:
-                q = _predict(m, q, x, t - float(t_arr[i - 1]))
-            q, it, J, F = _solve_position(solver, q, t, F, solver.rcond if i else None)
-            x = solver.derivatives(q, J, F, t, order)
-            Q[i], X[i], its[i] = q, x, it
-            res[i] = float(np.max(np.abs(m.residual(q, t)))) if solver.nrows else 0.0
-            bar.update(1)
-    finally:
-        bar.close()
+    for i, ti in enumerate(t_arr):
+        t = float(ti)
+        if i:
+            q = _predict(m, q, x, t - float(t_arr[i - 1]))
+        q, it, J, F = _solve_position(solver, q, t, F, solver.rcond if i else None)
+        x = solver.derivatives(q, J, F, t, order)
+        Q[i], X[i], its[i] = q, x, it
+        res[i] = float(np.max(np.abs(m.residual(q, t)))) if solver.nrows else 0.0
+        if progress is not None:
+            progress(i + 1, T)
     return Solution(m, t_arr.copy(), Q, X, res, its,
                     [solver.names[i] for i in solver.redundant])
 
@@ -596,7 +615,9 @@ class Solution:
     mechanism : Mechanism
     """
 
-    def __init__(self, mechanism, times, q, x, residual, iterations, redundant=()):
+    def __init__(self, mechanism: Mechanism, times: NDArray[np.float64], q: NDArray[np.float64],
+                 x: NDArray[np.float64], residual: NDArray[np.float64],
+                 iterations: NDArray[np.int_], redundant: Sequence[str] = ()) -> None:
         self.mechanism = mechanism
         self.times, self.q, self.x = times, q, x
         self.residual, self.iterations = residual, iterations
@@ -604,18 +625,18 @@ class Solution:
         self.body_names = tuple(mechanism.body_names)
 
     @property
-    def order(self):
+    def order(self) -> int:
         """Derivative levels carried by ``x``: 1 velocity … 4 snap."""
         return self.x.shape[2]
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.times.size
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"Solution({len(self)} times {self.times[0]:g}..{self.times[-1]:g} s, "
                 f"{len(self.body_names)} bodies, order {self.order})")
 
-    def _index(self, name):
+    def _index(self, name: str | int) -> int:
         if isinstance(name, (int, np.integer)) and not isinstance(name, bool) \
                 and 0 <= name < len(self.body_names):
             return int(name)
@@ -626,7 +647,7 @@ class Solution:
         raise InputError(f"body: unknown body {name!r}; bodies: "
                          f"{', '.join(('ground',) + self.body_names)}")
 
-    def body(self, name):
+    def body(self, name: str | int) -> BodyMotion:
         """Motion of a body over time (BodyMotion of batch shape (T,), world frame).
 
         Parameters
@@ -643,17 +664,18 @@ class Solution:
         """
         b = self._index(name)
         T, n = len(self), self.order
+        # fresh, writable arrays of one batch shape (T,): the trusted constructor
         if b < 0:
             z = np.zeros((T, n, 3))
             return BodyMotion._trusted(np.zeros((T, 3)), np.broadcast_to(np.eye(3), (T, 3, 3)).copy(),
                                        z, z.copy())
         r = self.q[:, 7 * b:7 * b + 3]
-        A = _ep_to_rotation(self.q[:, 7 * b + 3:7 * b + 7])
+        A = ep_to_rotation(self.q[:, 7 * b + 3:7 * b + 7])          # (T, 3, 3)
         lin = self.x[:, b, :, :3]
-        ang = _angular_to_world(A, self.x[:, b, :, 3:])
+        ang = angular_to_world(A, self.x[:, b, :, 3:])
         return BodyMotion._trusted(r.copy(), A, lin.copy(), ang)
 
-    def point(self, body, s_local=None):
+    def point(self, body: str | int, s_local: ArrayLike | None = None) -> PointMotion:
         """Motion of a point fixed in a body over time.
 
         Parameters
@@ -674,14 +696,18 @@ class Solution:
             if body not in pts:
                 raise InputError(f"s_local: missing; {body!r} is not a named point of the model"
                                  + (f" (named points: {', '.join(pts)})" if pts else ""))
-            body, s_local = pts[body]
+            body, s_local = pts[str(body)]
         s = as_array(s_local, "s_local", (3,))
         bm = self.body(body)
         return point_motion(bm, s)
 
-    def points(self):
-        """Named points of the model file, ``{name: (body, s_local)}`` (empty without a model)."""
-        model = getattr(self.mechanism, "model", None)
+    def points(self) -> dict[str, tuple[str, NDArray[np.float64]]]:
+        """Named points of the model file, ``{name: (body, s_local)}`` (empty without a model).
+
+        They come from :attr:`Mechanism.model <mbkin.Mechanism>`, set by
+        :func:`mbkin.load_mechanism`.
+        """
+        model = self.mechanism.model
         if model is None:
             return {}
         return {n: (p.body, p.s_local) for n, p in model.points.items()}

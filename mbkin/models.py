@@ -49,17 +49,23 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .errors import InputError, MbkinError, UnsupportedJointError
 
-try:
-    import tomllib  # Python >= 3.11
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
+
+if TYPE_CHECKING:
+    from .mechanism import Mechanism
 
 __all__ = ["load_mechanism", "Model", "NamedPoint", "model_path", "available_models",
            "MODELS_DIR", "JOINT_FIELDS"]
@@ -104,7 +110,7 @@ class NamedPoint:
 
     name: str
     body: str
-    s_local: np.ndarray
+    s_local: NDArray[np.float64]
 
 
 @dataclass
@@ -125,8 +131,8 @@ class Model:
     name: str
     description: str
     path: Path
-    points: dict = field(default_factory=dict)
-    analysis: dict = field(default_factory=dict)
+    points: dict[str, NamedPoint] = field(default_factory=dict)
+    analysis: dict[str, Any] = field(default_factory=dict)
 
 
 class _Where:
@@ -172,7 +178,7 @@ class _Where:
         return cls(f"{where}: {tab}{fld}: {message}", **kw)
 
 
-def model_path(name_or_path):
+def model_path(name_or_path: str | os.PathLike[str]) -> Path:
     """Resolve a model file: an existing path, or the name of a shipped model (``"fourbar"``).
 
     Raises
@@ -190,7 +196,7 @@ def model_path(name_or_path):
                      f"(shipped in {MODELS_DIR}: {', '.join(available_models()) or 'none'})")
 
 
-def available_models():
+def available_models() -> list[str]:
     """Names of the shipped models (``models/*.toml``), sorted."""
     if not MODELS_DIR.is_dir():
         return []
@@ -294,7 +300,18 @@ def _driver_motion(where, i, label, t):
     return _sine(vals["amplitude"], vals["frequency"], vals["phase"], vals["offset"])
 
 
-def load_mechanism(path, return_model=False):
+@overload
+def load_mechanism(path: str | os.PathLike[str],
+                   return_model: Literal[False] = ...) -> Mechanism: ...
+
+
+@overload
+def load_mechanism(path: str | os.PathLike[str],
+                   return_model: Literal[True]) -> tuple[Mechanism, Model]: ...
+
+
+def load_mechanism(path: str | os.PathLike[str],
+                   return_model: bool = False) -> Mechanism | tuple[Mechanism, Model]:
     """Build a :class:`mbkin.Mechanism` from a model file.
 
     Parameters
@@ -308,7 +325,9 @@ def load_mechanism(path, return_model=False):
     Returns
     -------
     Mechanism, or (Mechanism, Model) when `return_model`
-        The mechanism also carries the model as ``mechanism.model`` when it can.
+        The mechanism also carries the model as its attribute ``mechanism.model``
+        (:class:`~mbkin.Mechanism`), where :meth:`mbkin.analysis.Solution.point` finds
+        the named points.
 
     Raises
     ------
@@ -396,6 +415,7 @@ def load_mechanism(path, return_model=False):
                     kw[key] = np.array([_vector(where, "joint", i, label, key, row, 3)
                                         for row in rows])
         bi, bj = args["body_i"], args["body_j"]
+        pos: tuple[Any, ...]
         if kind == "spherical" or kind == "weld":
             pos = (bi, args["point_i"], bj, args["point_j"])
         elif kind == "distance":
@@ -462,10 +482,7 @@ def load_mechanism(path, return_model=False):
     name = doc.get("name", p.stem)
     model = Model(name=str(name), description=str(doc.get("description", "")), path=p,
                   points=points, analysis=analysis)
-    try:
-        m.model = model
-    except AttributeError:  # a Mechanism with __slots__
-        pass
+    m.model = model
     return (m, model) if return_model else m
 
 
@@ -479,23 +496,15 @@ def _call(where, table, index, label, key, fn, *args, **kw):
 
 def _initial_distance(m, bi, si, bj, sj):
     # distance of two body-fixed points at the initial poses (for a distance joint without length)
-    from .rotation import _ep_to_rotation
+    from .rotation import ep_to_rotation
 
-    q0 = np.asarray(m.q0(), dtype=float)
-    names = list(_body_names(m))
+    q0 = m.q0()
 
     def world(b, s):
         if b == "ground":
             return s
-        k = names.index(b)
+        k = m.body_index(b)
         r, ep = q0[7 * k:7 * k + 3], q0[7 * k + 3:7 * k + 7]
-        return r + _ep_to_rotation(ep) @ s
+        return r + ep_to_rotation(ep) @ s
 
     return float(np.linalg.norm(world(bj, sj) - world(bi, si)))
-
-
-def _body_names(m):
-    names = getattr(m, "body_names", None)
-    if names is None:
-        raise MbkinError("Mechanism.body_names is missing")
-    return names() if callable(names) else names

@@ -454,12 +454,39 @@ def test_example_runs(capsys):
     assert phi <= TOLERANCE
 
 
-def test_progress_bar_when_asked(capsys):
+def test_progress_callback_gets_each_step_and_the_core_prints_nothing(capsys):
     m = load_mechanism("rssr")
-    analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=True)
-    assert "mbkin analyze" in capsys.readouterr().err
-    analyze(m, np.linspace(0.0, 0.1, 5), order=1)   # not a terminal: no bar
-    assert "mbkin analyze" not in capsys.readouterr().err
+    calls = []
+    sol = analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=lambda d, n: calls.append((d, n)))
+    assert calls == [(1, 5), (2, 5), (3, 5), (4, 5), (5, 5)]
+    ref = analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=False)
+    np.testing.assert_array_equal(sol.x, ref.x)
+    out = capsys.readouterr()
+    assert out.err == "" and out.out == ""
+    with pytest.raises(mbkin.InputError, match=r"progress: expected a callable"):
+        analyze(m, [0.0, 0.1], progress=True)
+
+
+_NO_TQDM = """
+import sys, warnings
+sys.modules["tqdm"] = None            # import tqdm -> ImportError
+import numpy as np
+import mbkin
+warnings.simplefilter("ignore")
+sol = mbkin.analyze(mbkin.load_mechanism("fourbar"), np.linspace(0.0, 0.2, 3), progress=False)
+print(float(sol.residual.max()), "tqdm" in sys.modules and sys.modules["tqdm"] is not None)
+"""
+
+
+def test_analyze_runs_without_tqdm():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _NO_TQDM], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    residual, loaded = r.stdout.split()
+    assert float(residual) <= TOLERANCE and loaded == "False"
 
 
 def test_q_guess_is_checked_up_front_and_its_euler_parameters_normalised():

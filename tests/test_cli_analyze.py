@@ -148,3 +148,19 @@ def test_model_file_mistakes_are_one_line_errors(tmp_path, capsys):
         assert main(["analyze", target]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and match in err[0], err
+
+
+def test_progress_bar_when_asked(capsys):
+    # the CLI's tqdm bar: shown when forced, hidden when stderr is not a terminal
+    from mbkin import analyze, load_mechanism
+    from mbkin.commands.analyze import ProgressBar
+
+    m = load_mechanism("rssr")
+    bar = ProgressBar(show=True)
+    analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=bar)
+    bar.close()
+    assert "mbkin analyze" in capsys.readouterr().err
+    bar = ProgressBar()                                # not a terminal: no bar
+    analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=bar)
+    bar.close()
+    assert "mbkin analyze" not in capsys.readouterr().err

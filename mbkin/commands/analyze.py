@@ -47,6 +47,34 @@ def add_arguments(parser):
                         help="named point (or body) to plot and summarise")
 
 
+class ProgressBar:
+    """``progress(done, total)`` for :func:`mbkin.analyze`: a tqdm bar on stderr.
+
+    Shown when stderr is a terminal and the run lasts more than a second (``show=None``),
+    or always (``show=True``, no delay); :meth:`close` removes it (``leave=False``).
+    """
+
+    def __init__(self, desc="mbkin analyze", show=None):
+        self.desc = desc
+        self.show = show
+        self._bar = None
+
+    def __call__(self, done, total):
+        if self._bar is None:
+            from tqdm.auto import tqdm
+
+            show = sys.stderr.isatty() if self.show is None else bool(self.show)
+            self._bar = tqdm(total=total, disable=not show, mininterval=1.0,
+                             delay=1.0 if self.show is None else 0.0, desc=self.desc,
+                             unit="step", file=sys.stderr, leave=False)
+        self._bar.update(done - self._bar.n)
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
 def _check_output(path, option):
     """Refuse an output path that cannot be written as a file (before the analysis runs)."""
     from ..errors import InputError
@@ -184,8 +212,8 @@ def _summary(sol, model, m, elapsed, name):
 def run(args):
     import numpy as np
 
-    from ..analysis import RedundantConstraintWarning, analyze
-    from ..errors import InputError
+    from ..analysis import analyze
+    from ..errors import InputError, RedundantConstraintWarning
     from ..models import load_mechanism
 
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -209,9 +237,13 @@ def run(args):
                          f"{', '.join(m.body_names)}")
     times = np.linspace(0.0, duration, steps + 1)
     t0 = time.perf_counter()
+    bar = ProgressBar()
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always", RedundantConstraintWarning)
-        sol = analyze(m, times, order=order)
+        try:
+            sol = analyze(m, times, order=order, progress=bar)
+        finally:
+            bar.close()
     elapsed = time.perf_counter() - t0
     for w in rec:
         if issubclass(w.category, RedundantConstraintWarning):
