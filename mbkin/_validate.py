@@ -5,18 +5,23 @@ Inner kernels trust their inputs; the public functions call these first.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
 
 EP_TOLERANCE = 1e-6  # allowed | |p| - 1 | before an Euler-parameter input is refused
 
 
-def _shape_text(tail):
+def _shape_text(tail: Sequence[int | None]) -> str:
     return "(..., " + ", ".join("n" if t is None else str(t) for t in tail) + ")" if tail else "(...)"
 
 
-def as_array(x, name, tail=(), finite=True):
+def as_array(x: Any, name: str, tail: Sequence[int | None] = (),
+             finite: bool = True) -> NDArray[np.float64]:
     """`x` as a float64 array whose trailing shape is `tail` (None = any size).
 
     Raises :class:`InputError` naming `name`, the expected and the received shape,
@@ -36,7 +41,8 @@ def as_array(x, name, tail=(), finite=True):
     return a
 
 
-def as_ep(ep, name="ep", layout="Euler parameters [e0, e1, e2, e3]"):
+def as_ep(ep: ArrayLike, name: str = "ep",
+          layout: str = "Euler parameters [e0, e1, e2, e3]") -> NDArray[np.float64]:
     """Unit Euler parameters (..., 4); refuses a norm off 1 by more than 1e-6.
 
     Parameters within the tolerance are returned normalised, so that the rotation
@@ -54,7 +60,7 @@ def as_ep(ep, name="ep", layout="Euler parameters [e0, e1, e2, e3]"):
     return np.where(np.abs(n - 1.0)[..., None] > 4e-16, p / n[..., None], p)
 
 
-def as_rotation(A, name="rotation", tol=1e-6):
+def as_rotation(A: ArrayLike, name: str = "rotation", tol: float = 1e-6) -> NDArray[np.float64]:
     """Rotation matrices (..., 3, 3); refuses matrices that are not orthonormal."""
     R = as_array(A, name, (3, 3))
     err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1)) if R.size else 0.0
@@ -66,7 +72,8 @@ def as_rotation(A, name="rotation", tol=1e-6):
     return R
 
 
-def broadcast_batch(name_arrays):
+def broadcast_batch(name_arrays: Sequence[tuple[str, NDArray[Any], int]]
+                    ) -> tuple[list[NDArray[Any]], tuple[int, ...]]:
     """Broadcast the batch (leading) dimensions of named arrays.
 
     `name_arrays` is a list of (name, array, number of trailing core dimensions).

@@ -318,7 +318,7 @@ class _Solver:
         phi = m.residual(q, t)
         norm = float(np.max(np.abs(phi))) if phi.size else 0.0
         it = 0
-        steps = []   # the last full Newton steps, in a row (a chord step clears them)
+        steps: list[NDArray[np.float64]] = []   # the last full Newton steps, in a row (a chord step clears them)
         while norm > self.tol:
             if it >= self.max_iter or not math.isfinite(norm):
                 raise self._not_converged(q, t, phi, it)

@@ -11,6 +11,7 @@ and :math:`[\cdot_p] = 2 [\cdot_\pi] G` for unit p.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, as_ep, broadcast_batch
 from .errors import InputError
@@ -32,7 +33,7 @@ def _vector_block(p, v, wrt):
     return B if wrt == "pi" else 2.0 * B @ _ep_G(p)
 
 
-def vector_jacobian(ep, v_local, wrt="pi"):
+def vector_jacobian(ep: ArrayLike, v_local: ArrayLike, wrt: str = "pi") -> NDArray[np.float64]:
     r"""Rotation block of a body-fixed vector :math:`v = A v'`.
 
     .. math:: v_{\pi'} = -A\tilde v', \qquad v_p = -2 A \tilde v' G
@@ -57,7 +58,7 @@ def vector_jacobian(ep, v_local, wrt="pi"):
     return _vector_block(p, v, wrt)
 
 
-def point_jacobian(ep, s_local, wrt="pi"):
+def point_jacobian(ep: ArrayLike, s_local: ArrayLike, wrt: str = "pi") -> NDArray[np.float64]:
     r"""Jacobian of a body-fixed point with respect to the body's coordinates.
 
     .. math:: \dot r^P = [I,\ -A\tilde s'] \begin{bmatrix}\dot r\\ \omega'\end{bmatrix}

@@ -11,7 +11,10 @@ Names: W = ω̃ (world), L = ω̃' (body frame); d, dd, ddd mark time derivative
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, as_rotation, broadcast_batch
 from .errors import InputError
@@ -57,7 +60,7 @@ def _tmatvec(A, v):
 
 # --- the seed's matrices -------------------------------------------------------------------
 
-def beta(omega, omega_dot):
+def beta(omega: ArrayLike, omega_dot: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's world β: :math:`\ddot A = \beta A`.
 
     .. math:: \beta = \dot{\tilde\omega} + \tilde\omega\tilde\omega
@@ -75,7 +78,7 @@ def beta(omega, omega_dot):
     return Wd + Wm @ Wm
 
 
-def H(omega, omega_dot):
+def H(omega: ArrayLike, omega_dot: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's world H (not angular momentum): :math:`\dddot A = (\ddot{\tilde\omega} + H) A`.
 
     .. math:: H = 2\dot{\tilde\omega}\tilde\omega + \tilde\omega\dot{\tilde\omega} + \tilde\omega^3
@@ -93,7 +96,7 @@ def H(omega, omega_dot):
     return _H(Wm, Wd)
 
 
-def W(omega, omega_dot, omega_ddot):
+def W(omega: ArrayLike, omega_dot: ArrayLike, omega_ddot: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's world W of the snap: :math:`A'''' = (\dddot{\tilde\omega} + W) A`.
 
     .. math:: W = 3\ddot{\tilde\omega}\tilde\omega + 3\dot{\tilde\omega}^2 + \tilde\omega\ddot{\tilde\omega}
@@ -115,7 +118,7 @@ def W(omega, omega_dot, omega_ddot):
     return _Wsnap(Wm, Wd, Wdd)
 
 
-def beta_local(omega_local, omega_dot_local):
+def beta_local(omega_local: ArrayLike, omega_dot_local: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's body-frame β': :math:`\ddot A = A \beta'`, :math:`\beta' = \dot L + L L`.
 
     Parameters
@@ -132,7 +135,7 @@ def beta_local(omega_local, omega_dot_local):
     return Ld + L @ L
 
 
-def H_local(omega_local, omega_dot_local):
+def H_local(omega_local: ArrayLike, omega_dot_local: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's body-frame H': :math:`\dddot A = A(\ddot L + H')`.
 
     .. math:: H' = 2 L \dot L + \dot L L + L^3
@@ -146,7 +149,8 @@ def H_local(omega_local, omega_dot_local):
     return _H_local(L, Ld)
 
 
-def W_local(omega_local, omega_dot_local, omega_ddot_local):
+def W_local(omega_local: ArrayLike, omega_dot_local: ArrayLike,
+            omega_ddot_local: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's body-frame W' of the snap: :math:`A'''' = A(\dddot L + W')`.
 
     .. math:: W' = \ddot L L + 3 \dot L^2 + 3 L \ddot L + \dot L L^2 + 2 L \dot L L + 3 L^2 \dot L + L^4
@@ -223,7 +227,7 @@ def _check_order(arr, name):
     return n
 
 
-def rotation_derivatives(rotation, angular, local=False):
+def rotation_derivatives(rotation: ArrayLike, angular: ArrayLike, local: bool = False) -> NDArray[np.float64]:
     r"""Time derivatives of a rotation matrix by the seed's formulas.
 
     World forms (``local=False``; ``angular = [w, w', w'', w''']``):
@@ -283,7 +287,7 @@ def _angular_to_world(A, wl):
     return np.einsum("...ij,...kj->...ki", A, np.stack(out, axis=-2)) if n else wl.copy()
 
 
-def angular_to_local(rotation, angular):
+def angular_to_local(rotation: ArrayLike, angular: ArrayLike) -> NDArray[np.float64]:
     r"""World angular derivatives ``[w, w', w'', w''']`` to body-frame ``[w', ẇ', ẅ', w⃛']``.
 
     .. math:: \omega' = A^T\omega,\; \dot\omega' = A^T\dot\omega,\;
@@ -306,7 +310,7 @@ def angular_to_local(rotation, angular):
     return _angular_to_local(A, w)
 
 
-def angular_to_world(rotation, angular_local):
+def angular_to_world(rotation: ArrayLike, angular_local: ArrayLike) -> NDArray[np.float64]:
     r"""Body-frame angular derivatives to world ones (inverse of :func:`angular_to_local`).
 
     .. math:: \ddot\omega = A(\ddot\omega' + L\dot\omega'),\;
@@ -414,7 +418,7 @@ def _vector_derivatives(u, w):
     return np.ascontiguousarray(np.moveaxis(L[1:], (0, 1), (-2, -1)))
 
 
-def vector_derivatives(rotation, angular, v_local):
+def vector_derivatives(rotation: ArrayLike, angular: ArrayLike, v_local: ArrayLike) -> NDArray[np.float64]:
     r"""Time derivatives of a vector fixed in a body, :math:`(A v')^{(k)} = A^{(k)} v'`.
 
     Computed by the recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j} \omega^{(j)} \times u^{(k-j)}`
@@ -468,7 +472,7 @@ class BodyMotion:
 
     __slots__ = ("position", "rotation", "linear", "angular")
 
-    def __init__(self, position, rotation, linear, angular):
+    def __init__(self, position: ArrayLike, rotation: ArrayLike, linear: ArrayLike, angular: ArrayLike) -> None:
         r = as_array(position, "position", (3,))
         A = as_rotation(rotation, "rotation")
         lin = as_array(linear, "linear", (None, 3))
@@ -489,7 +493,8 @@ class BodyMotion:
         return self
 
     @classmethod
-    def from_local(cls, position, rotation, linear, angular_local):
+    def from_local(cls, position: ArrayLike, rotation: ArrayLike, linear: ArrayLike,
+                   angular_local: ArrayLike) -> BodyMotion:
         """Build from body-frame angular derivatives ``[w', ẇ', ẅ', w⃛']`` (see :func:`angular_to_world`).
 
         `position`, `rotation` and `linear` are as in the constructor (world frame).
@@ -501,38 +506,38 @@ class BodyMotion:
         return cls(position, rotation, linear, _angular_to_world(A2, wl))
 
     @property
-    def order(self):
+    def order(self) -> int:
         """Number of time derivatives carried: 1 velocity … 4 snap."""
         return self.linear.shape[-2]
 
     @property
-    def batch_shape(self):
+    def batch_shape(self) -> tuple[int, ...]:
         """The leading (sample) dimensions."""
         return self.position.shape[:-1]
 
-    def angular_local(self):
+    def angular_local(self) -> NDArray[np.float64]:
         """Body-frame angular derivatives ``[w', ẇ', ẅ', w⃛'][:n]``, shape (..., n, 3)."""
         return _angular_to_local(self.rotation, self.angular)
 
-    def rotation_derivatives(self, local=False):
+    def rotation_derivatives(self, local: bool = False) -> NDArray[np.float64]:
         """``[A_dot, A_ddot, ...][:n]``, (..., n, 3, 3), by the seed's world or body-frame forms."""
         if local:
             return _rotation_derivatives_local(self.rotation, self.angular_local())
         return _rotation_derivatives_world(self.rotation, self.angular)
 
-    def ep(self):
+    def ep(self) -> NDArray[np.float64]:
         """Euler parameters of the rotation, (..., 4), ``e0 >= 0``."""
         from .rotation import _rotation_to_ep
 
         return _rotation_to_ep(self.rotation)
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: Any) -> BodyMotion:
         """Index the batch dimensions: ``body[3]`` is the motion at sample 3."""
         index = _batch_index(index, self.batch_shape)
         return BodyMotion._trusted(self.position[index], self.rotation[index],
                                    self.linear[index], self.angular[index])
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"BodyMotion(batch_shape={self.batch_shape}, order={self.order})"
 
 
@@ -549,12 +554,12 @@ class PointMotion:
 
     __slots__ = ("position", "derivatives")
 
-    def __init__(self, position, derivatives):
+    def __init__(self, position: NDArray[np.float64], derivatives: NDArray[np.float64]) -> None:
         self.position = position
         self.derivatives = derivatives
 
     @property
-    def order(self):
+    def order(self) -> int:
         """Number of time derivatives carried: 1 velocity … 4 snap."""
         return self.derivatives.shape[-2]
 
@@ -566,35 +571,35 @@ class PointMotion:
         return self.derivatives[..., k - 1, :]
 
     @property
-    def velocity(self):
+    def velocity(self) -> NDArray[np.float64]:
         """(..., 3) [m/s]."""
         return self._level(1)
 
     @property
-    def acceleration(self):
+    def acceleration(self) -> NDArray[np.float64]:
         """(..., 3) [m/s²]."""
         return self._level(2)
 
     @property
-    def jerk(self):
+    def jerk(self) -> NDArray[np.float64]:
         """(..., 3) [m/s³]."""
         return self._level(3)
 
     @property
-    def snap(self):
+    def snap(self) -> NDArray[np.float64]:
         """(..., 3) [m/s⁴]."""
         return self._level(4)
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: Any) -> PointMotion:
         """Index the batch dimensions: ``pm[3]`` is the point's motion at sample 3."""
         index = _batch_index(index, self.position.shape[:-1])
         return PointMotion(self.position[index], self.derivatives[index])
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"PointMotion(batch_shape={self.position.shape[:-1]}, order={self.order})"
 
 
-def point_motion(body, s_local):
+def point_motion(body: BodyMotion, s_local: ArrayLike) -> PointMotion:
     r"""Position and time derivatives of a point fixed in a body.
 
     .. math:: r^{P(k)} = r^{(k)} + A^{(k)} s'^P

@@ -9,6 +9,7 @@ Body i has position r (2) and angle φ; :math:`A(\varphi)` rotates body to world
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, broadcast_batch
 from .errors import InputError
@@ -17,7 +18,7 @@ from .kinematics import MAX_ORDER, PointMotion
 __all__ = ["rotation", "rotation_derivative", "point_jacobian", "point_position", "point_motion"]
 
 
-def rotation(phi):
+def rotation(phi: ArrayLike) -> NDArray[np.float64]:
     r"""Planar rotation matrix :math:`A(\varphi)`, body frame to world.
 
     .. math:: A = \begin{bmatrix} \cos\varphi & -\sin\varphi \\ \sin\varphi & \cos\varphi \end{bmatrix}
@@ -36,7 +37,7 @@ def rotation(phi):
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
-def rotation_derivative(phi):
+def rotation_derivative(phi: ArrayLike) -> NDArray[np.float64]:
     r"""Derivative of the planar rotation in the angle, :math:`B(\varphi) = dA/d\varphi = A J`.
 
     .. math:: B = \begin{bmatrix} -\sin\varphi & -\cos\varphi \\ \cos\varphi & -\sin\varphi \end{bmatrix}
@@ -56,7 +57,7 @@ def rotation_derivative(phi):
     return np.stack([np.stack([-s, -c], -1), np.stack([c, -s], -1)], -2)
 
 
-def point_position(position, phi, s_local):
+def point_position(position: ArrayLike, phi: ArrayLike, s_local: ArrayLike) -> NDArray[np.float64]:
     r"""World position of a body-fixed point in the plane, :math:`r^P = r + A(\varphi) s'`.
 
     Parameters
@@ -78,7 +79,7 @@ def point_position(position, phi, s_local):
     return r + np.einsum("...ij,...j->...i", rotation(phi), s)
 
 
-def point_jacobian(phi, s_local):
+def point_jacobian(phi: ArrayLike, s_local: ArrayLike) -> NDArray[np.float64]:
     r"""Jacobian of a planar body-fixed point: :math:`[I_2,\ B s']`, coefficient of :math:`[\dot r;\ \dot\varphi]`.
 
     Parameters
@@ -101,7 +102,8 @@ def point_jacobian(phi, s_local):
     return J
 
 
-def point_motion(position, phi, linear, angular, s_local):
+def point_motion(position: ArrayLike, phi: ArrayLike, linear: ArrayLike, angular: ArrayLike,
+                 s_local: ArrayLike) -> PointMotion:
     r"""Planar point position and time derivatives to snap.
 
     With :math:`A^{(k)} = A (a_k I + b_k J)`, J the quarter turn, and

@@ -8,6 +8,7 @@ converted only by :func:`ep_from_pin` and :func:`ep_to_pin`.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, as_ep, as_rotation
 from .errors import InputError
@@ -35,7 +36,7 @@ def _skew(v):
     return S
 
 
-def skew(v):
+def skew(v: ArrayLike) -> NDArray[np.float64]:
     r"""Skew-symmetric (tilde) matrix of a vector: ``skew(a) @ b == cross(a, b)``.
 
     .. math:: \tilde a = \begin{bmatrix} 0 & -a_z & a_y \\ a_z & 0 & -a_x \\ -a_y & a_x & 0 \end{bmatrix}
@@ -51,16 +52,16 @@ def skew(v):
     return _skew(as_array(v, "v", (3,)))
 
 
-def unskew(S):
+def unskew(S: ArrayLike) -> NDArray[np.float64]:
     """Vector of a skew-symmetric matrix (the inverse of :func:`skew`), (..., 3, 3) -> (..., 3).
 
     Takes the skew-symmetric part, so ``unskew(M)`` of a non-skew ``M`` is the vector of
     ``(M - M^T) / 2``.
     """
-    S = as_array(S, "S", (3, 3))
-    return 0.5 * np.stack([S[..., 2, 1] - S[..., 1, 2],
-                           S[..., 0, 2] - S[..., 2, 0],
-                           S[..., 1, 0] - S[..., 0, 1]], axis=-1)
+    M = as_array(S, "S", (3, 3))
+    return 0.5 * np.stack([M[..., 2, 1] - M[..., 1, 2],
+                           M[..., 0, 2] - M[..., 2, 0],
+                           M[..., 1, 0] - M[..., 0, 1]], axis=-1)
 
 
 def _ep_to_rotation(p):
@@ -74,7 +75,7 @@ def _ep_to_rotation(p):
     return A
 
 
-def ep_to_rotation(ep):
+def ep_to_rotation(ep: ArrayLike) -> NDArray[np.float64]:
     r"""Rotation matrix of unit Euler parameters.
 
     .. math:: A(p) = (2 e_0^2 - 1) I + 2 (e e^T + e_0 \tilde e)
@@ -112,7 +113,7 @@ def _rotation_to_ep(A):
     return np.where(q[..., :1] < 0, -q, q)
 
 
-def rotation_to_ep(A):
+def rotation_to_ep(A: ArrayLike) -> NDArray[np.float64]:
     r"""Unit Euler parameters of a rotation matrix, with ``e0 >= 0``.
 
     Parameters
@@ -148,7 +149,7 @@ def _ep_E(p):
     return _ep_GE(p, 1.0)
 
 
-def ep_G(ep):
+def ep_G(ep: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's G(p): body-frame angular velocity :math:`\omega' = 2 G(p) \dot p`.
 
     .. math:: G = [-e,\; -\tilde e + e_0 I]
@@ -165,7 +166,7 @@ def ep_G(ep):
     return _ep_G(as_ep(ep))
 
 
-def ep_E(ep):
+def ep_E(ep: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's E(p): world angular velocity :math:`\omega = 2 E(p) \dot p`; :math:`A = E G^T`.
 
     .. math:: E = [-e,\; \tilde e + e_0 I]
@@ -182,7 +183,7 @@ def ep_E(ep):
     return _ep_E(as_ep(ep))
 
 
-def ep_normalize(ep):
+def ep_normalize(ep: ArrayLike) -> NDArray[np.float64]:
     """Euler parameters scaled to unit norm.
 
     Parameters
@@ -207,7 +208,7 @@ def ep_normalize(ep):
     return p / n
 
 
-def ep_from_pin(quat_xyzw):
+def ep_from_pin(quat_xyzw: ArrayLike) -> NDArray[np.float64]:
     """Euler parameters ``[e0, e1, e2, e3]`` from a Pinocchio quaternion ``[x, y, z, w]``.
 
     Parameters
@@ -224,7 +225,7 @@ def ep_from_pin(quat_xyzw):
     return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
 
 
-def ep_to_pin(ep):
+def ep_to_pin(ep: ArrayLike) -> NDArray[np.float64]:
     """Pinocchio quaternion ``[x, y, z, w]`` from Euler parameters ``[e0, e1, e2, e3]``.
 
     Parameters

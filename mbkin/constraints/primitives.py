@@ -371,6 +371,8 @@ class _Primitive:
 class _Timed:
     """Mixin: a time function per instance (polynomial coefficients or callable f(t, k))."""
 
+    n: int
+
     def _init_time(self, specs):
         motions = [s.get("motion") for s in specs]
         self.has_time = any(m is not None for m in motions)
@@ -413,6 +415,8 @@ class Point(_Primitive):
 
     rows = 3
     fields = {"si": ("i", True), "sj": ("j", True)}
+    si: np.ndarray
+    sj: np.ndarray
 
     def __init__(self, specs, table):
         super().__init__(specs, table)
@@ -455,6 +459,7 @@ class Dot2(_Primitive, _Timed):
 
     fields = {"ai": ("i", False), "si": ("i", True), "sj": ("j", True)}
     scalars = ("offset",)
+    offset: np.ndarray
 
     def __init__(self, specs, table):
         super().__init__(specs, table)
@@ -492,6 +497,7 @@ class Distance(_Primitive):
 
     fields = {"si": ("i", True), "sj": ("j", True)}
     scalars = ("length",)
+    length: np.ndarray
 
     def residual(self, ev, t):
         P = self._get(ev.V, "si", 2)
