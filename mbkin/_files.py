@@ -1,0 +1,61 @@
+"""Files that appear complete or not at all (private).
+
+Every file mbkin writes for a user (CSV, plots, HTML, bench output) goes through
+:func:`atomic_write`: the content is written to a temporary file in the target's
+own folder and moved into place with :func:`os.replace` only when it is complete,
+so an interrupted or failed run leaves the old file untouched and no partial file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from typing import IO, Any
+
+__all__ = ["atomic_write"]
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike[str], mode: str = "w",
+                 encoding: str | None = "utf-8") -> Iterator[IO[Any]]:
+    """Open a temporary file beside `path`; on a clean exit it replaces `path`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to create or replace.
+    mode : {"w", "wb"}
+        Text or binary.
+    encoding : str or None
+        Text encoding (ignored for ``"wb"``).
+
+    Yields
+    ------
+    file object
+        Write the whole content to it. If the block raises (including
+        ``KeyboardInterrupt``), the temporary file is removed and `path` is
+        left as it was.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_write: mode must be 'w' or 'wb', got {mode!r}")
+    target = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(target))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(target)}.",
+                               suffix=".part")
+    try:
+        kw = {} if "b" in mode else {"encoding": encoding, "newline": ""}
+        with os.fdopen(fd, mode, **kw) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        # mkstemp creates the file 0600; give it the permissions a plain open() would
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
