@@ -535,3 +535,27 @@ def test_taylor_predictor_lands_within_one_newton_iteration(name):
     sol = mbkin.analyze(mbkin.load_mechanism(name), np.linspace(0.0, 1.0, 51))
     assert np.mean(sol.iterations[1:]) <= 1.2
     assert sol.residual.max() <= 1e-11
+
+
+def test_named_points_come_from_the_public_model_attribute():
+    # load_mechanism sets Mechanism.model; a mechanism built in code has none
+    m, model = load_mechanism("slider_crank", return_model=True)
+    assert m.model is model and "piston_pin" in model.points
+    assert Mechanism().model is None
+    sol = _analyze_quiet(m, np.linspace(0.0, 0.2, 3), order=2)
+    body, s = sol.points()["piston_pin"]
+    assert body == model.points["piston_pin"].body
+    np.testing.assert_array_equal(s, model.points["piston_pin"].s_local)
+    m.model = None                                     # detached: no named points any more
+    assert sol.points() == {}
+    with pytest.raises(mbkin.InputError, match="not a named point"):
+        sol.point("piston_pin")
+
+
+def test_redundant_constraint_warning_lives_in_errors():
+    from mbkin import errors
+
+    assert RedundantConstraintWarning is errors.RedundantConstraintWarning
+    assert issubclass(RedundantConstraintWarning, UserWarning)
+    with pytest.warns(errors.RedundantConstraintWarning, match="redundant constraint row"):
+        assemble(load_mechanism("fourbar"))
