@@ -15,7 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, as_ep, broadcast_batch
 from .errors import InputError
-from .rotation import _ep_G, _ep_to_rotation, _skew
+from .rotation import ep_G_unchecked as _ep_G
+from .rotation import ep_to_rotation_unchecked as _ep_to_rotation
+from .rotation import skew_unchecked as _skew
 
 __all__ = ["point_jacobian", "vector_jacobian"]
 

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, as_rotation, broadcast_batch
 from .errors import InputError
-from .rotation import _skew
+from .rotation import skew_unchecked as _skew
 
 __all__ = [
     "BodyMotion",
@@ -527,9 +527,9 @@ class BodyMotion:
 
     def ep(self) -> NDArray[np.float64]:
         """Euler parameters of the rotation, (..., 4), ``e0 >= 0``."""
-        from .rotation import _rotation_to_ep
+        from .rotation import rotation_to_ep_unchecked
 
-        return _rotation_to_ep(self.rotation)
+        return rotation_to_ep_unchecked(self.rotation)
 
     def __getitem__(self, index: Any) -> BodyMotion:
         """Index the batch dimensions: ``body[3]`` is the motion at sample 3."""
@@ -624,3 +624,15 @@ def point_motion(body: BodyMotion, s_local: ArrayLike) -> PointMotion:
                                               ("s_local", s, 1)])
     u = _matvec(A, s)  # s^P = A s', world
     return PointMotion(r + u, lin + _vector_derivatives(u, ang))
+
+
+# --- unchecked kernels, public within the package --------------------------------------------
+# The maths above without input checks, for callers inside mbkin whose arrays are already
+# validated (robot motion, constraint primitives, kernels' twins). Not exported from mbkin;
+# these are the names other modules import (not the underscored ones).
+BINOMIAL = _BINOMIAL                                # rows k = 0.. of the binomial coefficients
+leibniz_levels = _leibniz                           # levels of a body-fixed vector, component first
+matvec_unchecked = _matvec                          # A (..., 3, 3) @ v (..., 3)
+angular_to_local_unchecked = _angular_to_local      # see angular_to_local
+angular_to_world_unchecked = _angular_to_world      # see angular_to_world
+vector_derivatives_unchecked = _vector_derivatives  # see vector_derivatives

@@ -239,3 +239,13 @@ def ep_to_pin(ep: ArrayLike) -> NDArray[np.float64]:
     """
     p = as_ep(ep)
     return np.concatenate([p[..., 1:], p[..., :1]], axis=-1)
+
+
+# --- unchecked kernels, public within the package --------------------------------------------
+# The maths of the functions above without their input checks, for callers inside mbkin whose
+# arrays are already validated (user data is checked once, where it enters). Not exported from
+# mbkin; these are the names other modules import (not the underscored ones).
+skew_unchecked = _skew                     # (..., 3) -> (..., 3, 3)
+ep_to_rotation_unchecked = _ep_to_rotation  # unit p (..., 4) -> A (..., 3, 3)
+rotation_to_ep_unchecked = _rotation_to_ep  # rotation (..., 3, 3) -> ep (..., 4), e0 >= 0
+ep_G_unchecked = _ep_G                     # unit p (..., 4) -> G (..., 3, 4)
