@@ -22,6 +22,7 @@ import os
 import sys
 import time
 import warnings
+from typing import Any
 
 HELP = "kinematic analysis of a model (models/ name or .toml): CSV, plot or summary, to snap"
 
@@ -54,12 +55,12 @@ class ProgressBar:
     or always (``show=True``, no delay); :meth:`close` removes it (``leave=False``).
     """
 
-    def __init__(self, desc="mbkin analyze", show=None):
+    def __init__(self, desc: str = "mbkin analyze", show: bool | None = None) -> None:
         self.desc = desc
         self.show = show
-        self._bar = None
+        self._bar: Any = None
 
-    def __call__(self, done, total):
+    def __call__(self, done: int, total: int) -> None:
         if self._bar is None:
             from tqdm.auto import tqdm
 
@@ -69,7 +70,7 @@ class ProgressBar:
                              unit="step", file=sys.stderr, leave=False)
         self._bar.update(done - self._bar.n)
 
-    def close(self):
+    def close(self) -> None:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
