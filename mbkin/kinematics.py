@@ -328,7 +328,10 @@ def angular_to_world(rotation, angular_local):
     return _angular_to_world(A, w)
 
 
-_BINOMIAL = ((1.0,), (1.0, 1.0), (1.0, 2.0, 1.0), (1.0, 3.0, 3.0, 1.0))
+# the one binomial table of mbkin: _BINOMIAL[k][j] = C(k, j), k = 0..4 (the derivative orders
+# to snap); the tree recursion, the constraint primitives and the compiled kernels
+# (mbkin._kernels.common.BINOM) all read it
+_BINOMIAL = ((1.0,), (1.0, 1.0), (1.0, 2.0, 1.0), (1.0, 3.0, 3.0, 1.0), (1.0, 4.0, 6.0, 4.0, 1.0))
 
 
 _BLOCK = 2048  # instances per block of _leibniz: its work arrays stay in the L2 cache

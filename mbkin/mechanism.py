@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from . import _kernels
 from ._validate import as_array, as_ep, as_rotation
 from .constraints.joints import DRIVABLE, JOINT_ROWS, perpendicular_pair
 from .constraints.joints import build as _build_joint
@@ -53,7 +54,6 @@ from .constraints.primitives import (
     Evaluation,
     Point,
     VectorTable,
-    _kernel,
     p_form,
     rotational,
 )
@@ -678,7 +678,7 @@ class Mechanism:
         ev = Evaluation(st, c.table, 0, c.offsets)
         pat = c.pattern(wrt, normalize)
         data = pat.template.copy()
-        kernel = _kernel()
+        kernel = _kernels.compiled("constraints")
         if wrt == "p" and kernel is None:
             E = st.p * (2.0 / st.n2)                                 # 2 p / |p|^2: 2 G(p/|p|) / |p|
         for P, pos_rot, pos_trans in zip(c.prims, pat.rot, pat.trans):

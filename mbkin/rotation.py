@@ -63,14 +63,40 @@ def unskew(S):
                            S[..., 1, 0] - S[..., 0, 1]], axis=-1)
 
 
-def _ep_to_rotation(p):
-    # A(p) = (2 e0^2 - 1) I + 2 (e e^T + e0 e~), unit p trusted
-    e0, e = p[..., 0], p[..., 1:]
-    A = 2.0 * (e[..., :, None] * e[..., None, :] + e0[..., None, None] * _skew(e))
-    d = 2.0 * e0 * e0 - 1.0
-    A[..., 0, 0] += d
-    A[..., 1, 1] += d
-    A[..., 2, 2] += d
+def _ep_to_rotation(p, first=False):
+    r"""The one numpy Euler-parameter rotation of mbkin (unit p trusted; private).
+
+    :math:`A = I + 2 e_0 \tilde e + 2 \tilde e^2`, which equals
+    :math:`(2 e_0^2 - 1) I + 2 (e e^T + e_0 \tilde e)` for unit p; this form is
+    Pinocchio's (Eigen's) for a quaternion ``[x, y, z, w] = [e1, e2, e3, e0]``, so a
+    robot's quaternion gives Pinocchio's matrix. The compiled twin is
+    :func:`mbkin._kernels.common.ep_rotation`.
+
+    Parameters
+    ----------
+    p : ndarray, shape (..., 4), or (4, ...) when `first`
+        Unit Euler parameters ``[e0, e1, e2, e3]``.
+    first : bool
+        Components on the first axis (component-first layout of the tree and the
+        constraint primitives): p (4, ...) -> A (3, 3, ...); else p (..., 4) -> A (..., 3, 3).
+    """
+    e0, e1, e2, e3 = (p[0], p[1], p[2], p[3]) if first else (p[..., 0], p[..., 1], p[..., 2],
+                                                              p[..., 3])
+    shape = np.shape(e0)
+    A = np.empty((3, 3) + shape) if first else np.empty(shape + (3, 3))
+    M = A if first else np.moveaxis(A, (-2, -1), (0, 1))  # M[i, j] is entry (i, j)
+    xx, yy, zz = e1 * e1, e2 * e2, e3 * e3
+    xy, xz, yz = e1 * e2, e1 * e3, e2 * e3
+    xw, yw, zw = e1 * e0, e2 * e0, e3 * e0
+    M[0, 0] = 1.0 - 2.0 * (yy + zz)
+    M[0, 1] = 2.0 * (xy - zw)
+    M[0, 2] = 2.0 * (xz + yw)
+    M[1, 0] = 2.0 * (xy + zw)
+    M[1, 1] = 1.0 - 2.0 * (xx + zz)
+    M[1, 2] = 2.0 * (yz - xw)
+    M[2, 0] = 2.0 * (xz - yw)
+    M[2, 1] = 2.0 * (yz + xw)
+    M[2, 2] = 1.0 - 2.0 * (xx + yy)
     return A
 
 

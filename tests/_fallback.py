@@ -19,15 +19,3 @@ def run_without_numba(child, how):
     assert out.returncode == 0, out.stderr
     return out.stdout.split()
 
-
-def select_kernel(monkeypatch, holder, compiled_module, which):
-    """Point `holder`'s one-slot kernel cache at the compiled module or at None (numpy).
-
-    `which` is "compiled" or "numpy"; importing the compiled module raises if numba is
-    broken (numba is a dependency: no skip).
-    """
-    import importlib
-
-    module = None if which == "numpy" else importlib.import_module(compiled_module)
-    monkeypatch.setattr(holder, "_KERNEL", [module])
-    return which

@@ -126,7 +126,7 @@ def _planar_angle(A):
 
 # --- closed forms ----------------------------------------------------------------------
 
-def test_fourbar_against_loop_closure_to_snap():
+def test_fourbar_against_loop_closure_to_snap(kernel):
     m = load_mechanism("fourbar")
     times = np.linspace(0.0, 1.0, 41)
     sol = _analyze_quiet(m, times)
@@ -150,7 +150,7 @@ def test_fourbar_against_loop_closure_to_snap():
     assert sol.residual.max() <= TOLERANCE
 
 
-def test_slider_crank_against_loop_closure_to_snap():
+def test_slider_crank_against_loop_closure_to_snap(kernel):
     m = load_mechanism("slider_crank")
     times = np.linspace(0.0, 1.0, 41)
     sol = _analyze_quiet(m, times)
@@ -184,7 +184,7 @@ def test_reference_jets_match_finite_differences():
 
 # --- assembly -------------------------------------------------------------------------
 
-def test_assemble_from_a_perturbed_guess_finds_the_closed_form():
+def test_assemble_from_a_perturbed_guess_finds_the_closed_form(kernel):
     rng = np.random.default_rng(5)
     m = load_mechanism("fourbar")
     q0 = m.q0()
@@ -251,7 +251,7 @@ def _revolute_fourbar(a=A4, b=B4, c=C4, d=D4, drive=True, th2=TH2_0, branch=1.0)
     return m
 
 
-def test_redundant_fourbar_moves_like_the_properly_constrained_one():
+def test_redundant_fourbar_moves_like_the_properly_constrained_one(kernel):
     times = np.linspace(0.0, 1.0, 61)
     with pytest.warns(RedundantConstraintWarning) as rec:
         red = analyze(load_mechanism("fourbar"), times)
@@ -379,7 +379,7 @@ def test_a_turning_point_dead_centre_raises_singular_in_assemble_and_analyze(red
         assert ei.value.constraints
 
 
-def test_just_before_a_turning_point_the_crank_speed_matches_the_closed_form():
+def test_just_before_a_turning_point_the_crank_speed_matches_the_closed_form(kernel):
     # the same slider-crank up to 99.9 % of t*: no error, and the crank speed from
     # implicit differentiation of (x - a cos th)^2 + (e - a sin th)^2 = b^2
     m, xs, v, t_dead = _slider_driven_crank()

@@ -17,7 +17,6 @@ from math import comb
 
 import numpy as np
 import pytest
-from _fallback import select_kernel
 
 from mbkin.mechanism import Mechanism
 from mbkin.rotation import _ep_G, _ep_to_rotation, _rotation_to_ep, _skew
@@ -187,14 +186,6 @@ ROWS = {"spherical": 3, "revolute": 5, "universal": 4, "cylindrical": 4, "prisma
         "weld": 6, "distance": 1}
 
 
-@pytest.fixture(params=["compiled", "numpy"])
-def kernel(request, monkeypatch):
-    """Run the test on the compiled constraint kernel and on the numpy code (the reference)."""
-    from mbkin.constraints import primitives
-
-    return select_kernel(monkeypatch, primitives, "mbkin._kernels.constraints", request.param)
-
-
 def check_p_form(m, q, t, rng, h=1e-6):
     """The 7-coordinate Jacobian at |p| != 1 two ways: finite differences of the residual
     (which uses p/|p|) and 2 [.pi] G(p) / |p|^2 per body."""
@@ -217,7 +208,7 @@ def check_p_form(m, q, t, rng, h=1e-6):
         np.testing.assert_allclose(Jp[:, 7 * b:7 * b + 3], Jpi[:, 6 * b:6 * b + 3], rtol=0, atol=0)
 
 
-def test_jets_against_finite_differences():
+def test_jets_against_finite_differences(kernel):
     # the jet machinery itself: derivatives of a composed rotation against central differences
     rng = np.random.default_rng(1)
     seed = int(rng.integers(1 << 30))
@@ -293,7 +284,7 @@ def _rot_derivative(u, rate, t, k):
     return rate ** k * (np.sin(th + k * np.pi / 2) * U - np.cos(th + k * np.pi / 2) * U @ U)
 
 
-def test_cylinder_on_a_spinning_body():
+def test_cylinder_on_a_spinning_body(kernel):
     # body a spins at W about the tilted world axis u and translates; the cylinder's axis h
     # (fixed in a) turns with it, and body b slides along it as sigma(t) while spinning at w
     # about it: A_a = Rot(u, W t), A_b = A_a Rot(h, w t),

@@ -49,7 +49,7 @@ def perturbed(m, rng, scale=0.2):
     return m.integrate(m.q0(), scale * rng.normal(size=6 * m.n_bodies))
 
 
-def test_jacobian_pi_against_finite_differences_off_manifold():
+def test_jacobian_pi_against_finite_differences_off_manifold(kernel):
     rng = np.random.default_rng(0)
     m = random_mechanism(rng)
     q, t, h = perturbed(m, rng), 0.3, 1e-6
@@ -64,7 +64,7 @@ def test_jacobian_pi_against_finite_differences_off_manifold():
     np.testing.assert_allclose(J.toarray(), fd, atol=1e-7)
 
 
-def test_jacobian_p_against_finite_differences_off_unit_sphere():
+def test_jacobian_p_against_finite_differences_off_unit_sphere(kernel):
     rng = np.random.default_rng(1)
     m = random_mechanism(rng)
     q = perturbed(m, rng)
@@ -81,7 +81,7 @@ def test_jacobian_p_against_finite_differences_off_unit_sphere():
     np.testing.assert_allclose(J.toarray(), fd, atol=1e-7)
 
 
-def test_p_form_is_twice_pi_form_times_G():
+def test_p_form_is_twice_pi_form_times_G(kernel):
     rng = np.random.default_rng(2)
     m = random_mechanism(rng)
     q = perturbed(m, rng)
@@ -125,7 +125,7 @@ def test_rank_of_each_joint_rows():
         assert np.linalg.matrix_rank(J[list(j.rows)], tol=1e-9) == ROWS[j.kind], j.name
 
 
-def test_rhs_against_finite_differences_along_a_motion():
+def test_rhs_against_finite_differences_along_a_motion(kernel):
     # along an arbitrary (not admissible) motion, d^k Phi/dt^k = J x^(k) - rhs_k; the
     # derivatives of Phi(t) from its Chebyshev interpolant at 25 Chebyshev points on
     # [t - h, t + h] (Phi is analytic there: resolved to the last coefficients)
@@ -384,12 +384,14 @@ def test_slider_crank_example(capsys):
 
 # --- the compiled kernels (numba) against the numpy reference ------------------------------
 
-def test_compiled_kernels_equal_numpy_reference(monkeypatch):
-    from mbkin._kernels import constraints as kn  # numba is a dependency: no skip if it fails
-    from mbkin.constraints import primitives
+def test_compiled_kernels_equal_numpy_reference():
+    from mbkin import _kernels
     from mbkin.constraints.primitives import BodyState
 
-    monkeypatch.setattr(primitives, "_KERNEL", [kn])           # also under MBKIN_NUMBA=0
+    def numpy_side(f, *args):
+        with _kernels.use("numpy"):
+            return f(*args)
+
     rng = np.random.default_rng(21)
     m = random_mechanism(rng)
     nb = m.n_bodies
@@ -398,8 +400,13 @@ def test_compiled_kernels_equal_numpy_reference(monkeypatch):
     x = rng.normal(size=(nb, 4, 6))
     m.residual(Q.ravel())                                      # compiles the model
     table = m._compiled.table
+    with _kernels.use("compiled"):                              # also under MBKIN_NUMBA=0
+        _check_body_states_and_tables(BodyState, table, Q, x, numpy_side)
+
+
+def _check_body_states_and_tables(BodyState, table, Q, x, numpy_side):
     for order in range(5):
-        ref, fast = BodyState(Q, x, order, compiled=False), BodyState(Q, x, order)
+        ref, fast = numpy_side(BodyState, Q, x, order), BodyState(Q, x, order)
         for attr in ("A", "p", "n2", "S", "W"):
             a, b = getattr(ref, attr), getattr(fast, attr)
             assert a.shape == b.shape, attr
@@ -407,7 +414,7 @@ def test_compiled_kernels_equal_numpy_reference(monkeypatch):
                                        err_msg=f"{attr} order {order}")
         for offsets in (False, True):
             for npl in (None, 0, order):
-                L0, off0 = table.evaluate(ref, order, offsets, npl, compiled=False)
+                L0, off0 = numpy_side(table.evaluate, ref, order, offsets, npl)
                 L1, off1 = table.evaluate(ref, order, offsets, npl)
                 assert L0.shape == L1.shape == (order + 1, 3, table.body.size)
                 np.testing.assert_allclose(L1, L0, rtol=0, atol=1e-13 * (1 + np.abs(L0).max()))
@@ -415,11 +422,9 @@ def test_compiled_kernels_equal_numpy_reference(monkeypatch):
                     np.testing.assert_allclose(off1, off0, rtol=0, atol=1e-14 * np.abs(off0).max())
 
 
-def test_mechanism_without_numba_gives_the_same_numbers(monkeypatch):
-    from mbkin._kernels import constraints as kn
-    from mbkin.constraints import primitives
+def test_mechanism_without_numba_gives_the_same_numbers():
+    from mbkin import _kernels
 
-    monkeypatch.setattr(primitives, "_KERNEL", [kn])
     rng = np.random.default_rng(22)
     m = random_mechanism(rng)
     q, x, t = perturbed(m, rng), rng.normal(size=(m.n_bodies, 4, 6)), 0.4
@@ -427,10 +432,11 @@ def test_mechanism_without_numba_gives_the_same_numbers(monkeypatch):
              "pi": lambda: m.jacobian(q).toarray(),
              "p": lambda: m.jacobian(q, "p", normalize=True).toarray()}
     calls.update({f"rhs{k}": (lambda k=k: m.rhs(q, x, k, t)) for k in range(1, 5)})
-    fast = {k: f() for k, f in calls.items()}
-    monkeypatch.setattr(primitives, "_KERNEL", [None])
+    with _kernels.use("compiled"):
+        fast = {k: f() for k, f in calls.items()}
     for k, f in calls.items():
-        ref = f()
+        with _kernels.use("numpy"):
+            ref = f()
         np.testing.assert_allclose(fast[k], ref, rtol=0, atol=1e-12 * (1 + np.abs(ref).max()),
                                    err_msg=k)
 
@@ -440,13 +446,13 @@ import sys
 {block}
 import numpy as np
 from mbkin.mechanism import Mechanism
-from mbkin.constraints import primitives
+from mbkin import _kernels
 m = Mechanism()
 m.add_body("a", (1.0, 0, 0))
 m.add_revolute("ground", (0, 0, 0), (0, 0, 1), "a", (-1.0, 0, 0), (0, 0, 1))
 q = m.q0() + 0.01
 x = np.full((1, 3, 6), 0.5)
-print(primitives._kernel() is None, sys.modules.get("numba") is not None,
+print(_kernels.compiled("constraints") is None, sys.modules.get("numba") is not None,
       repr(float(np.abs(m.rhs(q, x, 4)).sum() + np.abs(m.jacobian(q).data).sum())))
 """
 

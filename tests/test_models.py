@@ -63,7 +63,7 @@ def _solution(name):
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_model_time_series_is_consistent_to_snap(name):
+def test_model_time_series_is_consistent_to_snap(name, kernel):
     m, model, sol, rec = _solution(name)
     h = sol.times[1] - sol.times[0]
     assert sol.residual.max() <= TOLERANCE
@@ -96,7 +96,7 @@ def test_model_redundancy_is_reported_once(name):
         assert all(r in str(red[0].message) for r in sol.redundant)
 
 
-def test_delta_platform_translates_and_stewart_legs_follow_their_drivers():
+def test_delta_platform_translates_and_stewart_legs_follow_their_drivers(kernel):
     m, _, sol, _ = _solution("delta")
     plat = sol.body("platform")
     np.testing.assert_allclose(plat.rotation, np.broadcast_to(np.eye(3), plat.rotation.shape),

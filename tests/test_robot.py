@@ -5,7 +5,6 @@ import os
 import numpy as np
 import pinocchio as pin
 import pytest
-from _fallback import select_kernel
 
 import mbkin
 from mbkin.robot import Robot
@@ -32,14 +31,6 @@ def _frames_and_points(model, rng, nframes=4):
         off = pin.SE3(np.eye(3), rng.normal(scale=0.2, size=3))
         pts.append((fr.parentJoint, fr.placement * off))
     return pts
-
-
-@pytest.fixture(params=["compiled", "numpy"])
-def kernel(request, monkeypatch):
-    """Run the test on the compiled kernel and on the numpy code (the reference)."""
-    from mbkin.robot import tree as _tree
-
-    return select_kernel(monkeypatch, _tree, "mbkin._kernels.tree", request.param)
 
 
 NUMPY_ROBOTS = ("panda", "anymal")  # the numpy runs (3x slower) on a subset of the robots
@@ -338,12 +329,7 @@ def test_motion_chunks_equal_one_call():
     assert list(r.motion_chunks(np.zeros((0, r.nq)), np.zeros((0, r.nv)))) == []
 
 
-@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
-def test_motion_chunks_reuse_one_set_of_arrays(kernel, monkeypatch):
-    from mbkin.robot import tree as _tree
-
-    if kernel == "numpy":
-        monkeypatch.setattr(_tree, "_KERNEL", [None])
+def test_motion_chunks_reuse_one_set_of_arrays(kernel):
     rng = np.random.default_rng(16)
     r = robot("a1")
     q, v, a = _pinref.random_state(r.model, rng, (11,))[:3]

@@ -76,7 +76,7 @@ def test_local_angular_acceleration_is_plain_derivative():
 
 
 @pytest.mark.parametrize("name", ROBOTS)
-def test_robot_levels_against_pinocchio(name):
+def test_robot_levels_against_pinocchio(name, kernel):
     robot, m = robot_and_mechanism(name)
     model = robot.model
     assert list(m.body_names) == list(robot.bodies)
@@ -91,18 +91,9 @@ def test_robot_levels_against_pinocchio(name):
         np.testing.assert_allclose(J @ x[:, 1].ravel(), m.rhs(qa, x, 2), atol=1e-11)
 
 
-@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
 @pytest.mark.parametrize("name", ROBOTS)
-def test_robot_jerk_and_snap_levels(name, kernel, monkeypatch):
-    # robot.motion on the compiled kernel and on the numpy code (the reference)
-    from mbkin.robot import tree as _tree
-
-    if kernel == "numpy":
-        monkeypatch.setattr(_tree, "_KERNEL", [None])
-    else:
-        from mbkin._kernels import tree as _tree_numba  # numba is a dependency: no skip if it fails
-
-        monkeypatch.setattr(_tree, "_KERNEL", [_tree_numba])
+def test_robot_jerk_and_snap_levels(name, kernel):
+    # robot.motion and the mechanism on the compiled kernels and on the numpy code (the reference)
     robot, m = robot_and_mechanism(name)
     model = robot.model
     rng = np.random.default_rng(10 + ROBOTS.index(name))

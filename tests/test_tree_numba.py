@@ -1,4 +1,4 @@
-"""The compiled kernel (numba) against the numpy reference of mbkin._tree, and the numpy fallback."""
+"""The compiled tree kernel (numba) against the numpy reference of mbkin.robot.tree, and the numpy fallback."""
 
 import os
 
@@ -9,6 +9,7 @@ from _fallback import HOWS, run_without_numba
 from test_robot import DATA, HAND_BUILT, ROBOTS, _chain_with, robot
 
 import mbkin
+from mbkin import _kernels
 from mbkin._kernels import tree as tn  # numba is a dependency: no skip if it fails
 from mbkin.robot import Robot
 from mbkin.robot import reference as _pinref
@@ -20,12 +21,12 @@ RTOL = 1e-14  # of each array's largest entry
 def _compare(r, batch, seed):
     rng = np.random.default_rng(seed)
     q, v, a, j, s = _pinref.random_state(r.model, rng, batch)
-    meta, cst = tn.pack(r._steps)
+    packed = _tree.pack(r._steps)
     nb = len(r.bodies)
     for n in range(5):
         V = [v, a, j, s][:n]
         ref = _tree.forward(r._steps, r._nslots, nb, q, V)
-        got = tn.forward(meta, cst, nb, q, V)
+        got = _tree.forward_compiled(tn, packed, nb, q, V)
         for name, x, y in zip(("position", "rotation", "linear", "angular"), ref, got):
             assert y.shape == x.shape and y.dtype == np.float64
             scale = max(np.abs(x).max(initial=0.0), 1.0)
@@ -49,21 +50,27 @@ def test_kernel_equals_numpy_on_hand_built_joints(kind):
     _compare(Robot.from_model(_chain_with(HAND_BUILT[kind](rng), rng)), (11,), seed=4)
 
 
-def test_kernel_is_used_and_fallback_agrees(monkeypatch):
-    # numba is installed with mbkin: motion() takes the kernel; forcing numpy gives the same numbers
-    assert _tree.kernel() is tn
+def test_kernel_is_the_default_and_numpy_agrees():
+    # numba is installed with mbkin: by default motion() takes the kernel (unless
+    # MBKIN_NUMBA=0 asks for numpy); forcing numpy gives the same numbers
+    default = tn if _kernels.enabled() else None
+    assert _kernels.compiled("tree") is default and _tree.kernel() is default
+    assert _kernels.active("tree") == ("compiled" if default else "numpy")
+    with _kernels.use("compiled"):
+        assert _kernels.compiled("tree") is tn and _kernels.compiled("constraints") is not None
     r = robot("anymal")
     q, v, a, j, s = _pinref.random_state(r.model, np.random.default_rng(5), (4, 3))
     fast = r.motion(q, v, a, j, s).bodies
-    monkeypatch.setattr(_tree, "_KERNEL", [None])
-    assert _tree.kernel() is None
-    slow = r.motion(q, v, a, j, s).bodies
+    with _kernels.use("numpy"):
+        assert _kernels.compiled("tree") is None and _kernels.active("tree") == "numpy"
+        slow = r.motion(q, v, a, j, s).bodies
+    assert _kernels.compiled("tree") is default  # restored on leaving the block
     for x, y in ((fast.position, slow.position), (fast.rotation, slow.rotation),
                  (fast.linear, slow.linear), (fast.angular, slow.angular)):
         np.testing.assert_allclose(x, y, rtol=0, atol=RTOL * np.abs(y).max())
 
 
-def test_kernel_single_sample_and_empty_batch():
+def test_kernel_single_sample_and_empty_batch(kernel):
     r = robot("panda")
     q, v, a = _pinref.random_state(r.model, np.random.default_rng(6))[:3]
     one = r.motion(q, v, a).body("panda_joint7")

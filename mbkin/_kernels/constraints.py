@@ -1,14 +1,21 @@
-r"""Compiled kernel of :meth:`mbkin.constraints.primitives.VectorTable.evaluate` (private; needs numba).
+r"""Compiled twins of the constraint primitives' hot paths (private; needs numba).
 
-The numpy code (:meth:`~mbkin.constraints.primitives.VectorTable.evaluate` with
-:func:`mbkin.kinematics._leibniz`) is the source of truth; this module computes
-the same quantities slot by slot in one compiled loop: u = A_b v', the Leibniz
-levels :math:`u^{(k+1)} = \sum_j \binom{k}{j} \omega_b^{(j)} \times u^{(k-j)}` and, for
-points, :math:`+ r_b^{(l)}`, with the levels of one slot in registers. The tests
-compare it with the numpy code at every order (``tests/test_constraints.py``).
+Each function mirrors numpy code that is the source of truth:
 
-Importing this module raises ImportError when numba is missing; the primitives
-then keep to numpy. ``MBKIN_NUMBA=0`` in the environment also selects numpy.
+- :func:`evaluate` mirrors :meth:`mbkin.constraints.primitives.VectorTable.evaluate`
+  (u = A_b v', the Leibniz levels of :func:`mbkin.kinematics._leibniz` through
+  :func:`.common.leibniz_step` and, for points, :math:`+ r_b^{(l)}`), slot by slot
+  with the levels of one slot in registers;
+- :func:`bodies` mirrors :class:`mbkin.constraints.primitives.BodyState` (the
+  rotation by :func:`.common.ep_rotation`, the twin of
+  :func:`mbkin.rotation._ep_to_rotation`, and the world angular levels);
+- :func:`fill` mirrors :func:`mbkin.constraints.primitives.rotational` followed by
+  :func:`mbkin.constraints.primitives.p_form`.
+
+``tests/test_mechanism.py`` compares each with the numpy code at every order, and
+the closed-form tests run on both (the ``kernel`` fixture of ``tests/conftest.py``).
+Importing this module raises ImportError when numba is missing; the choice is
+made by :func:`mbkin._kernels.compiled` only.
 """
 
 from __future__ import annotations
@@ -16,8 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-_BINOM = np.array([[1.0, 0, 0, 0, 0], [1, 1, 0, 0, 0], [1, 2, 1, 0, 0], [1, 3, 3, 1, 0],
-                   [1, 4, 6, 4, 1]])
+from .common import ep_rotation, leibniz_step
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -32,20 +38,9 @@ def _evaluate(A, W, S, body, vec, p0, n, npl, L):  # pragma: no cover - compiled
         v0, v1, v2 = vec[0, m], vec[1, m], vec[2, m]
         for c in range(3):
             lev[0, c] = A[c, 0, b] * v0 + A[c, 1, b] * v1 + A[c, 2, b] * v2
+        Wb = W[:, :, b]
         for k in range(n):
-            x = 0.0
-            y = 0.0
-            z = 0.0
-            for j in range(min(k + 1, nw)):
-                f = _BINOM[k, j]
-                w0, w1, w2 = W[j, 0, b], W[j, 1, b], W[j, 2, b]
-                u0, u1, u2 = lev[k - j, 0], lev[k - j, 1], lev[k - j, 2]
-                x += f * (w1 * u2 - w2 * u1)
-                y += f * (w2 * u0 - w0 * u2)
-                z += f * (w0 * u1 - w1 * u0)
-            lev[k + 1, 0] = x
-            lev[k + 1, 1] = y
-            lev[k + 1, 2] = z
+            lev[k + 1, 0], lev[k + 1, 1], lev[k + 1, 2] = leibniz_step(Wb, lev, k, min(k + 1, nw))
         if m >= p0:
             for k in range(npl):
                 for c in range(3):
@@ -72,17 +67,11 @@ def _bodies(Q, x, order, nw, A, p, n2, S, W):  # pragma: no cover - compiled
         p[0, b], p[1, b], p[2, b], p[3, b] = e0, e1, e2, e3
         s = e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3
         n2[b] = s
-        f = np.sqrt(2.0 / s)
-        u0, u1, u2, u3 = e0 * f, e1 * f, e2 * f, e3 * f
-        A[0, 0, b] = u0 * u0 + u1 * u1 - 1.0
-        A[0, 1, b] = u1 * u2 - u0 * u3
-        A[0, 2, b] = u1 * u3 + u0 * u2
-        A[1, 0, b] = u1 * u2 + u0 * u3
-        A[1, 1, b] = u0 * u0 + u2 * u2 - 1.0
-        A[1, 2, b] = u2 * u3 - u0 * u1
-        A[2, 0, b] = u1 * u3 - u0 * u2
-        A[2, 1, b] = u2 * u3 + u0 * u1
-        A[2, 2, b] = u0 * u0 + u3 * u3 - 1.0
+        f = 1.0 / np.sqrt(s)
+        R = ep_rotation(e0 * f, e1 * f, e2 * f, e3 * f)
+        for r in range(3):
+            for c in range(3):
+                A[r, c, b] = R[3 * r + c]
         for c in range(3):
             S[0, c, b] = Q[b, c]
         for k in range(1, order):

@@ -1,17 +1,19 @@
-r"""Compiled kernel of :func:`mbkin.robot.tree.forward` (private; needs numba).
+r"""Compiled twin of :func:`mbkin.robot.tree.forward` (private; needs numba).
 
 The numpy code of :mod:`mbkin.robot.tree` is the source of truth; this module
 computes the same recursion, term by term in the same order, with one compiled
 loop over the samples: for each sample the whole tree is walked step by step
 through a few hundred doubles of scratch that stay in registers and L1, and each
-body's results are written once to the sample-major outputs. The Pinocchio
-comparisons of ``tests/test_robot.py`` run on both (this kernel on every robot
-and joint type, the numpy code on every hand-built joint type, the small MJCF/URDF
-files and two robots), and ``tests/test_tree_numba.py`` compares the two on every
+body's results are written once to the sample-major outputs. It reads the steps
+as packed by :func:`mbkin.robot.tree.pack` (columns in :mod:`.tree_layout`) and
+shares its Leibniz step, binomial table and quaternion rotation with the
+constraint kernels (:mod:`.common`). The Pinocchio comparisons of
+``tests/test_robot.py`` run on both (the ``kernel`` fixture of
+``tests/conftest.py``), and ``tests/test_tree_numba.py`` compares the two on every
 joint type and order.
 
-Importing this module raises ImportError when numba is missing; :mod:`mbkin.robot.tree`
-then keeps to numpy. ``MBKIN_NUMBA=0`` in the environment also selects numpy.
+Importing this module raises ImportError when numba is missing; the choice is
+made by :func:`mbkin._kernels.compiled` only.
 """
 
 from __future__ import annotations
@@ -19,63 +21,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-# columns of the integer description of a step
-(KIND, PARENT, OUT, IQ, IV, HAS_ROT, HAS_D, UNBOUNDED, ROTMODE, QROT, TMODE,
- TW0, TV0) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 14)
-NMETA = 17
-# KIND: 0 screw, 1 other (directions = columns of A_c); ROTMODE: 0 A_c = A_P,
-# 1 unit quaternion [x, y, z, w] at q[QROT:QROT + 4], 2 planar (cos, sin) at q[QROT:QROT + 2];
-# TMODE: 0 no translation, 1 t = q[IQ:IQ + 3], 2 t = (q[IQ], q[IQ + 1], 0);
-# TW0..TW0+2 / TV0..TV0+2: the row of the joint's v that multiplies direction l in omega / in d'
-# (-1: none). Float constants per step: K (3, 11) (the numpy Step.KT transposed, zero-padded),
-# then k_w, k_v.
-NCONST = 35
-_BINOM = np.array([[1.0, 0, 0, 0, 0], [1, 1, 0, 0, 0], [1, 2, 1, 0, 0], [1, 3, 3, 1, 0],
-                   [1, 4, 6, 4, 1]])
-
-
-def pack(steps):
-    """Integer and float descriptions of the steps, ``(nsteps, NMETA)`` and ``(nsteps, NCONST)``."""
-    from ..robot import tree as _tree
-
-    meta = np.full((len(steps), NMETA), -1, dtype=np.int64)
-    cst = np.zeros((len(steps), NCONST))
-    for i, st in enumerate(steps):
-        screw = st.kind == _tree.SCREW
-        meta[i, :TW0] = (0 if screw else 1, st.parent, st.out, st.iq, st.iv, int(st.has_rot),
-                         int(st.has_d), int(st.unbounded), 0, st.iq, 0)
-        if not screw:
-            if st.kind == _tree.FREE:
-                meta[i, ROTMODE], meta[i, QROT], meta[i, TMODE] = 1, st.iq + 3, 1
-            elif st.kind == _tree.SPHERICAL:
-                meta[i, ROTMODE], meta[i, QROT] = 1, st.iq
-            elif st.kind == _tree.PLANAR:
-                meta[i, ROTMODE], meta[i, QROT], meta[i, TMODE] = 2, st.iq + 2, 2
-            else:  # translation
-                meta[i, TMODE] = 1
-            for col, terms in ((TW0, st.terms_w), (TV0, st.terms_v)):
-                for l, r, f in terms:
-                    if f != 1.0:
-                        raise ValueError("kernel: direction factors other than 1 are not supported")
-                    meta[i, col + l] = r
-        K = st.KT.T  # (3, ncols)
-        cst[i, :3 * K.shape[1]].reshape(3, K.shape[1])[...] = K  # row-major (3, ncols) block
-        cst[i, 33], cst[i, 34] = st.k_w, (st.k_v if screw else 0.0)
-    return meta, cst
-
-
-@njit(cache=True, nogil=True, fastmath={"contract"})
-def _cross_sum(W, slot, F, k, row):  # pragma: no cover - compiled
-    # sum_j (C(k, j) W[slot, j]) x F[k - j, row], in the numpy _leibniz term order
-    o0 = o1 = o2 = 0.0
-    for j in range(k + 1):
-        c = _BINOM[k, j]
-        w0, w1, w2 = c * W[slot, j, 0], c * W[slot, j, 1], c * W[slot, j, 2]
-        x0, x1, x2 = F[k - j, row, 0], F[k - j, row, 1], F[k - j, row, 2]
-        o0 += w1 * x2 - w2 * x1
-        o1 += w2 * x0 - w0 * x2
-        o2 += w0 * x1 - w1 * x0
-    return o0, o1, o2
+from .common import BINOM, leibniz_step, quat_rotation
+from .tree_layout import (
+    HAS_D,
+    HAS_ROT,
+    IQ,
+    IV,
+    KIND,
+    KV,
+    KW,
+    OUT,
+    PARENT,
+    QROT,
+    ROTMODE,
+    TMODE,
+    TV0,
+    TW0,
+    UNBOUNDED,
+)
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
@@ -148,7 +111,7 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                                         + cst[st, r * ncol + 8 + c] * si)
                         else:
                             Rq[r, c] = cst[st, r * ncol + 2 + c]
-                kv = cst[st, 34]
+                kv = cst[st, KV]
                 for r in range(3):
                     a0, a1, a2 = wrot[lam, r, 0], wrot[lam, r, 1], wrot[lam, r, 2]
                     F[0, 0, r] = a0 * B[0, 0] + a1 * B[1, 0] + a2 * B[2, 0]  # s = A_l p
@@ -162,14 +125,10 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                 rm = meta[st, ROTMODE]
                 qr = meta[st, QROT]
                 if rm == 1:
-                    x, y, z, w = q[i, qr], q[i, qr + 1], q[i, qr + 2], q[i, qr + 3]
-                    xx, yy, zz = x * x, y * y, z * z
-                    xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
-                    Rq[0, 0], Rq[1, 1], Rq[2, 2] = (1.0 - 2.0 * (yy + zz), 1.0 - 2.0 * (xx + zz),
-                                                    1.0 - 2.0 * (xx + yy))
-                    Rq[0, 1], Rq[1, 0] = 2.0 * (xy - zw), 2.0 * (xy + zw)
-                    Rq[0, 2], Rq[2, 0] = 2.0 * (xz + yw), 2.0 * (xz - yw)
-                    Rq[1, 2], Rq[2, 1] = 2.0 * (yz - xw), 2.0 * (yz + xw)
+                    R = quat_rotation(q[i, qr], q[i, qr + 1], q[i, qr + 2], q[i, qr + 3])
+                    for r in range(3):
+                        for c in range(3):
+                            Rq[r, c] = R[3 * r + c]
                 for r in range(3):
                     a0, a1, a2 = wrot[lam, r, 0], wrot[lam, r, 1], wrot[lam, r, 2]
                     F[0, 0, r] = a0 * cst[st, 0] + a1 * cst[st, 4] + a2 * cst[st, 8]  # s
@@ -205,12 +164,12 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                 s0 = s1 = s2 = 0.0  # d' source
                 if screw:
                     # acc = sum_j C(k, j) u^(k - j) qdot^(j); w_c = w_l + k_w acc, d' source k_v acc
-                    kw, kv = cst[st, 33], cst[st, 34]
+                    kw, kv = cst[st, KW], cst[st, KV]
                     a0 = F[k, 2, 0] * V[0, iv]
                     a1 = F[k, 2, 1] * V[0, iv]
                     a2 = F[k, 2, 2] * V[0, iv]
                     for j in range(1, k + 1):
-                        g = _BINOM[k, j] * V[j, iv]
+                        g = BINOM[k, j] * V[j, iv]
                         a0 += F[k - j, 2, 0] * g
                         a1 += F[k - j, 2, 1] * g
                         a2 += F[k - j, 2, 2] * g
@@ -225,7 +184,8 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                 else:
                     if k >= 1:
                         for l in range(3):
-                            D[k, l, 0], D[k, l, 1], D[k, l, 2] = _cross_sum(wang, cs, D, k - 1, l)
+                            D[k, l, 0], D[k, l, 1], D[k, l, 2] = leibniz_step(wang[cs], D[:, l],
+                                                                              k - 1, k)
                     for part in range(2):  # 0: omega terms, 1: d' terms
                         col0 = TW0 if part == 0 else TV0
                         a0 = a1 = a2 = 0.0
@@ -233,7 +193,7 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                             for l in range(3):
                                 r_ = meta[st, col0 + l]
                                 if r_ >= 0:
-                                    g = _BINOM[k, j] * V[j, iv + r_]
+                                    g = BINOM[k, j] * V[j, iv + r_]
                                     a0 += D[k - j, l, 0] * g
                                     a1 += D[k - j, l, 1] * g
                                     a2 += D[k - j, l, 2] * g
@@ -246,10 +206,11 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                         else:
                             s0, s1, s2 = a0, a1, a2
                 # F[k + 1] = Leibniz of the parent-fixed rows
-                f0, f1, f2 = _cross_sum(wang, lam, F, k, 0)
+                wl = wang[lam]
+                f0, f1, f2 = leibniz_step(wl, F[:, 0], k, k + 1)
                 F[k + 1, 0, 0], F[k + 1, 0, 1], F[k + 1, 0, 2] = f0, f1, f2
                 if has_d:
-                    e0, e1, e2 = _cross_sum(wang, lam, F, k, 1)
+                    e0, e1, e2 = leibniz_step(wl, F[:, 1], k, k + 1)
                     e0, e1, e2 = e0 + s0, e1 + s1, e2 + s2
                     F[k + 1, 1, 0], F[k + 1, 1, 1], F[k + 1, 1, 2] = e0, e1, e2
                     wlin[cs, k, 0] = (wlin[lam, k, 0] + f0) + e0
@@ -260,7 +221,8 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                     wlin[cs, k, 1] = wlin[lam, k, 1] + f1
                     wlin[cs, k, 2] = wlin[lam, k, 2] + f2
                 if screw and k < n - 1:
-                    F[k + 1, 2, 0], F[k + 1, 2, 1], F[k + 1, 2, 2] = _cross_sum(wang, lam, F, k, 2)
+                    F[k + 1, 2, 0], F[k + 1, 2, 1], F[k + 1, 2, 2] = leibniz_step(wl, F[:, 2], k,
+                                                                                  k + 1)
         for b in range(nb):
             for c in range(3):
                 pos[i, b, c] = wpos[b + 1, c]
@@ -272,18 +234,14 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                     ang[i, b, k, c] = wang[b + 1, k, c]
 
 
-def forward(meta, cst, nbodies, q, V, out=None):
-    """Same outputs as :func:`mbkin.robot.tree.forward`, from :func:`pack`'s descriptions.
+def forward(meta, cst, nbodies, q, V, out):
+    """Fill `out` as :func:`mbkin.robot.tree.forward` does, from :func:`mbkin.robot.tree.pack`'s descriptions.
 
-    `out`: optional (pos, rot, lin, ang) C-contiguous float arrays of the output
-    shapes, filled and returned instead of new arrays.
+    `out`: (pos, rot, lin, ang), C-contiguous float arrays (N, nb, 3), (N, nb, 3, 3),
+    (N, nb, n, 3), (N, nb, n, 3) (see :func:`mbkin.robot.tree.empty_outputs`); returned.
     """
-    N, n = q.shape[0], len(V)
+    n = len(V)
     nb = int(nbodies)
-    if out is None:
-        from ..robot.tree import empty_outputs
-
-        out = empty_outputs(N, nb, n)
     nv = V[0].shape[1] if n else 1
     dummy = np.zeros((1, nv))
     vs = [_readonly(x) for x in V] + [dummy] * (4 - n)

@@ -28,8 +28,14 @@ Each primitive knows
 - its right-hand side of order k: minus the k-th time derivative of the
   residual with the highest body derivative level set to zero, so that
   :math:`\Phi_\pi x^{(k)} = \text{rhs}_k`. The time derivatives of the body-fixed
-  vectors come from :func:`mbkin.kinematics._leibniz` (the one kernel of the
-  Leibniz recursion), the dot products from the Leibniz rule.
+  vectors come from :func:`mbkin.kinematics._leibniz` (the one numpy Leibniz
+  recursion), the dot products from the Leibniz rule, the rotations from
+  :func:`mbkin.rotation._ep_to_rotation`.
+
+Compiled or numpy: :class:`BodyState`, :meth:`VectorTable.evaluate` (and the
+Jacobian fill of the mechanism) take the twins of :mod:`mbkin._kernels.constraints`
+when :func:`mbkin._kernels.compiled` returns them, else the numpy code here (the
+reference).
 
 Layout (for speed at 10^4 joints): arrays are component first, instances last
 (vectors (3, N), rotations (3, 3, N)); the two sides i, j of a joint are
@@ -43,9 +49,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _kernels as _numba
+from .. import _kernels
 from ..errors import InputError
 from ..kinematics import _BINOMIAL, _leibniz
+from ..rotation import _ep_to_rotation
 
 __all__ = ["BodyState", "VectorTable", "Evaluation", "Point", "Dot1", "Dot2", "Distance",
            "Angle", "PRIMITIVES", "p_form", "rotational"]
@@ -87,7 +94,7 @@ def _dot_k(a, b, k):
     return _BINOMIAL_K[k] @ s
 
 
-_BINOMIAL_K = [np.array(c) for c in _BINOMIAL + ((1.0, 4.0, 6.0, 4.0, 1.0),)]   # k = 0..4
+_BINOMIAL_K = [np.array(c) for c in _BINOMIAL]   # k = 0..4
 
 
 def p_form(rot, E):
@@ -140,14 +147,6 @@ def rotational(kind, V, A, B):
     return rot
 
 
-# rotation of normalised Euler parameters: with u = p sqrt(2 / |p|^2) (so u.u = 2),
-# A = U[_I1] + sign * U[_I2] + diag(-1) for U = u u^T (row-major flattened)
-_I1 = np.array([0, 6, 7, 6, 0, 11, 7, 11, 0])           # 00 12 13 | 12 00 23 | 13 23 00
-_I2 = np.array([5, 3, 2, 3, 10, 1, 2, 1, 15])           # 11 03 02 | 03 22 01 | 02 01 33
-_SIGN = np.array([1.0, -1, 1, 1, 1, -1, -1, 1, 1])[:, None]
-_DIAG = np.array([-1.0, 0, 0, 0, -1, 0, 0, 0, -1])[:, None]
-
-
 class BodyState:
     """Body coordinates (and derivative levels) gathered for the primitive kernels.
 
@@ -159,9 +158,6 @@ class BodyState:
         Derivative levels ``[r^(l+1), omega_local^(l)]``; levels ``:order-1`` are read.
     order : int
         0 for residual/Jacobian, k = 1..4 for the right-hand side of order k.
-    compiled : bool
-        Fill the arrays with the numba kernel (:mod:`._numba`) when it is available;
-        False: the numpy code (the reference).
 
     Attributes (component first, the ground as body nb)
     ----------------------------------------------------
@@ -174,7 +170,7 @@ class BodyState:
 
     __slots__ = ("nb", "A", "r", "n2", "p", "S", "W", "order")
 
-    def __init__(self, Q, x=None, order=0, compiled=True):
+    def __init__(self, Q, x=None, order=0):
         nb = self.nb = Q.shape[0]
         self.order = order
         nw = max(order - 1, 0) if order <= 2 else order
@@ -185,7 +181,7 @@ class BodyState:
         self.r = S[0]
         W = self.W = np.empty((nw, 3, nb + 1))
         W[:, :, nb] = 0.0
-        kernel = _kernel() if compiled else None
+        kernel = _kernels.compiled("constraints")
         if kernel is not None:
             A = self.A = np.empty((3, 3, nb + 1))
             n2 = self.n2 = np.empty(nb + 1)
@@ -196,13 +192,7 @@ class BodyState:
         p[:, :nb] = Q[:, 3:].T
         n2 = self.n2 = np.einsum("cb,cb->b", p, p)
         with np.errstate(divide="ignore", invalid="ignore"):     # p = 0 is refused by the caller
-            u = p * np.sqrt(2.0 / n2)
-        U = (u[:, None] * u[None, :]).reshape(16, nb + 1)
-        A = U[_I2]
-        A *= _SIGN
-        A += U[_I1]
-        A += _DIAG
-        A = self.A = A.reshape(3, 3, nb + 1)
+            A = self.A = _ep_to_rotation(p * (1.0 / np.sqrt(n2)), first=True)
         A[:, :, nb] = np.eye(3)
         S[0, :, :nb] = Q[:, :3].T
         if order > 1:
@@ -259,16 +249,15 @@ class VectorTable:
         s = self._start[h]
         return slice(s, s + len(self._blocks[h][0]))
 
-    def evaluate(self, st, order=0, offsets=False, point_levels=None, compiled=True):
+    def evaluate(self, st, order=0, offsets=False, point_levels=None):
         """Levels 0..order of all slots, (order + 1, 3, M).
 
         Points get + r^(l) for the levels l < ``point_levels`` (default max(order, 1);
         level `order` of r is zero by the definition of rhs). With ``offsets``, also
-        the point offsets A s' (3, M - p0) without r. ``compiled`` uses the numba
-        kernel (:mod:`._numba`) when it is available.
+        the point offsets A s' (3, M - p0) without r.
         """
         npl = max(order, 1) if point_levels is None else point_levels
-        kernel = _kernel() if compiled else None
+        kernel = _kernels.compiled("constraints")
         if kernel is not None:
             L = kernel.evaluate(st.A, st.W, st.S, self.body, self.vec, self.p0, order,
                                 0 if offsets else npl)
@@ -286,14 +275,6 @@ class VectorTable:
         off = L[0, :, self.p0:].copy()
         L[:npl, :, self.p0:] += st.S[:npl, :, self.point_body]
         return L, off
-
-
-_KERNEL = []  # [module or None] once looked up
-
-
-def _kernel():
-    """The compiled kernel module :mod:`._numba`, or None (numpy only); see :mod:`mbkin._numba`."""
-    return _numba.load(_KERNEL, "mbkin._kernels.constraints")
 
 
 class _Primitive:

@@ -31,18 +31,14 @@ import numpy as np
 from ..errors import MbkinError, UnsupportedJointError
 from ..mechanism import Mechanism
 from ..rotation import _ep_to_rotation, _rotation_to_ep
+from .joint_types import JOINT_TYPES
 
 __all__ = ["build", "JOINT_MAP"]
 
-_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-             "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
-             "JointModelRevoluteUnboundedUnaligned"}
-_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
-_SPHERICAL = {"JointModelSpherical", "JointModelSphericalZYX"}
-_FREE = {"JointModelFreeFlyer"}
-JOINT_MAP = {**{k: "revolute" for k in _REVOLUTE}, **{k: "prismatic" for k in _PRISMATIC},
-             **{k: "spherical" for k in _SPHERICAL}, "JointModelUniversal": "universal",
-             **{k: None for k in _FREE}}
+# Pinocchio shortname -> Mechanism joint kind (None: no joint, the body floats), from the
+# one table of joint types; a type missing here has no Mechanism counterpart
+JOINT_MAP = {t: (None if jt.mechanism == "free" else jt.mechanism)
+             for t, jt in JOINT_TYPES.items() if jt.mechanism is not None}
 
 
 def _axis(pin, jm, q):

@@ -24,6 +24,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from .. import _kernels
 from .._validate import EP_TOLERANCE, as_array, broadcast_batch
 from ..errors import InputError, MbkinError
 from ..kinematics import BodyMotion, PointMotion, _angular_to_local, _matvec, _vector_derivatives
@@ -394,12 +395,12 @@ class Robot:
 
     def _forward(self, qf, V, out=None):
         # (N, nq), [(N, nv)] * n -> pos, rot, lin, ang; the compiled kernel when numba works
-        kern = _tree.kernel()
+        kern = _kernels.compiled("tree")
         if kern is None:
             return _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V, out)
         if self._packed is None:
-            self._packed = kern.pack(self._steps)
-        return kern.forward(*self._packed, len(self.bodies), qf, V, out)
+            self._packed = _tree.pack(self._steps)
+        return _tree.forward_compiled(kern, self._packed, len(self.bodies), qf, V, out)
 
     def _check_norms(self, qf):
         for name, iq, width, kind in self._norm_checks:

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .joint_types import JOINT_TYPES
+
 LEVELS = ("position", "velocity", "acceleration", "jerk", "snap")
 TOLERANCES = {"position": 1e-11, "velocity": 1e-11, "acceleration": 1e-11, "jerk": 1e-10,
               "snap": 1e-6}
@@ -115,8 +117,11 @@ def _path(model, q, v, a, j, s, t):
 def needs_fd_jerk(model):
     """Joints whose motion subspace depends on q, where Pinocchio's kinematic derivatives
     disagree with a finite difference of its own acceleration (Pinocchio 4.1)."""
-    bad = ("JointModelUniversal", "JointModelSphericalZYX", "JointModelComposite")
-    return [model.names[i] for i in range(1, model.njoints) if model.joints[i].shortname() in bad]
+    def varies(jm):
+        jt = JOINT_TYPES.get(jm.shortname())
+        return jt is not None and jt.varying_subspace
+
+    return [model.names[i] for i in range(1, model.njoints) if varies(model.joints[i])]
 
 
 def reference(pts, q, v, a=None, j=None, s=None, h=2e-3, jerk="analytic"):

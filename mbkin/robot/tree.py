@@ -28,37 +28,39 @@ joint axis, which is fixed on both bodies (so it is carried with the parent's
 orders only (and over blocks of ``CHUNK`` samples); every array holds all the
 samples of a block, component-first with the samples last (``(3, N)``,
 ``(3, 3, N)``) so that each arithmetic pass runs over contiguous rows.
+
+The compiled twin is :mod:`mbkin._kernels.tree` (it reads the steps as
+:func:`pack` writes them); :meth:`mbkin.robot.Robot.motion` picks one through
+:func:`mbkin._kernels.compiled`. Joint types come from the one table
+:data:`mbkin.robot.joint_types.JOINT_TYPES`; the binomial table and the
+quaternion rotation from :data:`mbkin.kinematics._BINOMIAL` and
+:func:`mbkin.rotation._ep_to_rotation`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .. import _kernels as _numba
+from .. import _kernels
+from .._kernels import tree_layout as L
 from ..errors import UnsupportedJointError
-from ..rotation import _skew
+from ..kinematics import _BINOMIAL as _BINOM
+from ..rotation import _ep_to_rotation, _skew
+from .joint_types import (
+    COMPOSITE,
+    FREE,
+    JOINT_TYPES,
+    PLANAR,
+    SCREW,
+    SPHERICAL,
+    SPHERICAL_ZYX,
+    TRANSLATION,
+    UNIVERSAL,
+)
 
 CHUNK = 2048  # samples evaluated together (cache-sized blocks)
-_BINOM = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
 
-SCREW, FREE, SPHERICAL, TRANSLATION, PLANAR = "screw", "free", "spherical", "translation", "planar"
-
-# shortname -> how the joint is compiled
-_SCREW_TYPES = {
-    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-    "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
-    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
-    "JointModelHX", "JointModelHY", "JointModelHZ", "JointModelHelicalUnaligned",
-}
-_OTHER_TYPES = {
-    "JointModelFreeFlyer": FREE,
-    "JointModelSpherical": SPHERICAL,
-    "JointModelTranslation": TRANSLATION,
-    "JointModelPlanar": PLANAR,
-}
-SUPPORTED_TYPES = tuple(sorted(_SCREW_TYPES | set(_OTHER_TYPES)
-                               | {"JointModelUniversal", "JointModelSphericalZYX",
-                                  "JointModelComposite"}))
+SUPPORTED_TYPES = tuple(sorted(JOINT_TYPES))
 
 
 class Step:
@@ -153,14 +155,14 @@ def compile_model(model):
         if hasattr(jm, "extract"):  # the variant wrapper -> the concrete joint model
             jm = jm.extract()
         t = jm.shortname()
+        kind = JOINT_TYPES[t].tree if t in JOINT_TYPES else None
         iq, iv = jm.idx_q, jm.idx_v
-        if t in _SCREW_TYPES:
+        if kind == SCREW:
             steps.append(_make_screw(parent, out, iq, iv, jm.nq, placement, _screw_subspace(jm), name))
-        elif t in _OTHER_TYPES:
-            steps.append(_make_other(_OTHER_TYPES[t], parent, out, iq, iv, jm.nq, jm.nv,
-                                     placement, name))
-        elif t in ("JointModelUniversal", "JointModelSphericalZYX"):
-            if t == "JointModelUniversal":
+        elif kind in (FREE, SPHERICAL, TRANSLATION, PLANAR):
+            steps.append(_make_other(kind, parent, out, iq, iv, jm.nq, jm.nv, placement, name))
+        elif kind in (UNIVERSAL, SPHERICAL_ZYX):
+            if kind == UNIVERSAL:
                 axes = [np.array(jm.axis1, dtype=float), np.array(jm.axis2, dtype=float)]
             else:
                 axes = [np.eye(3)[2], np.eye(3)[1], np.eye(3)[0]]
@@ -171,7 +173,7 @@ def compile_model(model):
                 steps.append(_make_screw(prev, dst, iq + k, iv + k, 1,
                                          placement if k == 0 else pin.SE3.Identity(), S, name))
                 prev = dst
-        elif t == "JointModelComposite":
+        elif kind == COMPOSITE:
             subs = list(jm.joints)
             places = list(jm.jointPlacements)
             prev = parent
@@ -236,12 +238,47 @@ def _scaled(w, n):
     return out
 
 
-_KERNEL = []  # [module or None] once looked up
-
-
 def kernel():
-    """The compiled kernel module :mod:`mbkin._kernels.tree`, or None (numpy only); see :mod:`mbkin._kernels`."""
-    return _numba.load(_KERNEL, "mbkin._kernels.tree")
+    """The compiled twin :mod:`mbkin._kernels.tree`, or None: :func:`mbkin._kernels.compiled` decides."""
+    return _kernels.compiled("tree")
+
+
+def pack(steps):
+    """The steps as the compiled kernel reads them: ``meta`` (nsteps, NMETA) int64, ``cst`` (nsteps, NCONST).
+
+    Columns are those of :mod:`mbkin._kernels.tree_layout`.
+    """
+    meta = np.full((len(steps), L.NMETA), -1, dtype=np.int64)
+    cst = np.zeros((len(steps), L.NCONST))
+    for i, st in enumerate(steps):
+        screw = st.kind == SCREW
+        meta[i, :L.TW0] = (0 if screw else 1, st.parent, st.out, st.iq, st.iv, int(st.has_rot),
+                           int(st.has_d), int(st.unbounded), 0, st.iq, 0)
+        if not screw:
+            if st.kind == FREE:
+                meta[i, L.ROTMODE], meta[i, L.QROT], meta[i, L.TMODE] = 1, st.iq + 3, 1
+            elif st.kind == SPHERICAL:
+                meta[i, L.ROTMODE], meta[i, L.QROT] = 1, st.iq
+            elif st.kind == PLANAR:
+                meta[i, L.ROTMODE], meta[i, L.QROT], meta[i, L.TMODE] = 2, st.iq + 2, 2
+            else:  # translation
+                meta[i, L.TMODE] = 1
+            for col, terms in ((L.TW0, st.terms_w), (L.TV0, st.terms_v)):
+                for l, r, f in terms:
+                    if f != 1.0:
+                        raise ValueError("kernel: direction factors other than 1 are not supported")
+                    meta[i, col + l] = r
+        K = st.KT.T  # (3, ncols)
+        cst[i, :3 * K.shape[1]].reshape(3, K.shape[1])[...] = K  # row-major (3, ncols) block
+        cst[i, L.KW], cst[i, L.KV] = st.k_w, (st.k_v if screw else 0.0)
+    return meta, cst
+
+
+def forward_compiled(kern, packed, nbodies, q, V, out=None):
+    """The outputs of :func:`forward` from the compiled twin `kern` and :func:`pack`'s `packed`."""
+    if out is None:
+        out = empty_outputs(q.shape[0], int(nbodies), len(V))
+    return kern.forward(*packed, nbodies, q, V, out)
 
 
 def empty_outputs(N, nb, n):
@@ -297,23 +334,6 @@ def forward(steps, nslots, nbodies, q, V, out=None):
     return pos, rot, lin, ang
 
 
-def _rotation_from_quaternion(x, y, z, w):
-    # Pinocchio's unit quaternion [x, y, z, w] -> rotation matrix (3, 3, N)
-    R = np.empty((3, 3) + x.shape)
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
-    R[0, 0] = 1.0 - 2.0 * (yy + zz)
-    R[1, 1] = 1.0 - 2.0 * (xx + zz)
-    R[2, 2] = 1.0 - 2.0 * (xx + yy)
-    R[0, 1] = 2.0 * (xy - zw)
-    R[1, 0] = 2.0 * (xy + zw)
-    R[0, 2] = 2.0 * (xz + yw)
-    R[2, 0] = 2.0 * (xz - yw)
-    R[1, 2] = 2.0 * (yz - xw)
-    R[2, 1] = 2.0 * (yz + xw)
-    return R
-
-
 def _matmul_into(A, B, out):
     # out[:, k] = sum_j A[:, j] B[j, k], all (3, 3, N)
     for k in range(3):
@@ -352,7 +372,8 @@ def _step(st, qt, Vt, n, pos, rot, lin, ang):
         Q = qt[st.iq:st.iq + st.nq]
         if st.kind in (FREE, SPHERICAL):
             qu = Q[3:7] if st.kind == FREE else Q
-            _matmul_into(A_P, _rotation_from_quaternion(qu[0], qu[1], qu[2], qu[3]), A_c)
+            # Pinocchio's quaternion [x, y, z, w] is the Euler parameters [w, x, y, z]
+            _matmul_into(A_P, _ep_to_rotation((qu[3], qu[0], qu[1], qu[2]), first=True), A_c)
         elif st.kind == PLANAR:
             co, si = Q[2], Q[3]
             np.multiply(A_P[:, 0], co, out=A_c[:, 0])
