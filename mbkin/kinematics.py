@@ -340,9 +340,10 @@ _BLOCK = 2048  # instances per block of _leibniz: its work arrays stay in the L2
 def _leibniz(u, w, n, out=None):
     r"""Levels :math:`[u, \dot u, \dots, u^{(n)}]` of a body-fixed vector, component first.
 
-    The one kernel of the Leibniz recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j}
+    The Leibniz recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j}
     \omega^{(j)} \times u^{(k-j)}` (the time derivatives of :math:`\dot u = \omega \times u`),
-    used by :func:`_vector_derivatives` and the constraint kernels.
+    level by level through :func:`_leibniz_step` (the one numpy Leibniz step); used by
+    :func:`_vector_derivatives` and the constraint primitives.
 
     Parameters
     ----------
@@ -377,35 +378,77 @@ def _leibniz(u, w, n, out=None):
 
 
 def _leibniz_block(u, w, n, L):
-    batch = L.shape[2:]
     nw = min(w.shape[0], n)
     L[0, :3] = u
     if n == 0:
         return
-    L[0, 3:] = L[0, :2]
-    W = np.empty((nw, 5) + batch)
+    _cyclic(L[0])
+    W = np.empty((nw, 5) + L.shape[2:])
     W[:, :3] = w[:nw]
-    W[:, 3:] = W[:, :2]
-    ones = (1,) * (1 + len(batch))
-    t = np.empty((nw, 3) + batch)
-    s = np.empty((nw, 3) + batch)
+    _cyclic(W, 1)
+    work = (np.empty((3,) + L.shape[2:]), np.empty((3,) + L.shape[2:]))
     for k in range(n):
         terms = min(k + 1, nw)                     # w^(j), j < terms, are nonzero
         if terms == 0:
             L[k + 1] = 0.0
             continue
-        U = L[k::-1][:terms]                       # u^(k - j), j = 0 .. terms - 1
-        tk, sk = t[:terms], s[:terms]
-        np.multiply(W[:terms, 1:4], U[:, 2:5], out=tk)
-        np.multiply(W[:terms, 2:5], U[:, 1:4], out=sk)
-        tk -= sk                                   # w^(j) x u^(k - j)
-        if k >= 2:
-            tk *= np.array(_BINOMIAL[k][:terms]).reshape((terms,) + ones)
-        if terms == 1:
-            L[k + 1, :3] = tk[0]
-        else:
-            np.sum(tk, axis=0, out=L[k + 1, :3])
-        L[k + 1, 3:] = L[k + 1, :2]
+        _leibniz_step(W, L, k, terms, work)
+        _cyclic(L[k + 1])
+
+
+def _cyclic(x, axis=0):
+    # complete the cyclic extension [x, y, z] -> [x, y, z, x, y] of the vectors on `axis` of x
+    if axis == 0:
+        x[3:] = x[:2]
+    else:
+        x[:, 3:] = x[:, :2]
+    return x
+
+
+def _leibniz_step(W, L, k, terms=None, work=None):
+    r"""Level k+1 of body-fixed vectors, :math:`\sum_{j<terms} \binom{k}{j}\, \omega^{(j)} \times u^{(k-j)}`.
+
+    The one numpy Leibniz step of mbkin: :func:`_leibniz` and the robot tree
+    recursion (:mod:`mbkin.robot.tree`) build every level with it; the compiled twin
+    is :func:`mbkin._kernels.common.leibniz_step`. Vectors are stored cyclically
+    extended, ``[x, y, z, x, y]`` on axis 1 (complete them with :func:`_cyclic`), so
+    that a cross product is two products of shifted slices.
+
+    Parameters
+    ----------
+    W : ndarray, shape (>= terms, 5, ...)
+        :math:`\omega^{(j)}`, extended; batch axes broadcast with L's (e.g.
+        (n, 5, 1, N) against rows (n + 1, 5, R, N)).
+    L : ndarray, shape (>= k + 2, 5, ...)
+        Levels :math:`u^{(0..k)}`, extended (read); level k+1 is written to
+        ``L[k + 1, :3]`` (its extension is left to the caller, who may first add a
+        source term).
+    k : int
+        The level differentiated, 0..4.
+    terms : int, optional
+        Number of terms (default k + 1); fewer when the higher levels of ω are zero.
+    work : (ndarray, ndarray), optional
+        Two scratch arrays of the shape of ``L[k + 1, :3]`` (allocated if None).
+    """
+    terms = k + 1 if terms is None else terms
+    out = L[k + 1, :3]
+    shape = out.shape
+    if work is None:
+        t, s = np.empty(shape), np.empty(shape)
+    else:
+        t, s = work
+    row = _BINOMIAL[k]
+    for j in range(terms):                         # C(k, j) w^(j) x u^(k - j), in j order
+        Wj, Uj = W[j], L[k - j]
+        np.multiply(Wj[1:4], Uj[2:5], out=t if j else out)
+        np.multiply(Wj[2:5], Uj[1:4], out=s)
+        if j == 0:
+            out -= s
+            continue
+        t -= s
+        if row[j] != 1.0:
+            t *= row[j]
+        out += t
 
 
 def _vector_derivatives(u, w):

@@ -36,20 +36,25 @@ BINOM = np.array([row + (0.0,) * (5 - len(row)) for row in _BINOMIAL])  # (5, 5)
 
 
 @njit(inline="always")
-def leibniz_step(w, u, k, nj):  # pragma: no cover - compiled
-    r"""Level k+1 of a body-fixed vector: :math:`\sum_{j<n_j} \binom{k}{j}\, w_j \times u_{k-j}`.
+def leibniz_step(w, wi, u, ui, k, nj):  # pragma: no cover - compiled
+    r"""Level k+1 of a body-fixed vector: :math:`\sum_{j<n_j} \binom{k}{j}\, \omega^{(j)} \times u^{(k-j)}`.
 
     Parameters
     ----------
-    w : 2-d float array, (>= nj, 3)
-        World angular derivatives :math:`\omega^{(j)}` as ``w[j, c]`` (any strides:
-        a slice such as ``W[:, :, b]`` or ``wang[slot]`` works without a copy).
-    u : 2-d float array, (>= k + 1, 3)
-        Levels :math:`u^{(0..k)}` as ``u[l, c]``.
+    w : 3-d float array, indexed ``w[wi, j, c]``
+        World angular derivatives :math:`\omega^{(j)}` of frame `wi` (e.g. the tree's
+        ``wang[slot, k, c]``; the constraint kernel passes a transposed view of its
+        ``W[j, c, body]``, made once per call).
+    wi : int
+        Which frame of `w`.
+    u : 3-d float array, indexed ``u[l, ui, c]``
+        Levels :math:`u^{(0..k)}` of vector `ui` (e.g. the tree's ``F[level, row, c]``).
+    ui : int
+        Which vector of `u`.
     k : int
         The level being differentiated, 0..4.
     nj : int
-        Number of terms, ``k + 1`` when all levels of w are present, fewer when
+        Number of terms, ``k + 1`` when all levels of ω are present, fewer when
         the higher levels of ω are zero (they are then not read).
 
     Returns
@@ -57,14 +62,17 @@ def leibniz_step(w, u, k, nj):  # pragma: no cover - compiled
     (float, float, float)
         :math:`u^{(k+1)}` (world frame). Each term is the cross product times
         :math:`\binom{k}{j}`, summed in j order, as the numpy twin does.
+
+    Whole arrays and indexes rather than slices: a slice made inside a per-sample loop
+    costs a reference-count update each time (measured: 20 % of the tree kernel).
     """
     x = 0.0
     y = 0.0
     z = 0.0
     for j in range(nj):
         f = BINOM[k, j]
-        w0, w1, w2 = w[j, 0], w[j, 1], w[j, 2]
-        u0, u1, u2 = u[k - j, 0], u[k - j, 1], u[k - j, 2]
+        w0, w1, w2 = w[wi, j, 0], w[wi, j, 1], w[wi, j, 2]
+        u0, u1, u2 = u[k - j, ui, 0], u[k - j, ui, 1], u[k - j, ui, 2]
         x += f * (w1 * u2 - w2 * u1)
         y += f * (w2 * u0 - w0 * u2)
         z += f * (w0 * u1 - w1 * u0)

@@ -32,22 +32,23 @@ def _evaluate(A, W, S, body, vec, p0, n, npl, L):  # pragma: no cover - compiled
     # L (n + 1, 3, M) out; points (slots >= p0) get + S[l] for l < npl
     nw = min(W.shape[0], n)
     M = body.shape[0]
-    lev = np.empty((n + 1, 3))
+    lev = np.empty((n + 1, 1, 3))
+    Wt = np.transpose(W, (2, 0, 1))  # Wt[b, j, c] = W[j, c, b], a view
     for m in range(M):
         b = body[m]
         v0, v1, v2 = vec[0, m], vec[1, m], vec[2, m]
         for c in range(3):
-            lev[0, c] = A[c, 0, b] * v0 + A[c, 1, b] * v1 + A[c, 2, b] * v2
-        Wb = W[:, :, b]
+            lev[0, 0, c] = A[c, 0, b] * v0 + A[c, 1, b] * v1 + A[c, 2, b] * v2
         for k in range(n):
-            lev[k + 1, 0], lev[k + 1, 1], lev[k + 1, 2] = leibniz_step(Wb, lev, k, min(k + 1, nw))
+            lev[k + 1, 0, 0], lev[k + 1, 0, 1], lev[k + 1, 0, 2] = leibniz_step(
+                Wt, b, lev, 0, k, min(k + 1, nw))
         if m >= p0:
             for k in range(npl):
                 for c in range(3):
-                    lev[k, c] += S[k, c, b]
+                    lev[k, 0, c] += S[k, c, b]
         for k in range(n + 1):
             for c in range(3):
-                L[k, c, m] = lev[k, c]
+                L[k, c, m] = lev[k, 0, c]
 
 
 def evaluate(A, W, S, body, vec, p0, n, npl):

@@ -184,7 +184,7 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                 else:
                     if k >= 1:
                         for l in range(3):
-                            D[k, l, 0], D[k, l, 1], D[k, l, 2] = leibniz_step(wang[cs], D[:, l],
+                            D[k, l, 0], D[k, l, 1], D[k, l, 2] = leibniz_step(wang, cs, D, l,
                                                                               k - 1, k)
                     for part in range(2):  # 0: omega terms, 1: d' terms
                         col0 = TW0 if part == 0 else TV0
@@ -206,11 +206,10 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                         else:
                             s0, s1, s2 = a0, a1, a2
                 # F[k + 1] = Leibniz of the parent-fixed rows
-                wl = wang[lam]
-                f0, f1, f2 = leibniz_step(wl, F[:, 0], k, k + 1)
+                f0, f1, f2 = leibniz_step(wang, lam, F, 0, k, k + 1)
                 F[k + 1, 0, 0], F[k + 1, 0, 1], F[k + 1, 0, 2] = f0, f1, f2
                 if has_d:
-                    e0, e1, e2 = leibniz_step(wl, F[:, 1], k, k + 1)
+                    e0, e1, e2 = leibniz_step(wang, lam, F, 1, k, k + 1)
                     e0, e1, e2 = e0 + s0, e1 + s1, e2 + s2
                     F[k + 1, 1, 0], F[k + 1, 1, 1], F[k + 1, 1, 2] = e0, e1, e2
                     wlin[cs, k, 0] = (wlin[lam, k, 0] + f0) + e0
@@ -221,8 +220,8 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                     wlin[cs, k, 1] = wlin[lam, k, 1] + f1
                     wlin[cs, k, 2] = wlin[lam, k, 2] + f2
                 if screw and k < n - 1:
-                    F[k + 1, 2, 0], F[k + 1, 2, 1], F[k + 1, 2, 2] = leibniz_step(wl, F[:, 2], k,
-                                                                                  k + 1)
+                    F[k + 1, 2, 0], F[k + 1, 2, 1], F[k + 1, 2, 2] = leibniz_step(wang, lam, F, 2,
+                                                                                  k, k + 1)
         for b in range(nb):
             for c in range(3):
                 pos[i, b, c] = wpos[b + 1, c]

@@ -45,6 +45,7 @@ from .. import _kernels
 from .._kernels import tree_layout as L
 from ..errors import UnsupportedJointError
 from ..kinematics import _BINOMIAL as _BINOM
+from ..kinematics import _cyclic, _leibniz_step
 from ..rotation import _ep_to_rotation, _skew
 from .joint_types import (
     COMPOSITE,
@@ -201,43 +202,6 @@ def _check_composite_indexes(model, steps):
                                         joint=st.name, joint_type="composite")
 
 
-def _cross_into(w, x, out):
-    # out = w x x, component-first arrays (3, ...); w broadcasts against x
-    np.multiply(w[1], x[2], out=out[0])
-    out[0] -= w[2] * x[1]
-    np.multiply(w[2], x[0], out=out[1])
-    out[1] -= w[0] * x[2]
-    np.multiply(w[0], x[1], out=out[2])
-    out[2] -= w[1] * x[0]
-    return out
-
-
-def _leibniz(w, F, k):
-    # sum_j C(k, j) w^(j) x F^(k - j): the (k+1)-th derivative of vectors fixed in the frame of w;
-    # w[k][j] is w^(j) already scaled by C(k, j)
-    out = _cross_into(w[k][0], F[k], np.empty(F[k].shape))
-    if k:
-        tmp = np.empty(F[k].shape)
-        for j in range(1, k + 1):
-            out += _cross_into(w[k][j], F[k - j], tmp)
-    return out
-
-
-def _scaled(w, n):
-    # [[C(k, j) w^(j) for j <= k] for k < n], broadcast as (3, 1, N); scaled copies made once
-    cache = {}
-    out = []
-    for k in range(n):
-        row = []
-        for j in range(k + 1):
-            c = _BINOM[k][j]
-            if (j, c) not in cache:
-                cache[j, c] = (w[j] if c == 1 else c * w[j])[:, None, :]
-            row.append(cache[j, c])
-        out.append(row)
-    return out
-
-
 def kernel():
     """The compiled twin :mod:`mbkin._kernels.tree`, or None: :func:`mbkin._kernels.compiled` decides."""
     return _kernels.compiled("tree")
@@ -316,8 +280,11 @@ def forward(steps, nslots, nbodies, q, V, out=None):
         out = empty_outputs(N, nb, n)
     pos, rot, lin, ang = out
     B = max(1, min(CHUNK, N))
+    scratch = _Scratch(n, B)
     wpos, wrot = np.empty((nslots, 3, B)), np.empty((nslots, 3, 3, B))
-    wlin, wang = np.empty((nslots, n, 3, B)), np.empty((nslots, n, 3, B))
+    # the angular levels are stored cyclically extended ([x, y, z, x, y], for
+    # kinematics._leibniz_step); the outputs take their first three components
+    wlin, wang = np.empty((nslots, n, 3, B)), np.empty((nslots, n, 5, B))
     wpos[0], wrot[0], wlin[0], wang[0] = 0.0, np.eye(3)[:, :, None], 0.0, 0.0
     for lo in range(0, N, B):  # blocks of samples stay in cache through the whole tree
         hi = min(lo + B, N)
@@ -326,11 +293,11 @@ def forward(steps, nslots, nbodies, q, V, out=None):
         Vt = [np.ascontiguousarray(x[lo:hi].T) for x in V]  # (nv, m)
         work = (wpos[..., :m], wrot[..., :m], wlin[..., :m], wang[..., :m])
         for st in steps:
-            _step(st, qt, Vt, n, *work)
+            _step(st, qt, Vt, n, scratch.view(m), *work)
         pos[lo:hi] = np.moveaxis(work[0][1:nb + 1], -1, 0)
         rot[lo:hi] = np.moveaxis(work[1][1:nb + 1], -1, 0)
         lin[lo:hi] = np.transpose(work[2][1:nb + 1], (3, 0, 1, 2))
-        ang[lo:hi] = np.transpose(work[3][1:nb + 1], (3, 0, 1, 2))
+        ang[lo:hi] = np.transpose(work[3][1:nb + 1, :, :3], (3, 0, 1, 2))
     return pos, rot, lin, ang
 
 
@@ -342,7 +309,7 @@ def _matmul_into(A, B, out):
         out[:, k] += A[:, 2] * B[2, k]
 
 
-def _step(st, qt, Vt, n, pos, rot, lin, ang):
+def _step(st, qt, Vt, n, scratch, pos, rot, lin, ang):
     lam, c_ = st.parent, st.out
     K = np.matmul(st.KT, rot[lam])  # (3, ncols, N): A_l times the step's constant columns
     s = K[:, 0]  # A_l p, (3, N)
@@ -397,7 +364,7 @@ def _step(st, qt, Vt, n, pos, rot, lin, ang):
     if st.has_d:
         pos[c_] += F0[:, 1]
     if n:
-        _derivatives(st, Vt, n, F0, A_c, lin, ang)
+        _derivatives(st, Vt, n, scratch, F0, A_c, lin, ang)
 
 
 def _combine_terms(D, Vj, k, terms):
@@ -415,18 +382,52 @@ def _combine_terms(D, Vj, k, terms):
     return acc
 
 
-def _derivatives(st, Vt, n, F0, A_c, lin, ang):
-    # orders 1..n of the step's child frame from its parent's (see the module docstring)
+class _Scratch:
+    """Work arrays of :func:`_derivatives`, allocated once per :func:`forward` call.
+
+    Levels are stored cyclically extended (axis 1 of length 5) for
+    :func:`mbkin.kinematics._leibniz_step`: F (n + 1, 5, 3, B) the parent-fixed rows,
+    D (n, 5, 3, B) the child-fixed directions, and the step's two (3, 3, B) product
+    buffers.
+    """
+
+    def __init__(self, n, B):
+        self.F = np.empty((n + 1, 5, 3, B))
+        self.D = np.empty((max(n, 1), 5, 3, B))
+        self.work = (np.empty((3, 3, B)), np.empty((3, 3, B)))
+
+    def view(self, m):
+        # the arrays cut to the m samples of a (last, shorter) block
+        if m == self.F.shape[-1]:
+            return self
+        out = object.__new__(_Scratch)
+        out.F, out.D = self.F[..., :m], self.D[..., :m]
+        out.work = tuple(x[..., :m] for x in self.work)
+        return out
+
+
+def _derivatives(st, Vt, n, scratch, F0, A_c, lin, ang):
+    # orders 1..n of the step's child frame from its parent's (see the module docstring);
+    # every level of a body-fixed vector by kinematics._leibniz_step, on cyclically
+    # extended levels (axis 1 of length 5)
     lam, c_ = st.parent, st.out
-    w_l, w_c = ang[lam], ang[c_]
-    wl_b = _scaled(w_l, n)  # (3, 1, N) against F (3, R, N)
-    F = [F0]  # parent-fixed rows and their derivatives
+    w_l, w_c = ang[lam], ang[c_]  # (n, 5, N): extended levels
+    R = F0.shape[1]
+    W_l, W_c = w_l[:, :, None], w_c[:, :, None]  # (n, 5, 1, N) against rows (5, R, N)
+    w_l, w_c = w_l[:, :3], w_c[:, :3]
+    F5 = scratch.F[:, :, :R]  # parent-fixed rows and their derivatives
+    F5[0, :3] = F0
+    _cyclic(F5[0])
+    F = F5[:, :3]
     screw = st.kind == SCREW
     if screw:
         qd = [x[st.iv] for x in Vt]  # (N,) joint rate and its derivatives
         iu = F0.shape[1] - 1  # row of the axis
     else:
-        D = [A_c]  # child-fixed directions: the columns of A_c, (3, 3, N)
+        D5 = scratch.D  # child-fixed directions: the columns of A_c
+        D5[0, :3] = A_c
+        _cyclic(D5[0])
+        D = D5[:, :3]
         Vj = [x[st.iv:st.iv + st.nv] for x in Vt]
     for k in range(n):
         if screw:
@@ -442,17 +443,22 @@ def _derivatives(st, Vt, n, F0, A_c, lin, ang):
             src = acc * st.k_v if st.has_d else None
         else:
             if k >= 1:
-                D.append(_leibniz(_scaled(w_c, k), D, k - 1))
+                _leibniz_step(W_c, D5, k - 1, k, scratch.work)
+                _cyclic(D5[k])
             if st.has_rot:
                 np.add(w_l[k], _combine_terms(D, Vj, k, st.terms_w), out=w_c[k])
             else:
                 w_c[k] = w_l[k]
             src = _combine_terms(D, Vj, k, st.terms_v) if st.has_d else None
-        rows = F[0].shape[1] if k < n - 1 else (2 if st.has_d else 1)  # last level: s, [d]
-        Fk1 = _leibniz(wl_b, [f[:, :rows] for f in F], k)
+        _cyclic(ang[c_, k])  # the child's omega level k, extended for its own children
+        rows = F0.shape[1] if k < n - 1 else (2 if st.has_d else 1)  # last level: s, [d]
+        Fr = F5[:, :, :rows]
+        _leibniz_step(W_l, Fr, k, k + 1, tuple(x[:, :rows] for x in scratch.work))
+        Fk1 = F[k + 1]
         if src is not None:
             Fk1[:, 1] += src
-        F.append(Fk1)
+        if k < n - 1:
+            _cyclic(Fr[k + 1])
         np.add(lin[lam, k], Fk1[:, 0], out=lin[c_, k])
         if st.has_d:
             lin[c_, k] += Fk1[:, 1]
