@@ -60,6 +60,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
+from ._dense import DENSE_SOLVE_LIMIT, DenseFactor, Evaluator
 from ._validate import as_array
 from .errors import (
     AssemblyError,
@@ -89,6 +90,7 @@ DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ..
 DROP_RATIO = 1e-4        # ... by more than this factor in one time step
 LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a singular root)
 LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along one direction
+POLISH_STEPS = 2         # Newton steps past the tolerance (residual ~tol -> rounding level)
 DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
 _NAMES_SHOWN = 12
 
@@ -208,6 +210,8 @@ class _Solver:
         self.redundant = np.zeros(0, dtype=int)   # rows found dependent (reported, kept)
         self.structured = False                   # redundancy checked at an assembled q
         self.rcond = None                         # of the last accepted factorisation
+        self.dense = self.n <= DENSE_SOLVE_LIMIT   # LAPACK on a dense Jacobian
+        self.ev = Evaluator(m, self.dense)
         if self.nrows < self.n:
             raise MbkinError(
                 f"the mechanism is not fully driven: {self.nrows} constraint equations (joints "
@@ -217,28 +221,29 @@ class _Solver:
 
     # -- linear algebra -------------------------------------------------------------------
 
-    @staticmethod
-    def factor(J):
-        """_Factor of J, or None when it is exactly singular."""
+    def factor(self, J):
+        """DenseFactor (dense J) or _Factor (sparse J) of J, or None when exactly singular."""
         try:
-            return _Factor(J)
+            return _Factor(J) if sp.issparse(J) else DenseFactor(J)
         except RuntimeError:
             return None
 
     def newton_step(self, J, phi, F=None):
-        """Newton correction dx (6 nb,) from J (sparse) and the residual phi."""
+        """(dx, F): the Newton correction dx (6 nb,) from J and the residual phi, and the
+        factorisation of J it used (None for the minimum-norm step of a singular J)."""
         if F is None:
             F = self.factor(J)
         if F is not None:
             dx = F.solve(-phi)
             if np.all(np.isfinite(dx)):
-                return dx
+                return dx, F
         # exactly singular (a loop that cannot close, a singular point): minimum-norm step
         if self.n > DENSE_LIMIT:
             raise MbkinError(f"Newton step: the Jacobian is singular and the mechanism too large "
                              f"({self.n} coordinates > {DENSE_LIMIT}) for a dense least-squares step")
-        dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
-        return dx
+        A = J.toarray() if sp.issparse(J) else np.array(J)
+        dx, *_ = sla.lstsq(A, -phi, lapack_driver="gelsd", cond=RANK_RTOL)
+        return dx, None
 
     def factor_checked(self, J, t, prev_rcond=None, linear=False):
         """Factor J at an assembled configuration; detect redundancy once; raise when singular.
@@ -310,15 +315,22 @@ class _Solver:
     def newton(self, q, t, F=None):
         """Newton iterations from q; F: a factorisation to reuse (chord steps) while it converges.
 
-        Returns (q, iterations, linear): `linear` is True when the last full Newton steps
-        converged linearly towards a singular root (:func:`_halving`). Raises
+        Returns (q, iterations, linear, max |Phi(q)|): `linear` is True when the last full
+        Newton steps converged linearly towards a singular root (:func:`_halving`). Raises
         AssemblyError when it does not converge.
+
+        Once ``max |Phi| <= tol``, one more step with the last factorisation (the chord
+        one, or that of the last full step; at a start that already meets the tolerance, a
+        fresh one) takes the residual from ~tol to rounding level: nearly free (one solve,
+        one residual), it is kept when it does not increase the residual and not counted
+        in the iterations.
         """
-        m = self.m
-        phi = m.residual(q, t)
+        ev = self.ev
+        phi = ev.residual(q, t)
         norm = float(np.max(np.abs(phi))) if phi.size else 0.0
         it = 0
         steps: list[NDArray[np.float64]] = []   # the last full Newton steps, in a row (a chord step clears them)
+        last = F                                # the factorisation of the last step
         while norm > self.tol:
             if it >= self.max_iter or not math.isfinite(norm):
                 raise self._not_converged(q, t, phi, it)
@@ -326,19 +338,41 @@ class _Solver:
                 dx = F.solve(-phi)
                 steps = []
             else:
-                dx = self.newton_step(m.jacobian(q, "pi"), phi)
+                dx, last = self.newton_step(ev.jacobian(q), phi)
                 steps = steps[-(LINEAR_STEPS - 1):] + [dx]
-            q = m.integrate(q, dx)
-            phi = m.residual(q, t)
+            q = ev.integrate(q, dx)
+            phi = ev.residual(q, t)
             new = float(np.max(np.abs(phi)))
             if F is not None and not new <= 0.25 * norm:
                 F = None  # the chord (previous Jacobian) converges too slowly: full Newton
             norm = new
             it += 1
-        flips = m.flipped_joints(q)
+        if phi.size and math.isfinite(norm):
+            q, norm = self.polish(q, t, phi, norm, last)
+        flips = ev.flipped(q)
         if flips:
             raise self._mirror_branch(q, t, flips, norm, it)
-        return q, it, _halving(steps)
+        return q, it, _halving(steps), norm
+
+    def polish(self, q, t, phi, norm, G=None):
+        """Up to :data:`POLISH_STEPS` Newton steps past the tolerance with the factorisation
+        G (a fresh one when None): (q, max |Phi(q)|). A step is kept when it lowers the
+        residual, and the next taken only when it at least halved it."""
+        ev = self.ev
+        if G is None:
+            G = self.factor(ev.jacobian(q))
+            if G is None:
+                return q, norm
+        for _ in range(POLISH_STEPS):
+            q1 = ev.integrate(q, G.solve(-phi))
+            phi1 = ev.residual(q1, t)
+            new = float(np.max(np.abs(phi1)))
+            if not new <= norm:
+                break
+            q, phi, norm, old = q1, phi1, new, norm
+            if not new <= 0.5 * old or new == 0.0:
+                break
+        return q, norm
 
     def _mirror_branch(self, q, t, flips, norm, it):
         # the dot-1 rows also vanish on discrete mirror poses (axes anti-parallel, a weld
@@ -380,7 +414,7 @@ class _Solver:
         nb = self.m.n_bodies
         x = np.zeros((nb, order, 6))
         for k in range(1, order + 1):
-            b = self.m.rhs(q, x[:, :k - 1] if k > 1 else None, k, t)
+            b = self.ev.rhs(q, x[:, :k - 1] if k > 1 else None, k, t)
             xk = F.solve(b)
             x[:, k - 1] = xk.reshape(nb, 6)
             if F.normal:  # redundant rows: the least-squares solution must satisfy all rows
@@ -441,9 +475,13 @@ def _q_start(m, q_guess, name="q_guess"):
 
 
 def _solve_position(solver, q, t, F=None, prev_rcond=None):
-    q, it, linear = solver.newton(q, t, F)
-    J = solver.m.jacobian(q, "pi")
-    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear)
+    """Newton (with one polishing step), then the checked factorisation at the solution.
+
+    Returns (q, iterations, J, F, max |Phi(q)|): J and its factors F at q.
+    """
+    q, it, linear, norm = solver.newton(q, t, F)
+    J = solver.ev.jacobian(q)
+    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear), norm
 
 
 def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
@@ -489,11 +527,11 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     """
     t = float(as_array(t, "t", ()))
     solver = _Solver(m, tol, max_iter)
-    q, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
+    q, _, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
     return q
 
 
-def _predict(m, q, x, h):
+def _predict(ev, q, x, h):
     # Taylor predictor: r += sum h^(k+1)/(k+1)! r^(k+1); rotation vector from omega_local levels
     n = x.shape[1]
     if n == 0 or h == 0.0:
@@ -502,7 +540,7 @@ def _predict(m, q, x, h):
     dx = np.einsum("k,bkc->bc", c, x)   # (nb, 6) [dr, dpi']
     if n >= 2:  # second Magnus term of A' = A L: h^3/12 (w' x w'_dot)
         dx[:, 3:] += h ** 3 / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
-    return m.integrate(q, dx.ravel())
+    return ev.integrate(q, dx.ravel())
 
 
 def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | None = None,
@@ -582,11 +620,10 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
     for i, ti in enumerate(t_arr):
         t = float(ti)
         if i:
-            q = _predict(m, q, x, t - float(t_arr[i - 1]))
-        q, it, J, F = _solve_position(solver, q, t, F, solver.rcond if i else None)
+            q = _predict(solver.ev, q, x, t - float(t_arr[i - 1]))
+        q, it, J, F, res[i] = _solve_position(solver, q, t, F, solver.rcond if i else None)
         x = solver.derivatives(q, J, F, t, order)
         Q[i], X[i], its[i] = q, x, it
-        res[i] = float(np.max(np.abs(m.residual(q, t)))) if solver.nrows else 0.0
         if progress is not None:
             progress(i + 1, T)
     return Solution(m, t_arr.copy(), Q, X, res, its,

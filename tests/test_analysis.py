@@ -150,6 +150,26 @@ def test_fourbar_against_loop_closure_to_snap(kernel):
     assert sol.residual.max() <= TOLERANCE
 
 
+def test_fourbar_angles_meet_the_closed_form_to_1e13_at_the_default_tolerance(kernel):
+    # Newton stops at max |Phi| <= 1e-11, then polishes: the angles are ~1e-14 off the
+    # circle intersection (Freudenstein), not ~1e-10 (the accuracy of the stopping test)
+    m = load_mechanism("fourbar")
+    times = np.linspace(0.0, 1.0, 201)
+    for order in (0, 4):
+        sol = _analyze_quiet(m, times, order=order)
+        th = np.array([fourbar_reference(t, K=1)[0][:, 0] for t in times])   # (T, 3)
+        for li, name in enumerate(("crank", "coupler", "rocker")):
+            A = sol.body(name).rotation
+            got = np.arctan2(A[:, 1, 0], A[:, 0, 0])
+            err = np.abs(np.angle(np.exp(1j * (got - th[:, li]))))
+            assert err.max() <= 1e-13 * max(1.0, np.abs(th[:, li]).max()), (name, err.max())
+        assert sol.residual.max() <= 1e-13
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RedundantConstraintWarning)
+        q = assemble(m, t=0.37)
+    assert np.abs(m.residual(q, 0.37)).max() <= 1e-13
+
+
 def test_slider_crank_against_loop_closure_to_snap(kernel):
     m = load_mechanism("slider_crank")
     times = np.linspace(0.0, 1.0, 41)

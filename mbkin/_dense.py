@@ -1,0 +1,176 @@
+r"""The dense path of the closed-loop solver (private): LAPACK factors and unchecked evaluation.
+
+For a small mechanism (:data:`DENSE_SOLVE_LIMIT` coordinates or fewer) every Newton step and
+derivative level of :mod:`mbkin.analysis` works on a dense Jacobian:
+
+- :class:`Evaluator`: the constraint functions of a :class:`~mbkin.mechanism.Mechanism`
+  without its argument checks (the solver's own arrays are trusted): residual, the Jacobian
+  in π' written into one preallocated dense array (the CSR values of the assembly's fixed
+  pattern scattered by a precomputed flat index), the right-hand sides and the update of
+  the coordinates;
+- :class:`DenseFactor`: the row- and column-equilibrated Jacobian factorised by LAPACK
+  (``dgetrf``), solved with the same factors at every order (``dgetrs``), its reciprocal
+  1-norm condition number read from the factorisation (``dgecon``). A redundant system
+  (more rows than coordinates) is solved by least squares on all rows through the LU of
+  the normal matrix :math:`J_s^T J_s`, as the sparse path does.
+
+The sparse path (:class:`mbkin.analysis._Factor`) stays for large mechanisms.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import lapack
+
+__all__ = ["DENSE_SOLVE_LIMIT", "DenseFactor", "Evaluator", "column_scales"]
+
+#: Largest number of coordinates 6 nb solved densely (measured: the dense LU of a
+#: driven chain beats SuperLU up to a few hundred coordinates on this machine).
+DENSE_SOLVE_LIMIT = 240
+
+_getrf, _getrs, _gecon = lapack.dgetrf, lapack.dgetrs, lapack.dgecon
+
+
+def column_scales(A: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Column scales (n,) of a row-scaled dense J: 1 / max |A_.j| over each body's three
+    translation columns and its three rotation columns (see ``analysis._column_scales``)."""
+    n = A.shape[1]
+    cmax = np.abs(A).max(axis=0) if A.shape[0] else np.zeros(n)
+    if n % 3 == 0 and n:
+        cmax = np.repeat(cmax.reshape(-1, 3).max(axis=1), 3)
+    return 1.0 / np.where(cmax > 0, cmax, 1.0)
+
+
+class DenseFactor:
+    """LAPACK LU of the row- and column-equilibrated dense Jacobian J (m, n), m >= n.
+
+    Square J: LU of J. More rows (redundant constraints): LU of :math:`N = J_s^T J_s`, whose
+    solution is the least-squares one (exact for consistent right-hand sides). Raises
+    RuntimeError when a pivot is exactly zero (as the sparse factor does).
+    """
+
+    __slots__ = ("dr", "dc", "normal", "Js", "lu", "piv", "_rc")
+
+    def __init__(self, J: NDArray[np.float64]) -> None:
+        m, n = J.shape
+        rmax = np.abs(J).max(axis=1) if n else np.zeros(m)
+        dr = 1.0 / np.where(rmax > 0, rmax, 1.0)
+        Js = J * dr[:, None]
+        dc = column_scales(Js)
+        Js *= dc
+        self.dr, self.dc, self.Js = dr, dc, Js
+        self.normal = m != n
+        M = Js.T @ Js if self.normal else Js
+        lu, piv, info = _getrf(M)
+        if info > 0 or not np.all(np.isfinite(lu)):
+            raise RuntimeError("Factor is exactly singular")
+        self.lu, self.piv = lu, piv
+        self._rc: float | None = None
+        if n:
+            anorm = float(np.abs(M).sum(axis=0).max())
+            rc, _ = _gecon(lu, anorm, norm="1")
+            self._rc = float(rc)
+
+    def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+        """x with J x = b (least squares, exact when consistent), b (m,) -> (n,)."""
+        rhs = self.dr * b
+        if self.normal:
+            rhs = self.Js.T @ rhs
+        x, _ = _getrs(self.lu, self.piv, rhs)
+        return self.dc * x
+
+    def rcond(self) -> float:
+        """LAPACK's estimate of the reciprocal 1-norm condition number of the equilibrated J
+        (the square root of the normal matrix's for a redundant system)."""
+        if self._rc is None:
+            return 1.0
+        return math.sqrt(self._rc) if self.normal else self._rc
+
+
+class Evaluator:
+    """The constraint functions of a mechanism, unchecked, for the solver's own arrays.
+
+    Parameters
+    ----------
+    m : Mechanism
+        A :class:`mbkin.Mechanism` (its assembly is used directly), or any object with
+        ``residual``, ``jacobian``, ``rhs``, ``integrate`` and ``flipped_joints`` (then
+        those public methods are called).
+    dense : bool
+        ``jacobian`` returns a dense array (one buffer, rewritten at each call: copy it to
+        keep it) instead of a ``scipy.sparse`` matrix.
+    """
+
+    def __init__(self, m: Any, dense: bool) -> None:
+        from .mechanism import Mechanism
+
+        self.m = m
+        self.dense = dense
+        self.nb = int(m.n_bodies)
+        self.asm = m._assembly() if isinstance(m, Mechanism) else None
+        self._flat: NDArray[np.intp] | None = None
+        self._J: NDArray[np.float64] | None = None
+
+    def residual(self, q: NDArray[np.float64], t: float) -> NDArray[np.float64]:
+        """Φ(q, t) (m,)."""
+        if self.asm is None:
+            return np.asarray(self.m.residual(q, t), dtype=float)
+        return self.asm.residual(q.reshape(self.nb, 7), t)
+
+    def jacobian(self, q: NDArray[np.float64]) -> Any:
+        """:math:`\\Phi_\\pi` at q: dense (m, 6 nb) when `dense` (a reused buffer), else CSR."""
+        if self.asm is None:
+            J = self.m.jacobian(q, "pi")
+            return J.toarray() if self.dense else J
+        if not self.dense:
+            return self.m.jacobian(q, "pi")
+        data, pat = self.asm.jacobian_data(q.reshape(self.nb, 7), "pi")
+        if self._flat is None:
+            m, n = pat.shape
+            rows = np.repeat(np.arange(m), np.diff(pat.indptr))
+            self._flat = rows * n + pat.indices
+            self._J = np.zeros((m, n))
+        J = self._J
+        assert J is not None
+        J.ravel()[self._flat] = data
+        return J
+
+    def rhs(self, q: NDArray[np.float64], x: NDArray[np.float64] | None, k: int,
+            t: float) -> NDArray[np.float64]:
+        """rhs_k (m,) from the levels ``x[:, :k-1]`` (nb, n, 6)."""
+        if self.asm is None:
+            return np.asarray(self.m.rhs(q, x, k, t), dtype=float)
+        return self.asm.rhs(q.reshape(self.nb, 7), x, k, t)
+
+    def integrate(self, q: NDArray[np.float64], dx: NDArray[np.float64]) -> NDArray[np.float64]:
+        """q (+) dx: translations added, rotations by exp(δπ'), unit Euler parameters."""
+        if self.asm is None:
+            return np.asarray(self.m.integrate(q, dx), dtype=float)
+        nb = self.nb
+        Q = q.reshape(nb, 7)
+        d = dx.reshape(nb, 6)
+        th = d[:, 3:]
+        a = np.sqrt(np.einsum("ni,ni->n", th, th))
+        half = 0.5 * a
+        small = a <= 1e-8
+        sinc = np.sin(half) / np.where(small, 1.0, a)
+        sinc[small] = 0.5 - a[small] ** 2 / 48.0
+        dq0, dqv = np.cos(half), sinc[:, None] * th
+        P = Q[:, 3:]
+        p = P / np.sqrt(np.einsum("ni,ni->n", P, P))[:, None]
+        p0, pv = p[:, 0], p[:, 1:]
+        out = np.empty_like(Q)
+        out[:, :3] = Q[:, :3] + d[:, :3]
+        out[:, 3] = p0 * dq0 - np.einsum("ni,ni->n", pv, dqv)
+        out[:, 4:] = p0[:, None] * dqv + dq0[:, None] * pv + np.cross(pv, dqv)
+        return out.ravel()
+
+    def flipped(self, q: NDArray[np.float64]) -> list[tuple[str, str]]:
+        """:meth:`mbkin.Mechanism.flipped_joints` at q."""
+        if self.asm is None:
+            return list(self.m.flipped_joints(q))
+        return self.m._branches.flipped(self.asm.state(q.reshape(self.nb, 7)).A)
