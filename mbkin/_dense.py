@@ -174,3 +174,126 @@ class Evaluator:
         if self.asm is None:
             return list(self.m.flipped_joints(q))
         return self.m._branches.flipped(self.asm.state(q.reshape(self.nb, 7)).A)
+
+
+_KIND = {"Point": 0, "Dot1": 1, "Dot2": 2, "Distance": 3, "Angle": 4}
+
+
+class CompiledRun:
+    """The mechanism packed for :func:`mbkin._kernels.closed.run`, with its work arrays.
+
+    Build with :meth:`make` (None when the compiled kernel cannot run this mechanism: no
+    numba, a driver given as a Python callable, or not a :class:`mbkin.Mechanism`).
+    """
+
+    @classmethod
+    def make(cls, m: Any, order: int) -> CompiledRun | None:
+        from . import _kernels
+        from .mechanism import Mechanism
+
+        if not isinstance(m, Mechanism):
+            return None
+        kern = _kernels.compiled("closed")
+        if kern is None:
+            return None
+        asm = m._assembly()
+        from .models import SineMotion
+
+        for P in asm.prims:
+            if not all(isinstance(f, SineMotion) for _, f, _ in getattr(P, "callables", ())):
+                return None
+        return cls(kern, m, asm, order)
+
+    def __init__(self, kern: Any, m: Any, asm: Any, order: int) -> None:
+        self.kern = kern
+        nb = self.nb = asm.nb
+        rows, n = asm.m, 6 * nb
+        kind, row, bi, bj, slot, scal, tf, coefs, sines = [], [], [], [], [], [], [], [], []
+        ncoef = 0
+        for P in asm.prims:
+            N = P.n
+            kind.append(np.full(N, _KIND[type(P).__name__], dtype=np.int64))
+            row.append(P.row.astype(np.int64))
+            bi.append(P.bi.astype(np.int64))
+            bj.append(P.bj.astype(np.int64))
+            sl = np.full((N, 3), -1, dtype=np.int64)
+            for k, f in enumerate(P.fields):
+                sl[:, k] = P.sl[f].start + np.arange(N)
+            slot.append(sl)
+            sc = np.zeros(N)
+            if type(P).__name__ == "Dot2":
+                sc = np.asarray(P.offset, dtype=float)
+            elif type(P).__name__ == "Distance":
+                sc = np.asarray(P.length, dtype=float) ** 2
+            scal.append(sc)
+            if hasattr(P, "coef"):
+                tf.append(ncoef + np.arange(N, dtype=np.int64))
+                coefs.append(P.coef)
+                sn = np.zeros((N, 4))
+                for k, f, _ in P.callables:
+                    sn[k] = (f.amplitude, f.omega, f.phase, f.offset)
+                sines.append(sn)
+                ncoef += N
+            else:
+                tf.append(np.full(N, -1, dtype=np.int64))
+        def cat(a, dt):
+            return np.concatenate(a).astype(dt) if a else np.zeros(0, dt)
+
+        self.P = (cat(kind, np.int64), cat(row, np.int64), cat(bi, np.int64),
+                  cat(bj, np.int64),
+                  np.concatenate(slot) if slot else np.zeros((0, 3), np.int64),
+                  cat(scal, float), cat(tf, np.int64))
+        deg = max([c.shape[1] for c in coefs], default=1)
+        coef = np.zeros((max(ncoef, 1), deg))
+        r0 = 0
+        for c in coefs:
+            coef[r0:r0 + c.shape[0], :c.shape[1]] = c
+            r0 += c.shape[0]
+        self.TF = (coef, np.concatenate(sines) if sines else np.zeros((1, 4)))
+        tab = asm.table
+        self.T = (np.ascontiguousarray(tab.body, dtype=np.int64),
+                  np.ascontiguousarray(tab.vec, dtype=float), int(tab.p0))
+        checks = m._branches._checks
+        C = len(checks)
+        self.Bc = np.array([[nb if e[2] < 0 else e[2] for e in checks],
+                            [nb if e[3] < 0 else e[3] for e in checks]],
+                           dtype=np.int64).reshape(2, C)
+        U = np.zeros((3, 2, C))
+        for k, e in enumerate(checks):
+            U[:, 0, k], U[:, 1, k] = e[4], e[5]
+        self.U = U
+        self.v0 = np.array([e[6] for e in checks], dtype=float)
+        M = tab.body.shape[0]
+        A = np.zeros((3, 3, nb + 1))
+        A[:, :, nb] = np.eye(3)
+        p = np.zeros((4, nb + 1))
+        p[0, nb] = 1.0
+        n2 = np.ones(nb + 1)
+        self.st = (A, p, n2, np.zeros((4, 3, nb + 1)), np.zeros((4, 3, nb + 1)),
+                   np.zeros((5, 3, M)), np.zeros((nb, 4, 6)))
+        self.F = (np.zeros((2, rows, n)), np.ones((2, rows)), np.ones((2, n)),
+                  np.zeros((2, n, n)), np.zeros((2, n), dtype=np.int64), np.zeros(2))
+        self.J = np.zeros((rows, n))
+        self.normal = rows != n
+        self.chord = -1
+
+    def set_chord(self, J: NDArray[np.float64] | None) -> None:
+        """The factors of J (dense, m x 6 nb) become the chord of the next step."""
+        self.chord = -1
+        if J is not None and self.kern._factor(np.ascontiguousarray(J, dtype=float),
+                                               self.normal, self.F, 0):
+            self.chord = 0
+
+    def run(self, times: NDArray[np.float64], start: int, stop: int, order: int, tol: float,
+            max_iter: int, polish: int, lim: tuple[float, float, float, float],
+            q: NDArray[np.float64], prev_rc: float | None, Q: NDArray[np.float64],
+            X: NDArray[np.float64], res: NDArray[np.float64], its: NDArray[np.int_],
+            rcs: NDArray[np.float64]) -> tuple[int, int]:
+        """Steps start .. stop - 1 from q (the solution at start - 1): (status, next step)."""
+        qw = np.array(q, dtype=float)
+        status, step, chord = self.kern.run(
+            times, start, stop, order, tol, max_iter, polish, lim, self.nb, self.P, self.T,
+            self.TF, self.Bc, self.U, self.v0, self.st, self.F, self.chord,
+            -1.0 if prev_rc is None else float(prev_rc), qw, self.J, Q, X, res, its, rcs)
+        self.chord = int(chord)
+        return int(status), int(step)

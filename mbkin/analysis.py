@@ -60,7 +60,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
-from ._dense import DENSE_SOLVE_LIMIT, DenseFactor, Evaluator
+from ._dense import DENSE_SOLVE_LIMIT, CompiledRun, DenseFactor, Evaluator
 from ._validate import as_array
 from .errors import (
     AssemblyError,
@@ -93,6 +93,7 @@ LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along 
 POLISH_STEPS = 2         # Newton steps past the tolerance (residual ~tol -> rounding level)
 DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
 _NAMES_SHOWN = 12
+_CHUNK = 64               # compiled steps between two progress reports
 
 
 def _names_text(names, limit=_NAMES_SHOWN):
@@ -614,18 +615,40 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
     X = np.empty((T, nb, order, 6))
     res = np.empty(T)
     its = np.empty(T, dtype=int)
+    rcs = np.empty(T)
     q = _q_start(m, q0, "q0")
     F = None
     x = np.zeros((nb, order, 6))
-    for i, ti in enumerate(t_arr):
-        t = float(ti)
+    fast = CompiledRun.make(m, order) if solver.dense else None
+    limits = (SINGULAR_RCOND if solver.nrows == solver.n else max(SINGULAR_RCOND, 1e-7),
+              LINEAR_RCOND, DROP_RCOND, DROP_RATIO)
+    i = 0
+    while i < T:
+        if fast is not None and i > 0:
+            # the compiled dense path: many steps per call; a step it does not pass is
+            # repeated below on the reference path (which raises with the full message)
+            stop = T if progress is None else min(T, i + _CHUNK)
+            status, j = fast.run(t_arr, i, stop, order, solver.tol, solver.max_iter,
+                                 POLISH_STEPS, limits, q, rcs[i - 1], Q, X, res, its, rcs)
+            if progress is not None:
+                for k in range(i, j):
+                    progress(k + 1, T)
+            q, x, i = Q[j - 1], X[j - 1], j
+            solver.rcond = float(rcs[j - 1])
+            F = None
+            if status == 0:
+                continue
+        t = float(t_arr[i])
         if i:
             q = _predict(solver.ev, q, x, t - float(t_arr[i - 1]))
         q, it, J, F, res[i] = _solve_position(solver, q, t, F, solver.rcond if i else None)
         x = solver.derivatives(q, J, F, t, order)
-        Q[i], X[i], its[i] = q, x, it
+        Q[i], X[i], its[i], rcs[i] = q, x, it, solver.rcond
+        if fast is not None:
+            fast.set_chord(J)
+        i += 1
         if progress is not None:
-            progress(i + 1, T)
+            progress(i, T)
     return Solution(m, t_arr.copy(), Q, X, res, its,
                     [solver.names[i] for i in solver.redundant])
 

@@ -269,15 +269,24 @@ def _body_ep(where, i, label, t):
     return np.array([1.0, 0.0, 0.0, 0.0])
 
 
+class SineMotion:
+    """A driver motion ``offset + amplitude sin(omega t + phase)``, called as ``f(t, k)``
+    (its k-th time derivative): a callable the compiled analysis recognises by type."""
+
+    __slots__ = ("amplitude", "omega", "phase", "offset")
+
+    def __init__(self, amplitude: float, omega: float, phase: float, offset: float) -> None:
+        self.amplitude, self.omega = float(amplitude), float(omega)
+        self.phase, self.offset = float(phase), float(offset)
+
+    def __call__(self, t: float, k: int) -> float:
+        v = self.amplitude * self.omega**k * math.sin(self.omega * t + self.phase + 0.5 * k * math.pi)
+        return v + self.offset if k == 0 else v
+
+
 def _sine(amplitude, frequency, phase, offset):
-    w = 2.0 * math.pi * frequency
-
-    def motion(t, k):
-        # k-th derivative of offset + amplitude sin(w t + phase)
-        v = amplitude * w**k * math.sin(w * t + phase + 0.5 * k * math.pi)
-        return v + offset if k == 0 else v
-
-    return motion
+    # the k-th derivative of offset + amplitude sin(w t + phase), w = 2 pi frequency
+    return SineMotion(amplitude, 2.0 * math.pi * frequency, phase, offset)
 
 
 def _driver_motion(where, i, label, t):
