@@ -258,18 +258,7 @@ class _Solver:
         """
         m, n = J.shape
         if not self.structured:
-            self.structured = True
-            if m > n:
-                rank, drop = _rank_revealing(J)
-                if rank < n:
-                    raise self._singular(J, t, rank)
-                self.redundant = drop
-                warnings.warn(
-                    f"{len(drop)} redundant constraint row(s) ({m} equations of rank {rank} on "
-                    f"{n} coordinates): {_names_text(self.names[i] for i in drop)}; the "
-                    "mechanism is analysed with all rows by least squares (exact for "
-                    "consistent constraints), and every order is checked for consistency",
-                    RedundantConstraintWarning, stacklevel=4)
+            self.structure(J, t, stacklevel=5)
         F = self.factor(J)
         limit = SINGULAR_RCOND if m == n else max(SINGULAR_RCOND, 1e-7)
         rc = F.rcond() if F is not None else 0.0
@@ -279,6 +268,24 @@ class _Solver:
             raise self._singular(J, t, None, rc)
         self.rcond = rc
         return F
+
+    def structure(self, J, t, stacklevel=4):
+        """Once, at the first assembled configuration: find the redundant rows of J (more
+        rows than coordinates; column-pivoted QR), warn naming them, raise when J is
+        rank-deficient."""
+        m, n = J.shape
+        self.structured = True
+        if m > n:
+            rank, drop = _rank_revealing(J)
+            if rank < n:
+                raise self._singular(J, t, rank)
+            self.redundant = drop
+            warnings.warn(
+                f"{len(drop)} redundant constraint row(s) ({m} equations of rank {rank} on "
+                f"{n} coordinates): {_names_text(self.names[i] for i in drop)}; the "
+                "mechanism is analysed with all rows by least squares (exact for "
+                "consistent constraints), and every order is checked for consistency",
+                RedundantConstraintWarning, stacklevel=stacklevel)
 
     def _singular(self, J, t, rank, rc=None, linear=False):
         m, n = J.shape
@@ -624,18 +631,22 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
               LINEAR_RCOND, DROP_RCOND, DROP_RATIO)
     i = 0
     while i < T:
-        if fast is not None and i > 0:
+        if fast is not None:
             # the compiled dense path: many steps per call; a step it does not pass is
             # repeated below on the reference path (which raises with the full message)
             stop = T if progress is None else min(T, i + _CHUNK)
             status, j = fast.run(t_arr, i, stop, order, solver.tol, solver.max_iter,
-                                 POLISH_STEPS, limits, q, rcs[i - 1], Q, X, res, its, rcs)
+                                 POLISH_STEPS, limits, q, rcs[i - 1] if i else None, Q, X,
+                                 res, its, rcs)
+            if j > 0 and not solver.structured:   # the redundancy check and its warning
+                solver.structure(solver.ev.jacobian(Q[0]), float(t_arr[0]), stacklevel=3)
             if progress is not None:
                 for k in range(i, j):
                     progress(k + 1, T)
-            q, x, i = Q[j - 1], X[j - 1], j
-            solver.rcond = float(rcs[j - 1])
-            F = None
+            if j > i:
+                q, x, i = Q[j - 1], X[j - 1], j
+                solver.rcond = float(rcs[j - 1])
+                F = None
             if status == 0:
                 continue
         t = float(t_arr[i])

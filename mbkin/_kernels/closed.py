@@ -395,24 +395,32 @@ def _factor(J, normal, F, s):  # pragma: no cover - compiled
         dr[i] = 1.0 / big if big > 0.0 else 1.0
         for j in range(n):
             Js[i, j] = J[i, j] * dr[i]
+    for j in range(n):
+        dc[j] = 0.0
+    for i in range(m):
+        for j in range(n):
+            dc[j] = max(dc[j], abs(Js[i, j]))
     for g in range(n // 3):
-        big = 0.0
-        for j in range(3 * g, 3 * g + 3):
-            for i in range(m):
-                big = max(big, abs(Js[i, j]))
+        big = max(dc[3 * g], dc[3 * g + 1], dc[3 * g + 2])
         f = 1.0 / big if big > 0.0 else 1.0
-        for j in range(3 * g, 3 * g + 3):
-            dc[j] = f
-            for i in range(m):
-                Js[i, j] *= f
+        dc[3 * g] = dc[3 * g + 1] = dc[3 * g + 2] = f
+    for i in range(m):
+        for j in range(n):
+            Js[i, j] *= dc[j]
     if normal:
+        # M = Js^T Js row by row, skipping the zeros of the sparse rows (upper half, mirrored)
         for a in range(n):
-            for b in range(a, n):
-                v = 0.0
-                for i in range(m):
-                    v += Js[i, a] * Js[i, b]
-                M[a, b] = v
-                M[b, a] = v
+            for b in range(n):
+                M[a, b] = 0.0
+        for i in range(m):
+            for a in range(n):
+                v = Js[i, a]
+                if v != 0.0:
+                    for b in range(a, n):
+                        M[a, b] += v * Js[i, b]
+        for a in range(n):
+            for b in range(a + 1, n):
+                M[b, a] = M[a, b]
     else:
         for i in range(n):
             for j in range(n):
