@@ -285,14 +285,14 @@ class CompiledRun:
             self.chord = 0
 
     def run(self, times: NDArray[np.float64], start: int, stop: int, order: int, tol: float,
-            max_iter: int, polish: int, lim: tuple[float, float, float, float],
+            max_iter: int, polish: int, floor: float, lim: tuple[float, float, float, float],
             q: NDArray[np.float64], prev_rc: float | None, Q: NDArray[np.float64],
             X: NDArray[np.float64], res: NDArray[np.float64], its: NDArray[np.int_],
             rcs: NDArray[np.float64]) -> tuple[int, int]:
         """Steps start .. stop - 1 from q (the solution at start - 1): (status, next step)."""
         qw = np.array(q, dtype=float)
         status, step, chord = self.kern.run(
-            times, start, stop, order, tol, max_iter, polish, lim, self.nb, self.P, self.T,
+            times, start, stop, order, tol, max_iter, polish, floor, lim, self.nb, self.P, self.T,
             self.TF, self.Bc, self.U, self.v0, self.st, self.F, self.chord,
             -1.0 if prev_rc is None else float(prev_rc), qw, self.J, Q, X, res, its, rcs)
         self.chord = int(chord)

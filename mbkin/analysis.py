@@ -91,6 +91,7 @@ DROP_RATIO = 1e-4        # ... by more than this factor in one time step
 LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a singular root)
 LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along one direction
 POLISH_STEPS = 2         # Newton steps past the tolerance (residual ~tol -> rounding level)
+POLISH_FLOOR = 1e-3      # ... the second one only while max |Phi| > POLISH_FLOOR x tol
 DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
 _NAMES_SHOWN = 12
 _CHUNK = 64               # compiled steps between two progress reports
@@ -365,7 +366,8 @@ class _Solver:
     def polish(self, q, t, phi, norm, G=None):
         """Up to :data:`POLISH_STEPS` Newton steps past the tolerance with the factorisation
         G (a fresh one when None): (q, max |Phi(q)|). A step is kept when it lowers the
-        residual, and the next taken only when it at least halved it."""
+        residual; the next is taken only when it at least halved it and the residual is
+        still above :data:`POLISH_FLOOR` x tol."""
         ev = self.ev
         if G is None:
             G = self.factor(ev.jacobian(q))
@@ -378,7 +380,7 @@ class _Solver:
             if not new <= norm:
                 break
             q, phi, norm, old = q1, phi1, new, norm
-            if not new <= 0.5 * old or new == 0.0:
+            if not new <= 0.5 * old or new <= POLISH_FLOOR * self.tol:
                 break
         return q, norm
 
@@ -636,8 +638,8 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
             # repeated below on the reference path (which raises with the full message)
             stop = T if progress is None else min(T, i + _CHUNK)
             status, j = fast.run(t_arr, i, stop, order, solver.tol, solver.max_iter,
-                                 POLISH_STEPS, limits, q, rcs[i - 1] if i else None, Q, X,
-                                 res, its, rcs)
+                                 POLISH_STEPS, POLISH_FLOOR * solver.tol, limits, q,
+                                 rcs[i - 1] if i else None, Q, X, res, its, rcs)
             if j > 0 and not solver.structured:   # the redundancy check and its warning
                 solver.structure(solver.ev.jacobian(Q[0]), float(t_arr[0]), stacklevel=3)
             if progress is not None:

@@ -579,3 +579,57 @@ def test_redundant_constraint_warning_lives_in_errors():
     assert issubclass(RedundantConstraintWarning, UserWarning)
     with pytest.warns(errors.RedundantConstraintWarning, match="redundant constraint row"):
         assemble(load_mechanism("fourbar"))
+
+
+# --- the compiled dense path against the reference path ----------------------------------
+
+def _python_steps(monkeypatch):
+    # counts the time steps solved by the reference (Python) path
+    from mbkin import analysis
+
+    calls = []
+    orig = analysis._Solver.derivatives
+
+    def counted(self, *a, **k):
+        calls.append(1)
+        return orig(self, *a, **k)
+
+    monkeypatch.setattr(analysis._Solver, "derivatives", counted)
+    return calls
+
+
+@pytest.mark.parametrize("name", mbkin.models.available_models())
+def test_compiled_dense_path_equals_the_reference_path(name, monkeypatch):
+    from mbkin import _kernels
+
+    m = load_mechanism(name)
+    times = np.linspace(0.0, 0.5, 26)
+    calls = _python_steps(monkeypatch)
+    with _kernels.use("compiled"):
+        fast = _analyze_quiet(m, times)
+    assert calls == []                      # every step on the compiled path
+    with _kernels.use("numpy"):
+        ref = _analyze_quiet(m, times)
+    assert len(calls) == len(times)         # every step on the reference path
+    _close(fast.q, ref.q, 1e-13)
+    for k in range(4):
+        _close(fast.x[:, :, k], ref.x[:, :, k], 1e-11)
+    np.testing.assert_array_equal(fast.iterations, ref.iterations)
+    assert fast.redundant == ref.redundant
+    assert fast.residual.max() <= 1e-13 and ref.residual.max() <= 1e-13
+
+
+def test_a_python_driver_takes_the_reference_path_with_the_same_numbers(monkeypatch):
+    times = np.linspace(0.0, 0.5, 11)
+    poly = analyze(_proper_fourbar(), times)
+    m = _proper_fourbar(drive=False)
+
+    def crank(t, k):   # the polynomial [0, 2 pi] as a Python function: 2 pi t and derivatives
+        return (TWO_PI * t, TWO_PI)[k] if k < 2 else 0.0
+
+    m.add_driver("A", crank)
+    calls = _python_steps(monkeypatch)
+    sol = analyze(m, times)
+    assert len(calls) == len(times)
+    _close(sol.q, poly.q, 1e-13)
+    _close(sol.x, poly.x, 1e-11)

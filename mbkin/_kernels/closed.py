@@ -516,10 +516,11 @@ def _halving(H, nh):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def run(times, start, stop, order, tol, max_iter, polish, lim, nb, P, T, TF, Bc, U, v0,
+def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, TF, Bc, U, v0,
         st, F, chord, prev_rc, q, J, Q, X, RES, ITS, RC):  # pragma: no cover - compiled
     """Time steps start .. stop-1 from q (the solution at start - 1, levels X[start - 1]).
 
+    ``polish`` steps past ``tol``, the second ones only above ``floor``;
     ``lim`` = (singular rcond, linear rcond, drop rcond, drop ratio); ``chord``: the slot
     of F holding the previous step's factors (-1: none). Returns (status, step, chord):
     status 0 when every step passed (chord: the slot of the last factors), 1 when `step`
@@ -617,7 +618,7 @@ def run(times, start, stop, order, tol, max_iter, polish, lim, nb, P, T, TF, Bc,
                     q[:] = q1
                     phi[:] = b
                     norm = new
-                    if not new <= 0.5 * old or new == 0.0:
+                    if not new <= 0.5 * old or new <= floor:
                         break
         _state(q, x, 0, nb, st[0], st[1], st[2], st[3], st[4])
         if _flipped(nb, Bc, U, v0, st[0]):
