@@ -28,9 +28,10 @@ from scipy.linalg import lapack
 
 __all__ = ["DENSE_SOLVE_LIMIT", "DenseFactor", "Evaluator", "column_scales"]
 
-#: Largest number of coordinates 6 nb solved densely (measured: the dense LU of a
-#: driven chain beats SuperLU up to a few hundred coordinates on this machine).
-DENSE_SOLVE_LIMIT = 240
+#: Largest number of coordinates 6 nb solved densely. Measured on driven revolute chains
+#: (analyze, compiled, CPU time per step): dense / sparse 42 / 1681 µs at 30 coordinates,
+#: 964 / 2521 at 240, 2344 / 2662 at 360, 4742 / 3083 at 480.
+DENSE_SOLVE_LIMIT = 300
 
 _getrf, _getrs, _gecon = lapack.dgetrf, lapack.dgetrs, lapack.dgecon
 
