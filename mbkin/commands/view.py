@@ -1,14 +1,18 @@
-"""``mbkin view ROBOT_OR_MODEL [--html FILE] [--point FRAME X Y Z] [--animate]``.
+"""``mbkin view ROBOT_OR_MODEL [--html FILE] [--point NAME | --point FRAME X Y Z] [--animate]``.
 
 A robot (example-robot-data name, ``.urdf`` or MJCF ``.xml``) or a model file
-(``.toml`` from ``models/``) in meshcat. With ``--html`` the scene is written to
-a self-contained HTML file and the command exits; without it a viewer is served
-on loopback and its URL printed, until Ctrl-C.
+(``.toml`` from ``models/``, or a shipped model's name) in meshcat. With ``--html``
+the scene is written to a self-contained HTML file and the command exits;
+without it a viewer is served on loopback and its URL printed, until Ctrl-C or
+SIGTERM.
 
-The robot moves along a demonstration trajectory
-``q(t) = integrate(q0, s(t) u)``, ``s(t) = sin(2 pi t / D + phi)``, with a fixed
-tangent direction ``u``: along that one-parameter path ``v = s' u``,
-``a = s'' u``, ``jerk = s''' u``, ``snap = s'''' u`` exactly, for any joint type.
+A robot stands in its loader's reference pose (``robot.q0``; a floating base
+lifted so its lowest mesh point is on z = 0) and moves along
+:func:`mbkin.robot.demo.demo_trajectory` (each joint at its own harmonic, the
+base still unless ``--move-base``); a model moves along its analysis. The
+tracked point (``--point``, or a default) gets its velocity..snap arrows, a
+marker, a stem from its body's origin and its path; ``--triads`` adds the axes
+of its frame.
 """
 
 from __future__ import annotations
@@ -24,26 +28,30 @@ HELP = "show a robot or a model in meshcat (live, or as an offline HTML file)"
 
 _MODEL_SUFFIXES = (".toml",)
 _ROBOT_SUFFIXES = (".urdf", ".xml")
-_PHASE = 0.7  # [rad] so that no derivative of s vanishes at t = 0
 
 
 def add_arguments(parser):
     parser.add_argument(
         "target",
         metavar="ROBOT_OR_MODEL",
-        help="example-robot-data name, .urdf / .xml path, or a .toml model file",
+        help="example-robot-data name, .urdf / .xml path, or a .toml model file (or its name)",
     )
     parser.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
     parser.add_argument(
         "--point",
-        nargs=4,
-        metavar=("FRAME", "X", "Y", "Z"),
-        help="overlay velocity..snap arrows and the path of a point fixed in FRAME "
-        "(a robot frame, or a model's body), offset X Y Z [m] in that frame",
+        nargs="+",
+        metavar="NAME",
+        help="track a point: a model's named point or body (as mbkin analyze --point), a robot "
+        "frame, or FRAME X Y Z: offset X Y Z [m] in that frame or body "
+        "(default: the model's [analysis] point; for a robot, just past its end link's meshes)",
     )
-    parser.add_argument("--animate", action="store_true", help="animate the demonstration motion")
-    parser.add_argument("--duration", type=float, default=2.0, metavar="T",
-                        help="trajectory duration [s] (default: 2)")
+    parser.add_argument("--animate", action="store_true",
+                        help="animate the demonstration motion (a robot) or the analysis (a model)")
+    parser.add_argument("--once", action="store_true",
+                        help="with --animate: play once (default: loop)")
+    parser.add_argument("--duration", type=float, default=None, metavar="T",
+                        help="trajectory duration [s] (default: the model's [analysis] duration; "
+                        "4 for a robot)")
     parser.add_argument("--frames", type=int, default=61, metavar="N",
                         help="trajectory samples (default: 61)")
     parser.add_argument(
@@ -51,8 +59,12 @@ def add_arguments(parser):
         nargs=4,
         type=float,
         metavar=("SV", "SA", "SJ", "SS"),
-        help="arrow scales [s]^k per order (default: longest arrow 0.2 m)",
+        help="arrow scales [s]^k per order (default: round values, longest arrow <= 0.2 m)",
     )
+    parser.add_argument("--triads", action="store_true",
+                        help="draw the axes of the tracked point's frame (or body)")
+    parser.add_argument("--move-base", action="store_true",
+                        help="a floating-base robot's demonstration moves its base too")
     parser.add_argument("--collision", action="store_true", help="also load the collision meshes")
     parser.add_argument(
         "--host",
@@ -88,16 +100,19 @@ def _check_paths(args):
             raise InputError(f"--html: directory {folder!r} is not writable")
     if args.frames < 2:
         raise InputError(f"--frames: expected at least 2, got {args.frames}")
-    if not (math.isfinite(args.duration) and args.duration > 0):
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError(f"--duration: expected a finite positive time [s], got {args.duration}")
     offset = None
     if args.point is not None:
-        try:
-            offset = [float(x) for x in args.point[1:]]
-        except ValueError:
-            raise InputError(
-                f"--point: expected FRAME X Y Z with numbers, got {args.point}"
-            ) from None
+        if len(args.point) not in (1, 4):
+            raise InputError(f"--point: expected NAME or FRAME X Y Z, got {' '.join(args.point)}")
+        if len(args.point) == 4:
+            try:
+                offset = [float(x) for x in args.point[1:]]
+            except ValueError:
+                raise InputError(
+                    f"--point: expected FRAME X Y Z with numbers, got {' '.join(args.point)}"
+                ) from None
     return target.lower().endswith(_MODEL_SUFFIXES), offset
 
 
@@ -122,123 +137,136 @@ def _redundancy_noted():
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
-def demo_trajectory(model, times, duration, q0=None, amplitude=0.3):
-    """Demonstration motion of a Pinocchio model and its derivatives.
+def _model_point(args, mech, model, offset):
+    """(name, body, s_local) of the point to track on a model, or None."""
+    from ..errors import InputError
 
-    Parameters
-    ----------
-    model : pinocchio.Model
-    times : array-like, shape (T,)
-        Sample times [s].
-    duration : float
-        Period D [s].
-    q0 : array-like, shape (nq,), optional
-        Centre configuration; default :func:`mbkin.viz.rest_configuration`.
-    amplitude : float
-        Largest joint excursion [rad] or [m], reduced to stay in the limits.
+    names = list(mech.body_names)
+    if args.point is None:
+        name = model.analysis.get("point") or next(iter(model.points), None)
+        if name is None:
+            return None
+        args.point = [name]
+    name = args.point[0]
+    if offset is not None:
+        if name not in names:
+            raise InputError(f"--point: unknown body {name!r}; bodies: {', '.join(names)}")
+        return name, name, offset
+    if name in model.points:
+        p = model.points[name]
+        return name, p.body, p.s_local
+    if name in names:
+        return name, name, (0.0, 0.0, 0.0)
+    raise InputError(f"--point: unknown point {name!r}; named points: "
+                     f"{', '.join(model.points) or '(none)'}; bodies: {', '.join(names)}")
 
-    Returns
-    -------
-    q : (T, nq)
-    derivs : list of four (T, nv) arrays: v, a, jerk, snap
-    """
+
+def _show_model(viewer, args, offset):
     import numpy as np
-    import pinocchio as pin
 
-    from ..viz import rest_configuration
+    from .. import analyze, assemble, load_mechanism
 
-    q0 = rest_configuration(model) if q0 is None else np.asarray(q0, dtype=float)
-    t = np.asarray(times, dtype=float)
-    rng = np.random.default_rng(7)
-    u = rng.uniform(0.5, 1.0, model.nv) * rng.choice([-1.0, 1.0], model.nv)  # (nv,)
-    u *= amplitude
-    lo, hi = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
-    for joint in model.joints[1:]:
-        if joint.nq == 1 and joint.nv == 1:
-            i, k = joint.idx_q, joint.idx_v
-            room = min(q0[i] - lo[i], hi[i] - q0[i])
-            if np.isfinite(room):
-                u[k] = np.sign(u[k]) * min(abs(u[k]), 0.9 * max(room, 0.0))
-    w = 2.0 * np.pi / duration  # [rad/s]
-    phase = w * t + _PHASE  # (T,)
-    s = np.sin(phase)
-    # s^(k) = w^k sin(phase + k pi/2)
-    ds = [w**k * np.sin(phase + 0.5 * k * np.pi) for k in range(1, 5)]
-    q = np.stack([pin.integrate(model, q0, si * u) for si in s])  # (T, nq), one call per sample
-    return q, [d[:, None] * u for d in ds]
+    mech, model = load_mechanism(args.target, return_model=True)
+    viewer.title = model.name
+    tracked = _model_point(args, mech, model, offset)
+    duration = model.analysis["duration"] if args.duration is None else args.duration
+    times = np.linspace(0.0, duration, args.frames)  # [s]
+    with _redundancy_noted():
+        q = assemble(mech)
+        sol = analyze(mech, times, order=4) if (args.animate or tracked) else None
+    named = {n: (p.body, p.s_local) for n, p in model.points.items()}
+    viewer.show_mechanism(mech, q if sol is None else sol.q[0], name="mechanism", points=named)
+    if sol is None:
+        return
+    points, origins, triads = {}, {}, {}
+    if tracked is not None:
+        name, body, s_local = tracked
+        points[name] = sol.point(body, np.asarray(s_local, dtype=float))
+        bm = sol.body(body)
+        origins[name] = bm.position
+        if args.triads:
+            triads[body] = (bm.rotation, bm.position)
+    _show_motion(viewer, args, sol.q, times, points, origins, triads)
+
+
+def _show_motion(viewer, args, q, times, points, origins, triads):
+    scales = None if args.scale is None else list(args.scale)
+    if args.animate:
+        viewer.animate(q, times, points=points, origins=origins, triads=triads, scales=scales,
+                       loop=not args.once)
+        return
+    for name, pm in points.items():
+        viewer.show_point(pm, name, scales=scales, origin=origins.get(name))
+    for name, (R, p) in triads.items():
+        viewer.show_triad(name, R[0], p[0])
+
+
+def _robot_point(args, robot, q0, offset):
+    """(frame, s_local) of the point to track on a robot."""
+    import numpy as np
+
+    from ..errors import InputError
+    from ..viz import default_point
+
+    model = robot.model
+    if args.point is None:
+        return default_point(robot, q0)
+    frame = args.point[0]
+    if not model.existFrame(frame):
+        frames = list(dict.fromkeys(f.name for f in model.frames))  # a body and its joint
+        raise InputError(
+            f"--point: unknown frame {frame!r}; frames: {', '.join(frames[:12])}"
+            + (", ..." if len(frames) > 12 else "")
+        )
+    return frame, np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
+
+
+def _show_robot(viewer, args, offset):
+    import numpy as np
+
+    from .. import load_robot
+    from ..errors import InputError
+    from ..robot.demo import demo_trajectory
+    from ..viz import standing
+
+    robot = load_robot(args.target)
+    viewer.title = robot.name
+    q0 = standing(robot, robot.q0)
+    loops = len(getattr(robot, "constraint_models", ()))
+    if loops:
+        # the demonstration motion moves the open tree: it would tear the loops apart
+        if args.animate or args.point is not None:
+            raise InputError(
+                f"ROBOT_OR_MODEL: {args.target} has {loops} loop closure(s), which the "
+                "demonstration motion would open; drop --animate/--point, or view a .toml model"
+            )
+        viewer.show_robot(robot, q0, collision=args.collision)
+        return
+    frame, s_local = _robot_point(args, robot, q0, offset)
+    duration = 4.0 if args.duration is None else args.duration
+    times = np.linspace(0.0, duration, args.frames)  # [s]
+    q, derivs = demo_trajectory(robot.model, times, duration, q0=q0, move_base=args.move_base)
+    viewer.show_robot(robot, q[0], collision=args.collision)
+    motion = robot.motion(q, *derivs)
+    fm = motion.frame(frame)
+    name = frame
+    points = {name: motion.point(frame, s_local)}
+    origins = {name: fm.position}
+    triads = {frame: (fm.rotation, fm.position)} if args.triads else {}
+    _show_motion(viewer, args, q, times, points, origins, triads)
 
 
 def run(args):
-    import numpy as np
-
-    from ..errors import InputError, MbkinError
+    from ..errors import MbkinError
 
     is_model, offset = _check_paths(args)
     from ..viz import Viewer
 
-    times = np.linspace(0.0, args.duration, args.frames)  # [s]
-    scales = None if args.scale is None else list(args.scale)
-
     def build(viewer):
         if is_model:
-            from .. import assemble, load_mechanism
-
-            mech = load_mechanism(args.target)
-            names = list(getattr(mech, "body_names", []))
-            if args.point is not None and args.point[0] not in names:
-                raise InputError(
-                    f"--point: unknown body {args.point[0]!r}; bodies: {', '.join(names)}"
-                )
-            with _redundancy_noted():
-                q = assemble(mech)
-                sol = None
-                if args.animate or args.point is not None:
-                    from .. import analyze
-
-                    sol = analyze(mech, times, order=4)
-            viewer.show_mechanism(mech, q)
-            if sol is not None:
-                points = {}
-                if args.point is not None:
-                    points[args.point[0]] = sol.point(args.point[0], np.asarray(offset))
-                if args.animate:
-                    viewer.animate(sol.q, times, points=points, scales=scales)
-                else:
-                    for name, pm in points.items():
-                        viewer.show_point(pm, name, scales=scales)
-            return
-        from .. import load_robot
-
-        robot = load_robot(args.target)
-        model = robot.model
-        if args.point is not None and not model.existFrame(args.point[0]):
-            frames = list(dict.fromkeys(f.name for f in model.frames))  # a body and its joint
-            raise InputError(
-                f"--point: unknown frame {args.point[0]!r}; frames: {', '.join(frames[:12])}"
-                + (", ..." if len(frames) > 12 else "")
-            )
-        loops = len(getattr(robot, "constraint_models", ()))
-        if loops:
-            # the demonstration motion moves the open tree: it would tear the loops apart
-            if args.animate or args.point is not None:
-                raise InputError(
-                    f"ROBOT_OR_MODEL: {args.target} has {loops} loop closure(s), which the "
-                    "demonstration motion would open; drop --animate/--point, or view a .toml model"
-                )
-            viewer.show_robot(robot, robot.q0, collision=args.collision)
-            return
-        q, derivs = demo_trajectory(model, times, args.duration)
-        viewer.show_robot(robot, q[0], collision=args.collision)
-        points = {}
-        if args.point is not None:
-            points[args.point[0]] = robot.motion(q, *derivs).point(
-                args.point[0], np.asarray(offset)
-            )
-        if args.animate:
-            viewer.animate(q, times, points=points, scales=scales)
+            _show_model(viewer, args, offset)
         else:
-            for name, pm in points.items():
-                viewer.show_point(pm, name, scales=scales)
+            _show_robot(viewer, args, offset)
 
     if args.html is not None:
         with Viewer(serve=False) as viewer:
@@ -262,7 +290,7 @@ def run(args):
         def stop(signum, frame):
             raise KeyboardInterrupt
 
-        try:  # a polite kill stops the server too (main thread only)
+        try:  # a polite kill (SIGTERM) stops the server too (main thread only)
             previous = signal.signal(signal.SIGTERM, stop)
         except ValueError:
             previous = None
@@ -270,7 +298,7 @@ def run(args):
             print(viewer.url, flush=True)
             if args.no_wait:
                 return 0
-            print("serving; Ctrl-C to stop", file=sys.stderr, flush=True)
+            print(f"serving; Ctrl-C (or kill {os.getpid()}) to stop", file=sys.stderr, flush=True)
             while viewer.server.running:
                 time.sleep(0.2)
         except KeyboardInterrupt:

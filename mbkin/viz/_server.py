@@ -145,7 +145,9 @@ def _main(argv=None):
     args = parser.parse_args(argv)
 
     import tornado.ioloop
+    import tornado.web
 
+    from ._page import with_page_script
     from ._window import import_meshcat
 
     import_meshcat()
@@ -167,7 +169,17 @@ def _main(argv=None):
                 return listen(port, **kwargs)
 
             app.listen = listen_on_host
+            # meshcat's page, with mbkin's title, legend and autoplay script
+            app.add_handlers(r".*", [(r"/static/(?:index\.html)?", PageHandler)])
             return app
+
+    class PageHandler(tornado.web.RequestHandler):
+        def get(self):
+            with open(os.path.join(zmqserver.VIEWER_ROOT, "index.html"), encoding="utf-8") as f:
+                page = with_page_script(f.read())
+            self.set_header("Content-Type", "text/html; charset=utf-8")
+            self.set_header("Cache-Control", "no-store")
+            self.write(page)
 
     bridge = LoopbackBridge(host=args.host)
     print(f"zmq_url={bridge.zmq_url}")

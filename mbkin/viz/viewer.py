@@ -11,7 +11,7 @@ records it (``serve=False``) for a self-contained HTML file
     from mbkin.viz import Viewer
 
     robot = mbkin.load_robot("panda")
-    with Viewer(serve=False) as viewer:
+    with Viewer(serve=False, title="panda") as viewer:
         viewer.show_robot(robot, q)                       # q (nq,)
         pm = robot.motion(q, v, a, jerk, snap).point("panda_hand", [0, 0, 0.1])  # [m]
         viewer.show_point(pm, "tcp", scales={"velocity": 0.5})  # 0.5 m per m/s
@@ -20,27 +20,32 @@ records it (``serve=False``) for a self-contained HTML file
 Scene layout (meshcat paths under ``/meshcat``)::
 
     <robot name>/visuals/...          Pinocchio's MeshcatVisualizer nodes
-    <mechanism name>/bodies/<body>/   simple shapes between the body's joint points
-    <mechanism name>/joints/<joint>/{i,j}   joint markers on either side
-    overlays/<point>/{velocity,acceleration,jerk,snap}   arrows, unit length along +y, scaled
-    overlays/<point>/path, overlays/<point>/samples      polyline and sample markers
-    overlays/<point>/legend/<order> (<colour>, <scale> s^k)   the legend, in the object tree
+    <mechanism name>/...              bodies, joints, rods, ground (see :mod:`._mechanism`)
+    overlays/<point>/...              arrows, marker, stem, path, triad (see :mod:`._overlays`)
 
+and ``/mbkin``, the page spec (title, legend, animation start; :mod:`._page`).
 An arrow of order k drawn for a point has length ``scale_k * |r^(k)|`` [m]
-(``scale_k`` in [s]^k); by default each order is scaled so its longest arrow
-is :data:`AUTO_LENGTH` long.
+(``scale_k`` in [s]^k); by default each order gets a round scale (1, 2 or 5
+times a power of ten) with a typical arrow 0.4 to 1 times 40 % of the scene's
+radius (:data:`AUTO_LENGTH` when nothing has been framed).
+The page shows the scales in words in an on-screen legend.
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InputError, MbkinError
+from ..robot.demo import rest_configuration
+from . import _camera, _mechanism, _overlays, _page
 from ._mechanism import _MechanismLayout
+from ._overlays import AUTO_LENGTH, ORDER_COLOURS, ORDER_NAMES
 from ._server import MeshcatServer
-from ._shapes import _frames_along, _homogeneous, _js_quaternion, _segment_transform
+from ._shapes import _frames_along, _homogeneous, _js_quaternion
 
 __all__ = [
     "Viewer",
@@ -50,85 +55,6 @@ __all__ = [
     "AUTO_LENGTH",
     "rest_configuration",
 ]
-
-ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
-#: colour of each order's arrows: (0xRRGGBB, name)
-ORDER_COLOURS = {
-    "velocity": (0x2CA02C, "green"),
-    "acceleration": (0x1F77B4, "blue"),
-    "jerk": (0xFF7F0E, "orange"),
-    "snap": (0xD62728, "red"),
-}
-AUTO_LENGTH = 0.2  # [m] longest arrow of an order when its scale is not given
-_PATH_COLOUR = 0x9467BD
-_JOINT_COLOURS = {
-    "spherical": 0xD62728,
-    "revolute": 0xFF7F0E,
-    "universal": 0xBCBD22,
-    "cylindrical": 0x17BECF,
-    "prismatic": 0x8C564B,
-    "weld": 0x7F7F7F,
-    "distance": 0xE377C2,
-}
-_BODY_COLOUR = 0x4C72B0
-
-
-def rest_configuration(model):
-    """A presentable configuration of a Pinocchio model.
-
-    Pinocchio's neutral configuration, with every one-dof joint whose limits
-    are finite put at the middle of its range.
-
-    Parameters
-    ----------
-    model : pinocchio.Model
-
-    Returns
-    -------
-    numpy.ndarray, shape (nq,)
-    """
-    import pinocchio as pin
-
-    q = np.array(pin.neutral(model), dtype=float)
-    lo = np.asarray(model.lowerPositionLimit, dtype=float)
-    hi = np.asarray(model.upperPositionLimit, dtype=float)
-    for joint in model.joints[1:]:
-        if joint.nq == 1 and joint.nv == 1:
-            i = joint.idx_q
-            if np.isfinite(lo[i]) and np.isfinite(hi[i]) and hi[i] - lo[i] < 1e6:
-                q[i] = 0.5 * (lo[i] + hi[i])
-    return q
-
-
-def _as_scales(scales, n):
-    """{order index k (0-based): scale} from a dict (names or 1-based orders), a sequence or None."""
-    if scales is None:
-        return {}
-    if isinstance(scales, dict):
-        out = {}
-        for key, value in scales.items():
-            if isinstance(key, str):
-                if key not in ORDER_NAMES:
-                    raise InputError(f"scales: expected keys among {ORDER_NAMES}, got {key!r}")
-                k = ORDER_NAMES.index(key)
-            else:
-                k = int(key) - 1
-                if not 0 <= k < 4:
-                    raise InputError(f"scales: expected orders 1..4, got {key!r}")
-            out[k] = value
-    else:
-        values = list(np.atleast_1d(np.asarray(scales, dtype=float)))
-        if len(values) > 4:
-            raise InputError(f"scales: expected at most 4 values, got {len(values)}")
-        out = dict(enumerate(values))
-    for k, value in out.items():
-        value = float(value)
-        if not np.isfinite(value) or value < 0:
-            raise InputError(
-                f"scales: expected finite values >= 0, got {value!r} for order {k + 1}"
-            )
-        out[k] = value
-    return {k: v for k, v in out.items() if k < n}
 
 
 def _clip(tracks, fps):
@@ -161,13 +87,24 @@ class Viewer:
         :attr:`note` says so.
     zmq_port : int
         First ZMQ port tried (on `host` as well).
+    title : str, optional
+        The page's title and the legend's heading; default the name of the
+        first robot or mechanism shown.
 
     Notes
     -----
     Use as a context manager, or call :meth:`close`, to stop the server.
     """
 
-    def __init__(self, *, serve=True, host="127.0.0.1", port=7000, zmq_port=6000):
+    def __init__(
+        self,
+        *,
+        serve: bool = True,
+        host: str = "127.0.0.1",
+        port: int = 7000,
+        zmq_port: int = 6000,
+        title: str | None = None,
+    ) -> None:
         from ._window import RecordingWindow, connect, import_meshcat
 
         meshcat = import_meshcat()
@@ -182,27 +119,56 @@ class Viewer:
                 raise
         else:
             window = RecordingWindow()
+        self._objects = {}  # scene paths with an object, in order: what the page waits for
+        send = window.send
+
+        def recording_send(command):
+            path = getattr(command, "path", None)
+            kind = type(command).__name__
+            if path is not None and kind in ("SetObject", "Delete"):
+                key = str(path.lower() if hasattr(path, "lower") else path)
+                if kind == "SetObject":
+                    self._objects[key] = True
+                else:
+                    for p in [p for p in self._objects if p == key or p.startswith(key + "/")]:
+                        del self._objects[p]
+            return send(command)
+
+        window.send = recording_send
         self.window = window
         self.vis = meshcat.Visualizer(window=window)
+        self.title = title
         self.robot_name = None
         self.mechanism_name = None
         self._pin_viz = None
-        self._mechanism = None  # (layout, name)
+        self._mechanism = None
         self.scales = {}  # point name -> {order name: scale [s^k]}
         self.animation_frames = 0
+        self._animation = None  # {"id", "loop"} of the page spec
+        self._size = 1.0  # [m] size of the scene, for default radii
+        self._camera = None  # {"target", "position"} world [m] of the page spec
+        self._framed = None  # [m] radius of the scene framed by frame_camera
 
     # ------------------------------------------------------------------ server
     @property
-    def url(self):
+    def url(self) -> str | None:
         """Web address of the live viewer (None when not serving)."""
         return None if self.server is None else self.server.web_url
 
     @property
-    def note(self):
+    def note(self) -> str | None:
         """A line to report (the port was taken and another was used), or None."""
         return None if self.server is None else self.server.note
 
-    def close(self):
+    @property
+    def meshcat_visualizer(self):
+        """Pinocchio's ``MeshcatVisualizer`` of the robot shown (None before :meth:`show_robot`).
+
+        Its ``viewer`` is this viewer's ``meshcat.Visualizer`` (:attr:`vis`).
+        """
+        return self._pin_viz
+
+    def close(self) -> None:
         """Disconnect and stop the server this viewer started (idempotent)."""
         sock = getattr(self.window, "zmq_socket", None)
         if sock is not None and not sock.closed:
@@ -210,22 +176,55 @@ class Viewer:
         if self.server is not None:
             self.server.close()
 
-    def __enter__(self):
+    def __enter__(self) -> Viewer:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc) -> None:
         self.close()
 
-    def __repr__(self):
-        where = self.url or "offline"
-        return f"<mbkin Viewer {where}>"
+    def __repr__(self) -> str:
+        return f"<mbkin Viewer {self.url or 'offline'}>"
 
-    # ------------------------------------------------------------------ camera
-    def set_camera(self, target, position):
+    # ------------------------------------------------------------------ page and camera
+    def _write_page(self) -> None:
+        """Send the page spec (title, legend, objects to wait for, animation) to the scene."""
+        spec = {"title": self.title or "mbkin", "objects": [
+            [p for p in path.split("/") if p] for path in self._objects
+        ]}  # fmt: skip
+        entries = []
+        for k, order in enumerate(ORDER_NAMES):
+            owners = [(name, used[order]) for name, used in self.scales.items() if order in used]
+            if not owners:
+                continue
+            words = {_page.scale_words(k + 1, s) for _n, s in owners}
+            scale = words.pop() if len(words) == 1 else "; ".join(
+                f"{n}: {_page.scale_words(k + 1, s)}" for n, s in owners
+            )
+            entries.append({
+                "order": order, "label": order, "scale": scale,
+                "colour": f"#{ORDER_COLOURS[order][0]:06x}",
+                "nodes": [["meshcat", "overlays", n, order] for n, _s in owners],
+            })  # fmt: skip
+        if entries:
+            spec["legend"] = {"heading": f"{self.title or 'mbkin'}: point {', '.join(self.scales)}",
+                              "entries": entries}
+        if self._animation is not None:
+            spec["animation"] = self._animation
+        if self._camera is not None:
+            spec["camera"] = self._camera
+        node = self.vis[_page.PAGE_NODE]
+        node.delete()
+        node.set_property(_page.PAGE_PROPERTY, _page.spec_json(spec))
+
+    def set_camera(self, target: ArrayLike, position: ArrayLike) -> None:
         """Point the viewer's camera at `target` from `position`.
 
-        Written as properties of ``/Cameras/default`` (Pinocchio's
-        ``setCameraTarget`` does not work with meshcat 0.3.2).
+        meshcat 0.3.2 has no command for the orbit target (its controls orbit
+        the world origin; Pinocchio's ``setCameraTarget`` does not work with
+        it): the camera's position is a property of ``/Cameras/default/rotated/<object>``
+        (``/Cameras/default`` at the origin), and the page script sets the
+        orbit target from the page spec, so the camera looks at `target` and
+        orbits about it.
 
         Parameters
         ----------
@@ -233,34 +232,46 @@ class Viewer:
             The point looked at, world frame, [m].
         position : array-like, shape (3,)
             The camera's position, world frame, [m].
-
-        Returns
-        -------
-        None
         """
         target = np.asarray(target, dtype=float).reshape(3)
-        offset = np.asarray(position, dtype=float).reshape(3) - target
-        T = np.eye(4)
-        T[:3, 3] = target
-        self.vis["/Cameras/default"].set_transform(T)
+        position = np.asarray(position, dtype=float).reshape(3)
+        self.vis["/Cameras/default"].set_transform(np.eye(4))
         # the camera lives in a y-up frame: world (x, y, z) -> (x, z, -y)
         self.vis["/Cameras/default/rotated/<object>"].set_property(
-            "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
+            "position", [float(position[0]), float(position[2]), float(-position[1])]
         )
+        self._camera = {"target": target.tolist(), "position": position.tolist()}
+        self._write_page()
 
-    def _frame_scene(self, points):
-        """Camera and grid sized to the world points (..., 3) [m]."""
+    def frame_camera(self, points: ArrayLike, normal: ArrayLike | None = None,
+                     floor: float | None = None) -> None:
+        """Frame the camera on the bounding box of world `points` (..., 3) [m]; size the grid.
+
+        Parameters
+        ----------
+        points : array-like, shape (..., 3)
+            What must be in view, world frame [m].
+        normal : array-like, shape (3,), optional
+            Look along this direction (a planar scene's normal); default oblique.
+        floor : float, optional
+            Height of the grid [m]; default just below the points and z = 0.
+        """
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        centre = 0.5 * (lo + hi)
-        radius = max(0.25, 0.5 * float(np.linalg.norm(hi - lo)))
-        direction = np.array([1.0, 0.75, 0.45])
-        self.set_camera(centre, centre + 3.0 * radius * direction / np.linalg.norm(direction))
+        target, position, radius = _camera.view(pts, normal)
+        self.set_camera(target, position)
+        self._size = self._framed = radius
+        # meshcat's world axes: a distraction seen end-on in a planar view
+        self.vis["/Axes"].set_property("visible", normal is None)
+        if floor is None:
+            floor = min(0.0, float(pts[:, 2].min())) - 0.04 * radius
         # a grid well inside the camera distance (SwiftShader drops lines crossing behind it)
-        self.vis["/Grid"].set_transform(np.diag([0.2 * radius, 0.2 * radius, 1.0, 1.0]))
+        T = np.diag([0.12 * radius, 0.12 * radius, 1.0, 1.0])
+        T[:3, 3] = [target[0], target[1], floor]
+        self.vis["/Grid"].set_transform(T)
 
     # ------------------------------------------------------------------ robots
-    def show_robot(self, robot, q=None, *, name="robot", collision=False, frame_camera=True):
+    def show_robot(self, robot, q: ArrayLike | None = None, *, name: str = "robot",
+                   collision: bool = False, frame_camera: bool = True) -> Viewer:
         """Load a robot's meshes and place them at `q`.
 
         Parameters
@@ -268,14 +279,16 @@ class Viewer:
         robot : mbkin.Robot or pinocchio.RobotWrapper
             Anything with ``model``, ``visual_model`` and ``collision_model``.
         q : array-like, shape (nq,), optional
-            Configuration; default :func:`rest_configuration` (or ``robot.q0``).
+            Configuration; default ``robot.q0`` (the loader's reference pose),
+            else :func:`rest_configuration`. Stand a floating-base robot on the
+            ground first with :func:`mbkin.viz.standing`.
         name : str
             Scene node of the robot.
         collision : bool
             Also load the collision meshes (hidden); off by default, they
             roughly double an exported HTML.
         frame_camera : bool
-            Point the camera at the robot.
+            Frame the camera on the robot's meshes.
         """
         from pinocchio.visualize import MeshcatVisualizer
 
@@ -296,17 +309,25 @@ class Viewer:
         pv.loadViewerModel(rootNodeName=str(name))
         self._pin_viz = pv
         self.robot_name = str(name)
+        if self.title is None:
+            self.title = str(getattr(robot, "name", None) or name)
         if q is None:
             q0 = getattr(robot, "q0", None)
             q = rest_configuration(robot.model) if q0 is None else q0
         q = self._robot_q(q)
         self.display(q)
         if frame_camera:
-            import pinocchio as pin
-
-            pin.framesForwardKinematics(pv.model, pv.data, q)
-            self._frame_scene(np.array([f.translation for f in pv.data.oMf]))
+            self.frame_camera(self._cloud().world(q), floor=0.0)
+        self._write_page()
         return self
+
+    def _cloud(self):
+        from ._robot import _VisualCloud
+
+        pv = self._pin_viz
+        if getattr(self, "_visual_cloud", None) is None or self._visual_cloud.model is not pv.model:
+            self._visual_cloud = _VisualCloud(pv.model, pv.visual_model)
+        return self._visual_cloud
 
     def _robot_q(self, q, batch=False):
         nq = self._pin_viz.model.nq
@@ -318,7 +339,7 @@ class Viewer:
             raise InputError("q: expected finite values")
         return q
 
-    def display(self, q):
+    def display(self, q: ArrayLike) -> None:
         """Move the robot (or the mechanism, if no robot is shown) to `q`.
 
         Parameters
@@ -330,7 +351,8 @@ class Viewer:
         if self._pin_viz is not None:
             self._pin_viz.display(self._robot_q(q))
         elif self._mechanism is not None:
-            self._display_mechanism(q)
+            _mechanism.place(self.vis[self.mechanism_name], self._mechanism,
+                             self._mechanism.check_q(q))
         else:
             raise MbkinError("display: show a robot or a mechanism first")
 
@@ -355,81 +377,64 @@ class Viewer:
         }
 
     # ------------------------------------------------------------------ mechanisms
-    def show_mechanism(self, mechanism, q=None, *, name="mechanism", frame_camera=True):
-        """Draw a mechanism at `q`: bodies as bars between their joint points, joints as markers.
+    def show_mechanism(self, mechanism, q: ArrayLike | None = None, *, name: str = "mechanism",
+                       points: dict | None = None, frame_camera: bool = True) -> Viewer:
+        """Draw a mechanism at `q`, whole: bodies, joints, rods and ground blocks.
+
+        Each body is drawn as the segments between its joint points (and the
+        named `points` on it; a closed outline for three or more), a distance
+        joint as a rod, a joint on ground on a dark block. A planar mechanism
+        is seen along its plane's normal.
 
         Parameters
         ----------
         mechanism : mbkin.Mechanism
             Read through ``body_names`` and ``joints`` (items with ``name``,
-            ``kind``, ``body_i``, ``body_j`` (index, -1 = ground), ``point_i``,
-            ``point_j`` (body-frame (3,) [m])).
+            ``kind``, ``body_i``, ``body_j`` (name or index, "ground" / -1),
+            ``point_i``, ``point_j`` (body-frame (3,) [m]), ``axis_i``/``axis_j``).
         q : array-like, shape (7 nb,), optional
             ``[r_b, ep_b]`` per body (Euler parameters scalar first); default
             ``mechanism.q0()``.
+        name : str
+            Scene node (and, unless the viewer has a title, the page title).
+        points : dict, optional
+            ``{name: (body, s_local (3,) [m])}``: named points drawn as part of
+            their body (a model's ``[[point]]`` tables).
+        frame_camera : bool
+            Frame the camera on the drawing.
         """
-        import meshcat.geometry as mg
-
-        layout = _MechanismLayout(mechanism)
+        layout = _MechanismLayout(mechanism, points)
         if q is None:
             q = mechanism.q0()
         q = layout.check_q(q)
         self._mechanism = layout
         self.mechanism_name = str(name)
-        # size of the drawing from the points at q
+        if self.title is None:
+            self.title = str(name)
         r, A = layout.poses(q)
-        world = [r.reshape(-1, 3)]
-        for _jname, _kind, bi, bj, si, sj in layout.joints:
-            for b, s in ((bi, si), (bj, sj)):
-                world.append((s if b < 0 else r[b] + A[b] @ s)[None])
-        world = np.concatenate(world)
+        world = layout.world_points(r, A)
         extent = max(0.1, float(np.ptp(world, axis=0).max()))
-        bar = 0.015 * extent  # [m] bar radius
         base = self.vis[self.mechanism_name]
-        body_material = mg.MeshLambertMaterial(color=_BODY_COLOUR)
-        for b, bname in enumerate(layout.body_names):
-            node = base["bodies"][bname]
-            node["origin"].set_object(mg.Sphere(1.5 * bar), body_material)
-            pts = layout.body_points[b]
-            chain = [np.zeros(3), pts[0]] if len(pts) == 1 else pts
-            for k in range(len(chain) - 1):
-                T, length = _segment_transform(chain[k], chain[k + 1])
-                if length < 1e-9:
-                    continue
-                seg = node[f"bar{k}"]
-                seg.set_object(mg.Cylinder(length, bar), body_material)
-                seg.set_transform(T)
-        for jname, kind, _bi, _bj, _si, _sj in layout.joints:
-            material = mg.MeshLambertMaterial(color=_JOINT_COLOURS.get(kind, 0x7F7F7F))
-            for side in ("i", "j"):
-                base["joints"][jname][side].set_object(mg.Sphere(2.5 * bar), material)
-        self._display_mechanism(q)
+        _mechanism.draw(base, layout, bar=0.012 * extent)
+        _mechanism.place(base, layout, q)
         if frame_camera:
-            self._frame_scene(world)
+            self.frame_camera(world, _camera.plane_normal(world))
+        self._write_page()
         return self
-
-    def _display_mechanism(self, q):
-        layout = self._mechanism
-        q = layout.check_q(q)
-        r, A = layout.poses(q)
-        base = self.vis[self.mechanism_name]
-        for b, bname in enumerate(layout.body_names):
-            base["bodies"][bname].set_transform(_homogeneous(A[b], r[b]))
-        for jname, side, position in layout.marker_positions(r, A):
-            base["joints"][jname][side].set_transform(_homogeneous(np.eye(3), position))
 
     # ------------------------------------------------------------------ point overlays
     def show_point(
         self,
         motion,
-        name="point",
+        name: str = "point",
         *,
         scales=None,
-        index=0,
-        samples=10,
-        radius=0.006,
-    ):
-        """Arrows of a point's velocity..snap, and over a trajectory its path and sample markers.
+        index: int = 0,
+        samples: int = 10,
+        radius: float | None = None,
+        origin: ArrayLike | None = None,
+    ) -> dict:
+        """Arrows of a point's velocity..snap, a marker, and over a trajectory its path.
 
         Parameters
         ----------
@@ -442,136 +447,102 @@ class Viewer:
         scales : dict or sequence, optional
             [s]^k per order: ``{"velocity": 0.5, "jerk": 1e-3}`` or ``{1: 0.5}``
             or ``(s1, s2, s3, s4)``; an arrow is ``scale_k * |r^(k)|`` [m] long.
-            Orders not given are scaled so the longest arrow is
-            :data:`AUTO_LENGTH`.
+            Orders not given get a round scale (1, 2 or 5 times a power of ten)
+            with a typical arrow 0.4 to 1 times 40 % of the radius of the
+            scene framed by :meth:`frame_camera` (:data:`AUTO_LENGTH` before).
         index : int
             Sample whose arrows are drawn, for a trajectory.
         samples : int
             Number of sample markers along the path (0: none).
-        radius : float
-            Arrow shaft radius [m].
+        radius : float, optional
+            Arrow shaft radius [m]; default 0.9 % of the scene's size.
+        origin : array-like, shape (3,) or (T, 3), optional
+            World position [m] of the origin of the body carrying the point: a
+            thin stem joins it to the point.
 
         Returns
         -------
         dict
             ``{order name: scale}`` used (also in ``viewer.scales[name]``).
         """
-        position, derivs = self._point_arrays(motion)
+        position, derivs = _overlays.point_arrays(motion)
         n = derivs.shape[-2]
-        used = self._overlay_scales(name, derivs, scales)
+        used = _overlays.used_scales(derivs, scales, self._arrow_length())
+        self.scales[name] = used
+        radius = self._radius(radius)
+        node = self.vis["overlays"][name]
+        node["legend"].delete()
+        origin = None if origin is None else np.asarray(origin, dtype=float)
         if position.ndim == 2:
-            self._draw_path(name, position, samples)
+            _overlays.draw_path(node, position, samples, 0.45 * radius)
             T = position.shape[0]
             if not -T <= int(index) < T:
                 raise InputError(f"index: expected an integer in [-{T}, {T}), got {index}")
             position, derivs = position[index], derivs[index]
-        self._draw_arrows(name, n, radius)
+            if origin is not None and origin.ndim == 2:
+                origin = origin[index]
+        _overlays.draw_arrows(node, n, radius)
+        _overlays.draw_marker(node, 2.2 * radius, with_stem=origin is not None)
         for k in range(n):
-            order = ORDER_NAMES[k]
-            R, length = _frames_along(used[order] * derivs[k])
-            self.vis["overlays"][name][order].set_transform(
-                _homogeneous(R, position, np.maximum(length, 1e-9))
-            )
+            R, length = _frames_along(used[ORDER_NAMES[k]] * derivs[k])
+            node[ORDER_NAMES[k]].set_transform(_homogeneous(R, position, np.maximum(length, 1e-9)))
+        node["marker"].set_transform(_homogeneous(np.eye(3), position))
+        if origin is not None:
+            R, length = _frames_along(position - origin.reshape(3))
+            node["stem"].set_transform(_homogeneous(R, origin.reshape(3), max(float(length), 1e-9)))
+        self._write_page()
         return used
 
-    @staticmethod
-    def _point_arrays(motion):
-        position = np.asarray(getattr(motion, "position", None), dtype=float)
-        derivs = np.asarray(getattr(motion, "derivatives", None), dtype=float)
-        if position.ndim not in (1, 2) or position.shape[-1] != 3:
-            raise InputError(
-                f"motion.position: expected shape (3,) or (T, 3), got {position.shape}"
-            )
-        if (
-            derivs.shape[:-2] != position.shape[:-1]
-            or derivs.shape[-1] != 3
-            or not 1 <= derivs.shape[-2] <= 4
-        ):
-            raise InputError(
-                f"motion.derivatives: expected shape {position.shape[:-1] + ('n', 3)} with n in 1..4, "
-                f"got {derivs.shape}"
-            )
-        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(derivs))):
-            raise InputError("motion: expected finite positions and derivatives")
-        return position, derivs
+    def _arrow_length(self):
+        """Typical automatic arrow [m]: 40 % of the framed scene's radius, else AUTO_LENGTH."""
+        return AUTO_LENGTH if self._framed is None else 0.4 * self._framed
 
-    def _overlay_scales(self, name, derivs, scales):
-        """Scales per order (given or automatic) and the legend nodes."""
-        n = derivs.shape[-2]
-        given = _as_scales(scales, n)
-        peak = np.linalg.norm(derivs, axis=-1).reshape(-1, n).max(axis=0)  # (n,)
-        used = {}
-        legend = self.vis["overlays"][name]["legend"]
-        legend.delete()
-        for k in range(n):
-            order = ORDER_NAMES[k]
-            if k in given:
-                used[order] = given[k]
-            else:
-                used[order] = float(AUTO_LENGTH / peak[k]) if peak[k] > 0 else 1.0
-            colour = ORDER_COLOURS[order][1]
-            unit = "s" if k == 0 else f"s^{k + 1}"
-            legend[f"{order} ({colour}, {used[order]:.3g} {unit})"].set_property("visible", True)
-        self.scales[name] = used
-        return used
+    def _radius(self, radius):
+        return 0.009 * max(self._size, 0.1) if radius is None else float(radius)
 
-    def _draw_arrows(self, name, n, radius):
-        import meshcat.geometry as mg
+    def show_triad(self, name: str, rotation: ArrayLike, position: ArrayLike,
+                   length: float | None = None) -> None:
+        """Axes x, y, z (red, green, blue) of a frame at ``overlays/<name>/triad``.
 
-        head = 0.2  # fraction of the arrow's length taken by its head
-        for k in range(n):
-            order = ORDER_NAMES[k]
-            node = self.vis["overlays"][name][order]
-            material = mg.MeshLambertMaterial(color=ORDER_COLOURS[order][0])
-            T = np.eye(4)
-            T[1, 3] = 0.5 * (1.0 - head)
-            node["shaft"].set_object(mg.Cylinder(1.0 - head, radius), material)
-            node["shaft"].set_transform(T)
-            T = np.eye(4)
-            T[1, 3] = 1.0 - 0.5 * head
-            node["head"].set_object(
-                mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.5 * radius), material
-            )
-            node["head"].set_transform(T)
-        for k in range(n, 4):
-            self.vis["overlays"][name][ORDER_NAMES[k]].delete()
-
-    def _draw_path(self, name, positions, samples):
-        import meshcat.geometry as mg
-
+        Parameters
+        ----------
+        rotation : array-like, shape (3, 3)
+            The frame's orientation, world frame (columns: its axes).
+        position : array-like, shape (3,)
+            Its origin, world frame [m].
+        length : float, optional
+            Axis length [m]; default 8 % of the scene's size.
+        """
+        length = 0.08 * max(self._size, 0.1) if length is None else float(length)
         node = self.vis["overlays"][name]
-        pts = np.asarray(positions, dtype=np.float32).T  # (3, T)
-        node["path"].set_object(
-            mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=_PATH_COLOUR, linewidth=2))
+        _overlays.draw_triad(node, length)
+        node["triad"].set_transform(
+            _homogeneous(np.asarray(rotation, float).reshape(3, 3), np.asarray(position, float).reshape(3))
         )
-        node["samples"].delete()
-        if samples:
-            pick = np.unique(np.linspace(0, pts.shape[1] - 1, int(samples)).round().astype(int))
-            rgb = np.array(
-                [(_PATH_COLOUR >> 16) & 255, (_PATH_COLOUR >> 8) & 255, _PATH_COLOUR & 255]
-            )
-            colours = np.repeat(rgb[:, None] / 255.0, pick.size, axis=1).astype(np.float32)
-            node["samples"].set_object(
-                mg.Points(
-                    mg.PointsGeometry(pts[:, pick], color=colours),
-                    mg.PointsMaterial(size=0.02),
-                )
-            )
 
     # ------------------------------------------------------------------ animation
     def animate(
         self,
-        q,
-        times=None,
+        q: ArrayLike,
+        times: ArrayLike | None = None,
         *,
-        fps=30,
-        points=None,
+        fps: float = 30,
+        points: dict | None = None,
+        origins: dict | None = None,
+        triads: dict | None = None,
         scales=None,
-        play=True,
-        repetitions=1,
-        samples=10,
-    ):
+        loop: bool = True,
+        samples: int = 10,
+        play: bool = True,
+        repetitions: int | None = None,
+        frame_camera: bool = True,
+    ) -> int:
         """Animate the robot (or the mechanism) along `q`, with point overlays moving along.
+
+        The page starts the animation once the whole scene has been built in
+        the browser, at the trajectory's real speed, and loops it unless
+        ``loop=False``; meshcat's controls (Open Controls › Animations) can
+        pause it and scrub its time.
 
         Parameters
         ----------
@@ -583,9 +554,21 @@ class Viewer:
             Frame rate of meshcat's clip (key times are ``times * fps``).
         points : dict, optional
             ``{name: PointMotion}`` with batch shape (T,): path drawn, arrows
-            animated (scales as :meth:`show_point`; one `scales` for all).
-        play, repetitions
-            meshcat's playback options.
+            and marker animated (scales as :meth:`show_point`; one `scales` for all).
+        origins : dict, optional
+            ``{name: (T, 3)}``: the origin of each point's body [m], joined to it by a stem.
+        triads : dict, optional
+            ``{name: (rotation (T, 3, 3), position (T, 3))}``: axis triads moving along.
+        loop : bool
+            Play again and again (default), or once.
+        play : bool
+            Start playing when the scene has loaded (default); False leaves it
+            at the first frame for meshcat's controls.
+        repetitions : int, optional
+            Number of plays, overriding `loop`.
+        frame_camera : bool
+            Frame the camera on the whole motion (and a planar mechanism's
+            motion along its plane's normal).
 
         Returns
         -------
@@ -609,49 +592,83 @@ class Viewer:
             )
         frames = (times - times[0]) * float(fps)  # meshcat key times are in frames
         anim = Animation(default_framerate=fps)
+        if frame_camera:
+            paths = [np.asarray(getattr(m, "position", None), dtype=float) for m in (points or {}).values()]
+            self._frame_motion(q, [p for p in paths if p.shape == (T, 3) and np.all(np.isfinite(p))])
 
-        def add(path_vis, R=None, p=None, scale=None):
+        def add(node, R=None, p=None, scale_y=None):
             tracks = {}
             if p is not None:
                 tracks["position"] = ("vector3", frames, p.tolist())
             if R is not None:
                 tracks["quaternion"] = ("quaternion", frames, _js_quaternion(R).tolist())
-            if scale is not None:
+            if scale_y is not None:
+                scale = np.ones((T, 3))
+                scale[:, 1] = scale_y
                 tracks["scale"] = ("vector3", frames, scale.tolist())
-            anim.clips[path_vis.path] = _clip(tracks, fps)
+            anim.clips[node.path] = _clip(tracks, fps)
 
         if self._pin_viz is not None:
             self.display(q[0])  # sets the meshes' constant scale
             for path, (R, p) in self._robot_placements(q).items():
                 add(self.vis[path], R, p)
         else:
-            layout = self._mechanism
-            self._display_mechanism(q[0])
-            r, A = layout.poses(q)  # (T, nb, 3), (T, nb, 3, 3)
             base = self.vis[self.mechanism_name]
-            for b, bname in enumerate(layout.body_names):
-                add(base["bodies"][bname], A[:, b], r[:, b])
-            for jname, side, position in layout.marker_positions(r, A):
-                add(base["joints"][jname][side], None, position)
-
+            self.display(q[0])
+            for node, R, p, scale_y in _mechanism.tracks(base, self._mechanism, q):
+                add(node, R, p, scale_y)
+        origins = origins or {}
         for pname, motion in (points or {}).items():
-            position, derivs = self._point_arrays(motion)
+            position, derivs = _overlays.point_arrays(motion)
             if position.shape != (T, 3):
                 raise InputError(
                     f"points[{pname!r}].position: expected shape ({T}, 3), got {position.shape}"
                 )
-            used = self.show_point(motion, pname, scales=scales, samples=samples)
+            origin = origins.get(pname)
+            if origin is not None:
+                origin = np.asarray(origin, dtype=float)
+                if origin.shape != (T, 3):
+                    raise InputError(f"origins[{pname!r}]: expected shape ({T}, 3), got {origin.shape}")
+            used = self.show_point(motion, pname, scales=scales, samples=samples, origin=origin)
+            node = self.vis["overlays"][pname]
             for k in range(derivs.shape[-2]):
-                order = ORDER_NAMES[k]
-                R, length = _frames_along(used[order] * derivs[:, k])
-                scale = np.ones((T, 3))
-                scale[:, 1] = np.maximum(length, 1e-9)
-                add(self.vis["overlays"][pname][order], R, position, scale)
-        self.vis.set_animation(anim, play=play, repetitions=repetitions)
+                R, length = _frames_along(used[ORDER_NAMES[k]] * derivs[:, k])
+                add(node[ORDER_NAMES[k]], R, position, np.maximum(length, 1e-9))
+            add(node["marker"], None, position)
+            if origin is not None:
+                R, length = _frames_along(position - origin)
+                add(node["stem"], R, origin, np.maximum(length, 1e-9))
+        for tname, (R, p) in (triads or {}).items():
+            R, p = np.asarray(R, dtype=float), np.asarray(p, dtype=float)
+            if R.shape != (T, 3, 3) or p.shape != (T, 3):
+                raise InputError(f"triads[{tname!r}]: expected shapes ({T}, 3, 3) and ({T}, 3), "
+                                 f"got {R.shape} and {p.shape}")
+            self.show_triad(tname, R[0], p[0])
+            add(self.vis["overlays"][tname]["triad"], R, p)
+        if repetitions is None:
+            repetitions = float("inf") if loop else 1
+        # paused here: the page plays it once the scene has loaded (see _page)
+        self.vis.set_animation(anim, play=False, repetitions=repetitions)
+        previous = self._animation["id"] if self._animation else 0
+        self._animation = {"id": previous + 1, "loop": repetitions == float("inf"), "play": bool(play)}
         self.animation_frames = T
+        self._write_page()
         return T
 
-    def animate_solution(self, solution, times=None, *, points=None, **kwargs):
+    def _frame_motion(self, q, paths):
+        """Frame the camera on the robot's meshes (or the mechanism) along q (T, n) and on paths."""
+        if self._pin_viz is not None:
+            cloud = self._cloud()
+            picks = np.unique(np.linspace(0, len(q) - 1, min(len(q), 9)).round().astype(int))
+            world = np.concatenate([cloud.world(q[t]) for t in picks] + paths)
+            self.frame_camera(world, floor=0.0)
+        else:
+            r, A = self._mechanism.poses(q)
+            world = np.concatenate([self._mechanism.world_points(r, A)] + paths)
+            self.frame_camera(world, _camera.plane_normal(world))
+
+    def animate_solution(self, solution, times: ArrayLike | None = None, *,
+                         points: dict | None = None, **kwargs) -> int:
         """Animate a mechanism analysis :class:`mbkin.Solution` (the mechanism must be shown).
 
         Parameters
@@ -660,21 +677,23 @@ class Viewer:
             ``solution.q`` (T, 7 nb); its times are read from ``solution.times``
             (or ``solution.t``) unless `times` is given.
         points : dict, optional
-            ``{name: (body, s_local)}``: overlays from ``solution.point(body, s_local)``.
+            ``{name: (body, s_local)}``: overlays from ``solution.point(body, s_local)``,
+            with a stem from the body's origin.
         **kwargs
             As :meth:`animate`.
         """
         if times is None:
             times = getattr(solution, "times", getattr(solution, "t", None))
-        motions = {
-            pname: solution.point(body, s_local)
-            for pname, (body, s_local) in (points or {}).items()
-        }
+        motions, origins = {}, {}
+        for pname, (body, s_local) in (points or {}).items():
+            motions[pname] = solution.point(body, s_local)
+            origins[pname] = solution.point(body, np.zeros(3)).position
+        kwargs.setdefault("origins", origins)
         return self.animate(solution.q, times, points=motions, **kwargs)
 
     # ------------------------------------------------------------------ export
-    def static_html(self):
-        """The scene as one self-contained HTML document (meshcat's ``static_html()``).
+    def static_html(self) -> str:
+        """The scene as one self-contained HTML page, with its title, legend and autoplay.
 
         Returns
         -------
@@ -682,13 +701,13 @@ class Viewer:
             The document: the viewer's JavaScript, the meshes, the current poses
             and any animation set, inlined (opens from ``file://`` with no network).
         """
-        return self.vis.static_html()
+        return _page.with_page_script(self.vis.static_html(), self.title or "mbkin")
 
-    def save_html(self, path):
-        """Write :meth:`static_html` to `path` (UTF-8, overwritten if it exists).
+    def save_html(self, path) -> int:
+        """Write :meth:`static_html` to `path` (UTF-8), complete or not at all.
 
-        The file inlines the viewer's JavaScript, the meshes and the animation,
-        and opens from ``file://`` with no network.
+        The page is written to a temporary file in the same folder and moved
+        over `path` (replacing a file there), so a reader never sees half a file.
 
         Parameters
         ----------
@@ -709,7 +728,25 @@ class Viewer:
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
             raise InputError(f"html: directory {folder!r} does not exist")
-        html = self.static_html()
-        with open(path, "w", encoding="utf-8") as f:
-            f.write(html)
-        return len(html.encode("utf-8"))
+        data = self.static_html().encode("utf-8")
+        write_atomic(path, data)
+        return len(data)
+
+
+def write_atomic(path, data: bytes) -> None:
+    """Write `data` to `path` through a temporary file in the same folder and os.replace."""
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".mbkin-", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # as open() would have made it
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
