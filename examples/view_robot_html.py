@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 import mbkin
-from mbkin.commands.view import demo_trajectory
+from mbkin.robot.demo import demo_trajectory
 from mbkin.viz import Viewer
 
 out = sys.argv[1] if len(sys.argv) > 1 else "panda_view.html"

@@ -21,7 +21,7 @@ from _net import free_port, listening
 
 import mbkin
 from mbkin.cli import main
-from mbkin.commands.view import demo_trajectory
+from mbkin.robot.demo import demo_trajectory
 from mbkin.viz import (
     AUTO_LENGTH,
     ORDER_NAMES,
@@ -29,7 +29,10 @@ from mbkin.viz import (
     _frames_along,
     _js_quaternion,
     rest_configuration,
+    scale_words,
+    standing,
 )
+from mbkin.viz._overlays import nice_scale
 from mbkin.viz._window import import_meshcat
 
 mtf = import_meshcat().transformations  # meshcat, without its pyzmq DeprecationWarning
@@ -106,26 +109,64 @@ def test_rest_configuration_is_mid_range_for_bounded_joints(panda):
     np.testing.assert_allclose(q, 0.5 * (lo + hi), atol=1e-15)
 
 
-def test_demo_trajectory_derivatives_by_central_differences():
+@pytest.mark.parametrize("move_base", [False, True])
+def test_demo_trajectory_derivatives_by_central_differences(move_base):
     # free-flyer humanoid: the trajectory lives on SE(3) x R^n, derivatives in the tangent space
     model = pin.buildSampleModelHumanoidRandom()
     h = 1e-4  # [s]
     t0 = 0.37
     times = t0 + h * np.arange(-2, 3)
-    q, (v, a, j, s) = demo_trajectory(model, times, duration=2.0)
+    q, (v, a, j, s) = demo_trajectory(model, times, duration=2.0, move_base=move_base)
     # v by the manifold difference of q; each higher order by a central difference of the one below
     v_fd = pin.difference(model, q[1], q[3]) / (2 * h)
     np.testing.assert_allclose(v_fd, v[2], atol=1e-6 * max(1.0, np.abs(v[2]).max()))
     for low, high in ((v, a), (a, j), (j, s)):
         fd = (low[3] - low[1]) / (2 * h)
         np.testing.assert_allclose(fd, high[2], rtol=0, atol=1e-5 * np.abs(high[2]).max())
+    # the free-flyer (v[:6]) is still unless asked
+    assert bool(np.abs(v[:, :6]).max() > 1e-3) == move_base
+    assert bool(np.abs(s[:, :6]).max() == 0.0) != move_base
+
+
+def test_demo_trajectory_starts_at_q0_loops_and_separates_the_orders(panda):
+    D = 2.0  # [s]
+    q0 = panda.q0
+    times = np.linspace(0.0, D, 201)
+    q, derivs = demo_trajectory(panda.model, times, duration=D, q0=q0)
+    np.testing.assert_allclose(q[0], q0, atol=1e-15)  # the reference pose is the first frame
+    np.testing.assert_allclose(q[-1], q[0], atol=1e-12)  # D-periodic: the loop has no jump
+    for d in derivs:
+        np.testing.assert_allclose(d[-1], d[0], atol=1e-9 * np.abs(d).max())
+    # joints move at different harmonics: velocity and snap of the joints are not parallel
+    v, snap = derivs[0], derivs[3]
+    cos = np.einsum("ti,ti->t", v, snap) / (np.linalg.norm(v, axis=1) * np.linalg.norm(snap, axis=1))
+    assert np.abs(cos).max() < 0.99
 
 
 def test_demo_trajectory_stays_within_the_limits(panda):
-    times = np.linspace(0.0, 2.0, 201)
-    q, _ = demo_trajectory(panda.model, times, duration=2.0)
-    assert np.all(q >= panda.model.lowerPositionLimit - 1e-12)
-    assert np.all(q <= panda.model.upperPositionLimit + 1e-12)
+    times = np.linspace(0.0, 2.0, 401)
+    for q0 in (None, panda.q0):
+        q, _ = demo_trajectory(panda.model, times, duration=2.0, q0=q0)
+        assert np.all(q >= panda.model.lowerPositionLimit - 1e-12)
+        assert np.all(q <= panda.model.upperPositionLimit + 1e-12)
+
+
+def test_standing_lifts_only_a_floating_base_and_only_vertically(panda):
+    import example_robot_data as erd
+
+    talos = mbkin.load_robot("talos")
+    q0 = talos.q0  # half_sitting: base at 1.019 m, soles within a mm of z = 0
+    sunk = q0.copy()
+    sunk[:3] += [0.3, -0.2, -0.6]  # [m] the base moved and half under the floor
+    up = standing(talos, sunk)
+    np.testing.assert_allclose(up[3:], q0[3:], atol=0)  # orientation and joints untouched
+    np.testing.assert_allclose(up[:2], sunk[:2], atol=0)  # no sideways move
+    np.testing.assert_allclose(up[2], standing(talos, q0)[2], atol=1e-12)  # z of the lowest point only
+    assert abs(standing(talos, q0)[2] - q0[2]) < 2e-3  # [m] half_sitting already stands
+    # a trajectory is lifted by the lift of its first row; a fixed base is left alone
+    traj = standing(talos, np.stack([sunk, q0]))
+    np.testing.assert_allclose(traj[1, 2] - q0[2], up[2] - sunk[2], atol=1e-12)
+    np.testing.assert_array_equal(standing(erd.load("panda"), panda.q0), panda.q0)
 
 
 # ---------------------------------------------------------------------------- robot scene, HTML export
@@ -167,15 +208,26 @@ def test_collision_meshes_only_when_asked(panda):
     assert collisions <= paths
 
 
-def test_camera_set_through_the_default_camera_properties(panda):
+def page_spec(cmds):
+    """The page spec (the last one sent) of a scene's commands."""
+    import json
+
+    props = [c for c in cmds if c["type"] == "set_property" and c["path"] == "/mbkin"]
+    return json.loads(props[-1]["value"])
+
+
+def test_camera_position_and_orbit_target_in_the_page_spec():
     with Viewer(serve=False) as viewer:
         viewer.set_camera([0.1, 0.2, 0.3], [1.1, -0.8, 0.8])
         cmds = commands(viewer.static_html())
     T = transforms(cmds)["/Cameras/default"]
-    np.testing.assert_allclose(T[:3, 3], [0.1, 0.2, 0.3], atol=1e-15)
+    np.testing.assert_allclose(T, np.eye(4), atol=0)  # the orbit frame stays at the origin
     props = [c for c in cmds if c["type"] == "set_property" and c["path"].endswith("rotated/<object>")]
-    # y-up camera frame: world offset (1, -1, 0.5) -> (x, z, -y)
-    np.testing.assert_allclose(props[-1]["value"], [1.0, 0.5, 1.0], atol=1e-15)
+    # y-up camera frame: world (1.1, -0.8, 0.8) -> (x, z, -y)
+    np.testing.assert_allclose(props[-1]["value"], [1.1, 0.8, 0.8], atol=1e-15)
+    camera = page_spec(cmds)["camera"]
+    np.testing.assert_allclose(camera["target"], [0.1, 0.2, 0.3], atol=0)
+    np.testing.assert_allclose(camera["position"], [1.1, -0.8, 0.8], atol=0)
 
 
 def test_bad_robot_and_configuration_are_refused(panda):
@@ -203,7 +255,7 @@ def test_arrows_have_the_lengths_the_scales_imply():
     with Viewer(serve=False) as viewer:
         used = viewer.show_point(pm, "tcp", scales=scales, radius=0.004)
         cmds = commands(viewer.static_html())
-    expected = [0.5, 0.1, 0.02, AUTO_LENGTH / np.linalg.norm(pm.derivatives[3])]
+    expected = [0.5, 0.1, 0.02, nice_scale(AUTO_LENGTH / np.linalg.norm(pm.derivatives[3]))]
     np.testing.assert_allclose([used[o] for o in ORDER_NAMES], expected, rtol=1e-14)
     placed = transforms(cmds)
     for k, order in enumerate(ORDER_NAMES):
@@ -212,11 +264,32 @@ def test_arrows_have_the_lengths_the_scales_imply():
         np.testing.assert_allclose(M[:3, 3], pm.position, atol=1e-15)
         np.testing.assert_allclose(M[:3, 1], expected[k] * pm.derivatives[k], atol=1e-14)
         np.testing.assert_allclose(np.linalg.norm(M[:3, [0, 2]], axis=0), 1.0, atol=1e-14)
-    # the legend names colour and scale of each order
-    legend = {c["path"].rsplit("/", 1)[1] for c in cmds if "/legend/" in c["path"]}
-    assert "velocity (green, 0.5 s)" in legend
-    assert "jerk (orange, 0.02 s^3)" in legend
-    assert len(legend) == 4
+    # the legend of the page names colour and scale in words of each order
+    legend = page_spec(cmds)["legend"]["entries"]
+    assert [e["order"] for e in legend] == list(ORDER_NAMES)
+    assert legend[0]["scale"] == "5 cm per 0.1 m/s" and legend[0]["colour"] == "#2ca02c"
+    assert legend[2]["scale"] == "2 cm per 1 m/s³"
+    assert legend[1]["nodes"] == [["meshcat", "overlays", "tcp", "acceleration"]]
+
+
+@pytest.mark.parametrize(
+    "order, scale, words",
+    [(1, 0.2, "2 cm per 0.1 m/s"), (3, 0.01, "1 cm per 1 m/s³"), (2, 0.469, "4.69 cm per 0.1 m/s²"),
+     (4, 5e-5, "5 cm per 1000 m/s⁴"), (4, 2e-7, "2 cm per 10⁵ m/s⁴"), (1, 1.0, "1 cm per 0.01 m/s"),
+     (1, 0.0, "not drawn (0 m per 1 m/s)")],
+)  # fmt: skip
+def test_scale_in_words(order, scale, words):
+    assert scale_words(order, scale) == words
+
+
+def test_nice_scale_is_the_largest_1_2_5_value_below():
+    rng = np.random.default_rng(12)
+    for s in 10.0 ** rng.uniform(-6, 3, 200):
+        n = nice_scale(s)
+        assert n <= s * (1 + 1e-12)
+        mantissa = n / 10.0 ** np.floor(np.log10(n) + 1e-12)
+        assert min(abs(mantissa - m) for m in (1, 2, 5)) < 1e-9
+        assert n > 0.4 * s  # the next 1-2-5 value would be above s
 
 
 def test_path_and_sample_markers_follow_the_trajectory():
@@ -227,16 +300,28 @@ def test_path_and_sample_markers_follow_the_trajectory():
         viewer.show_point(pm, "p", index=7, samples=5)
         cmds = commands(viewer.static_html())
     objs = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
-    line = objs["/meshcat/overlays/p/path"]
-    pts = float32s(line["geometries"][0]["data"]["attributes"]["position"]["array"])
-    np.testing.assert_allclose(pts.reshape(-1, 3), pm.position, atol=1e-6)
+    # the path is a tube (WebGL draws every line 1 px wide): rings of 8 vertices around each sample
+    tube = objs["/meshcat/overlays/p/path"]
+    assert tube["geometries"][0]["type"] == "BufferGeometry"
+    rings = float32s(tube["geometries"][0]["data"]["attributes"]["position"]["array"]).reshape(T, 8, 3)
+    np.testing.assert_allclose(rings.mean(axis=1), pm.position, atol=1e-6)
+    radius = np.linalg.norm(rings - pm.position[:, None], axis=-1)
+    np.testing.assert_allclose(radius, radius[0, 0], atol=1e-6)  # float32 vertices
+    assert 1e-3 < radius[0, 0] < 0.05  # [m] seen from a metre away, not a hair
+    tangent = np.gradient(pm.position, axis=0)
+    across = np.einsum("tsi,ti->ts", rings - pm.position[:, None], tangent)
+    assert np.abs(across).max() < 1e-5 * np.abs(tangent).max()  # each ring square to the path
     marks = objs["/meshcat/overlays/p/samples"]
     mpts = float32s(marks["geometries"][0]["data"]["attributes"]["position"]["array"])
     np.testing.assert_allclose(mpts.reshape(-1, 3), pm.position[[0, 10, 20, 29, 39]], atol=1e-6)
     M = transforms(cmds)["/meshcat/overlays/p/acceleration"]
     np.testing.assert_allclose(M[:3, 3], pm.position[7], atol=1e-15)
-    peak = np.linalg.norm(pm.derivatives[:, 1], axis=-1).max()
-    np.testing.assert_allclose(M[:3, 1], AUTO_LENGTH / peak * pm.derivatives[7, 1], atol=1e-14)
+    norms = np.linalg.norm(pm.derivatives[:, 1], axis=-1)
+    typical = max(np.percentile(norms, 75), norms.max() / 3)
+    scale = nice_scale(AUTO_LENGTH / typical)
+    np.testing.assert_allclose(M[:3, 1], scale * pm.derivatives[7, 1], atol=1e-14)
+    # the marker sits on the point
+    np.testing.assert_allclose(transforms(cmds)["/meshcat/overlays/p/marker"][:3, 3], pm.position[7], atol=1e-15)
     assert "/meshcat/overlays/p/jerk" not in objs  # order 2 only
 
 
@@ -489,7 +574,8 @@ def test_cli_unknown_frame_lists_each_name_once(capsys, tmp_path):
 def test_cli_help_metavars_and_defaults(capsys):
     assert main(["view", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
-    assert "--duration T trajectory duration [s] (default: 2)" in text
+    assert "--duration T trajectory duration [s] (default: the model's [analysis] duration; 4 for a robot)" in text
+    assert "--point NAME [X Y Z ...]" in text and "--once" in text and "--triads" in text
     assert "--frames N trajectory samples (default: 61)" in text
     assert "DURATION" not in text and "FRAMES " not in text
 
@@ -497,8 +583,9 @@ def test_cli_help_metavars_and_defaults(capsys):
 def test_cli_writes_html_with_point_and_animation(capsys, tmp_path):
     out_file = tmp_path / "panda.html"
     code, out, err = run_cli(
-        capsys, "panda", "--html", out_file, "--point", "panda_hand", 0, 0, 0.1, "--animate", "--frames", 9
-    )
+        capsys, "panda", "--html", out_file, "--point", "panda_hand", 0, 0, 0.1, "--animate", "--frames", 9,
+        "--duration", 2,
+    )  # fmt: skip
     assert code == 0, err
     assert "wrote" in out
     cmds = commands(out_file.read_text(encoding="utf-8"))
@@ -510,7 +597,7 @@ def test_cli_writes_html_with_point_and_animation(capsys, tmp_path):
     import example_robot_data as erd
 
     robot = erd.load("panda")
-    q, _ = demo_trajectory(robot.model, np.linspace(0, 2.0, 9), 2.0)
+    q, _ = demo_trajectory(robot.model, np.linspace(0, 2.0, 9), 2.0, q0=robot.q0)  # from the reference pose
     fid = robot.model.getFrameId("panda_hand")
     for t in (0, 4, 8):
         pin.framesForwardKinematics(robot.model, robot.data, q[t])

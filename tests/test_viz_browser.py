@@ -128,6 +128,23 @@ def wait_for_meshes(driver, panda, timeout=40.0):
     pytest.fail(f"only {loaded} of {len(names)} panda meshes loaded within {timeout:g} s")
 
 
+def wait_ready(driver, timeout=90.0):
+    """Until the page script has seen every object of the scene built (and started any animation)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            state = driver.execute_script(
+                "const s = window.mbkinPage; if (!s || !s.ready) return null;"
+                "return [!!s.spec.animation && s.spec.animation.play !== false, window.mbkinStarted !== undefined];"
+            )
+        except Exception:  # page still loading
+            state = None
+        if state is not None and (not state[0] or state[1]):
+            return
+        time.sleep(0.1)
+    pytest.fail(f"the page did not report its scene loaded within {timeout:g} s")
+
+
 def capture(driver):
     from PIL import Image
 
@@ -147,6 +164,7 @@ def segment(driver, *path):
 def opened(browser, scene, panda):
     browser.get(scene["path"].as_uri())
     wait_for_meshes(browser, panda)
+    wait_ready(browser)
     browser.execute_script("viewer.animator.pause(); viewer.animator.seek(0);")
     return browser
 
@@ -187,7 +205,7 @@ def test_animation_has_the_frames_and_moves_the_arrows(opened, scene, panda):
         " a.actions.map(x => x._clip.tracks.map(t => t.times.length))];"
     )
     n_actions, duration, lengths = info
-    assert n_actions == len(panda.visual_model.geometryObjects) + 4  # robot meshes + 4 arrows
+    assert n_actions == len(panda.visual_model.geometryObjects) + 5  # robot meshes + 4 arrows + marker
     assert abs(duration - (scene["times"][-1] - scene["times"][0])) < 1e-6
     assert {n for clip in lengths for n in clip} == {T_FRAMES}
     moving, times = scene["moving"], scene["times"]
@@ -242,3 +260,203 @@ def test_live_display_moves_a_link_in_the_browser(browser, panda):
         proc = viewer.server.process
     assert proc.poll() is not None  # the server mbkin started is stopped
     assert listening(port) == []
+
+
+# ---------------------------------------------------------------------------- what users see
+
+
+def export(tmp_path_factory, *argv):
+    """An HTML page written by the real command, `mbkin view ... --html FILE`."""
+    import subprocess
+    import sys
+
+    path = tmp_path_factory.mktemp("view") / f"{argv[0]}.html"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mbkin", "view", *map(str, argv), "--html", str(path)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return path
+
+
+def open_page(driver, path):
+    driver.get(path.as_uri())
+    wait_ready(driver)
+
+
+@pytest.fixture(scope="module")
+def panda_page(tmp_path_factory):
+    return export(tmp_path_factory, "panda", "--animate")
+
+
+@pytest.fixture(scope="module")
+def fourbar_page(tmp_path_factory):
+    return export(tmp_path_factory, "fourbar", "--animate", "--point", "coupler_point")
+
+
+def test_robot_page_plays_its_animation_and_has_the_robots_name(browser, panda_page):
+    open_page(browser, panda_page)
+    assert browser.title == "panda"
+    # playing, in a loop: the arm moves between two pictures 2 s apart (half the 4 s period)
+    state = browser.execute_script(
+        "const a = viewer.animator; return [a.playing, a.actions[0].loop, a.actions[0].repetitions, a.duration];"
+    )
+    assert state[0] is True and state[1] == 2201 and state[2] is None  # THREE.LoopRepeat, Infinity
+    assert abs(state[3] - 4.0) < 1e-6  # [s] the trajectory's duration: real speed
+    first = capture(browser)
+    time.sleep(2.0)
+    second = capture(browser)
+    changed = int((np.abs(first - second).sum(axis=-1) > 30).sum())
+    assert changed > 2000, f"only {changed} pixels changed in 2 s: the animation is not playing"
+
+
+def test_legend_is_on_screen_with_the_four_orders_and_their_units(browser, fourbar_page):
+    from selenium.webdriver.common.by import By
+
+    open_page(browser, fourbar_page)
+    assert browser.title == "fourbar"
+    legend = browser.find_element(By.ID, "mbkin-legend")
+    assert legend.is_displayed()
+    rect = legend.rect
+    width, height = browser.execute_script("return [window.innerWidth, window.innerHeight];")
+    assert 0 <= rect["x"] and rect["x"] + rect["width"] <= width and 0 <= rect["y"] < height
+    # on top of the canvas: the element under the legend's centre is the legend
+    on_top = browser.execute_script(
+        "const r = arguments[0].getBoundingClientRect();"
+        "const e = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);"
+        "return arguments[0].contains(e);",
+        legend,
+    )
+    assert on_top is True
+    entries = legend.find_elements(By.CLASS_NAME, "mbkin-entry")
+    texts = [e.text for e in entries]
+    assert [t.split()[0] for t in texts] == list(ORDER_NAMES)
+    for text, unit in zip(texts, ("m/s", "m/s²", "m/s³", "m/s⁴"), strict=True):
+        assert text.endswith(" " + unit) and " cm per " in text, text
+
+
+def _hue_share(image, mask, colour):
+    """Share of the masked pixels whose colour is closest (in direction) to `colour`."""
+    rgb = np.array([(colour >> 16) & 255, (colour >> 8) & 255, colour & 255], dtype=float)
+    px = image[mask].astype(float)
+    cos = (px @ rgb) / (np.linalg.norm(px, axis=1) * np.linalg.norm(rgb) + 1e-9)
+    return float((cos > 0.97).mean()) if len(px) else 0.0
+
+
+def test_clicking_an_order_removes_its_arrows_from_the_picture(browser, fourbar_page):
+    from selenium.webdriver.common.by import By
+
+    from mbkin.viz import ORDER_COLOURS
+
+    open_page(browser, fourbar_page)
+    browser.execute_script("viewer.animator.pause(); viewer.animator.seek(0.1);")
+    before = capture(browser)
+    entry = browser.find_element(By.CSS_SELECTOR, '.mbkin-entry[data-order="velocity"]')
+    entry.click()
+    hidden = capture(browser)
+    gone = np.abs(before - hidden).sum(axis=-1) > 60
+    assert gone.sum() > 150, f"only {gone.sum()} pixels changed when the velocity arrows were hidden"
+    # what went away was green (the velocity colour), and nothing green is left where it was
+    assert _hue_share(before, gone, ORDER_COLOURS["velocity"][0]) > 0.5
+    visible = browser.execute_script(
+        "return viewer.scene_tree.find(['meshcat', 'overlays', 'coupler_point', 'velocity']).object.visible;"
+    )
+    assert visible is False
+    assert "mbkin-off" in entry.get_attribute("class")
+    entry.click()  # and back
+    again = capture(browser)
+    assert int((np.abs(before - again).sum(axis=-1) > 60).sum()) < 20
+
+
+def test_fourbar_camera_looks_along_its_plane_normal(browser, fourbar_page):
+    open_page(browser, fourbar_page)
+    # world direction of the camera's view (-z of the camera), in the meshcat (z-up) frame
+    out = browser.execute_script(
+        "viewer.scene.updateMatrixWorld(true);"
+        "const root = viewer.scene_tree.children['meshcat'].object, c = viewer.camera;"
+        "const V = c.position.constructor;"
+        "const p = root.worldToLocal(c.localToWorld(new V(0, 0, 0)));"
+        "const f = root.worldToLocal(c.localToWorld(new V(0, 0, -1)));"
+        "return [f.x - p.x, f.y - p.y, f.z - p.z, p.x, p.y, p.z];"
+    )
+    view = np.array(out[:3]) / np.linalg.norm(out[:3])
+    angle = np.degrees(np.arccos(min(1.0, abs(view[2]))))  # the four-bar's plane is z = 0
+    assert angle < 0.5, f"the camera looks {angle:.1f} deg off the plane's normal"
+    # and it looks at the mechanism: the ray from the camera meets z = 0 inside its extent
+    eye = np.array(out[3:])
+    hit = eye + view * (-eye[2] / view[2])
+    assert -0.15 < hit[0] < 0.45 and -0.15 < hit[1] < 0.35, hit
+
+
+@pytest.mark.parametrize("model", ["delta", "stewart"])
+def test_parallel_robots_rods_and_legs_are_in_the_scene(browser, tmp_path_factory, model):
+    m = mbkin.load_mechanism(model)
+    page = export(tmp_path_factory, model)
+    open_page(browser, page)
+    joints = list(m.joints.values())
+    q = mbkin.analyze(m, np.array([0.0, 0.01]), order=1).q[0]  # the pose shown: the analysis at t = 0
+    qb = q.reshape(-1, 7)
+    names = list(m.body_names)
+
+    def world(body, s):
+        if body == "ground":
+            return np.asarray(s, dtype=float)
+        b = names.index(body)
+        return qb[b, :3] + mbkin.ep_to_rotation(qb[b, 3:]) @ np.asarray(s, dtype=float)
+
+    rods = [j for j in joints if j.kind == "distance"]
+    if model == "delta":
+        assert len(rods) == 6
+    for j in rods:  # a rod from ball to ball, as a mesh in the browser
+        tail, tip = segment(browser, "mechanism", "rods", j.name)
+        np.testing.assert_allclose(tail, world(j.body_i, j.point_i), atol=1e-5)
+        np.testing.assert_allclose(tip, world(j.body_j, j.point_j), atol=1e-5)
+    for j in joints:
+        if j.kind == "spherical":  # Stewart legs: the piston's bar reaches the platform's ball
+            piston = j.body_i
+            ends = browser.execute_script(
+                "viewer.scene.updateMatrixWorld(true);"
+                "const n = viewer.scene_tree.find(arguments[0]);"
+                "const root = viewer.scene_tree.children['meshcat'].object;"
+                "const out = [];"
+                "for (const k of Object.keys(n.children)) { if (!k.startsWith('bar')) continue;"
+                "  const o = n.children[k].children['<object>'].object; const V = o.position.constructor;"
+                "  for (const y of [-0.5, 0.5]) { const w = root.worldToLocal(o.localToWorld(new V(0, y, 0)));"
+                "    out.push([w.x, w.y, w.z]); } }"
+                "return out;",
+                ["meshcat", "mechanism", "bodies", piston],
+            )
+            # the bar's end points are mesh-local (0, +-h/2, 0) scaled to the bar: one is the ball
+            assert ends, f"{piston} has no bar"
+            target = world(j.body_j, j.point_j)
+            assert min(np.linalg.norm(np.array(e) - target) for e in ends) < 0.2
+
+
+def test_talos_stands_on_the_ground_in_its_reference_pose(browser, tmp_path_factory):
+    page = export(tmp_path_factory, "talos")
+    open_page(browser, page)
+    box = browser.execute_script(
+        "viewer.scene.updateMatrixWorld(true);"
+        "const root = viewer.scene_tree.children['meshcat'].object;"
+        "const robot = viewer.scene_tree.find(['meshcat', 'robot']).object;"
+        "let low = Infinity, high = -Infinity; const V = robot.position.constructor; const v = new V();"
+        "robot.traverse(o => { if (!o.isMesh) return; const a = o.geometry.attributes.position;"
+        "  for (let i = 0; i < a.count; i++) { v.fromBufferAttribute(a, i); o.localToWorld(v);"
+        "    root.worldToLocal(v); low = Math.min(low, v.z); high = Math.max(high, v.z); } });"
+        "return [low, high];"
+    )
+    low, high = box
+    assert abs(low) < 0.01, f"talos's lowest visual point is at z = {low:.3f} m"
+    assert 1.5 < high < 1.9  # [m] standing, not crouching or lying
+    # and in half_sitting: the loader's reference configuration, the base only lifted
+    robot = mbkin.load_robot("talos")
+    cmds_q = robot.q0.copy()  # half_sitting
+    data, gdata = robot.model.createData(), robot.visual_model.createData()
+    pin.forwardKinematics(robot.model, data, cmds_q)
+    pin.updateGeometryPlacements(robot.model, data, robot.visual_model, gdata)
+    g = robot.visual_model.getGeometryId(robot.visual_model.geometryObjects[-1].name)
+    name = robot.visual_model.geometryObjects[g].name
+    tail, _ = segment(browser, "robot", "visuals", name)
+    lift = tail - gdata.oMg[g].translation
+    np.testing.assert_allclose(lift[:2], 0.0, atol=1e-5)  # a pure vertical lift of half_sitting
+    assert abs(lift[2]) < 0.01  # half_sitting has its soles within a mm of z = 0 already

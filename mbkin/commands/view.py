@@ -40,7 +40,7 @@ def add_arguments(parser):
     parser.add_argument(
         "--point",
         nargs="+",
-        metavar="NAME",
+        metavar=("NAME", "X Y Z"),
         help="track a point: a model's named point or body (as mbkin analyze --point), a robot "
         "frame, or FRAME X Y Z: offset X Y Z [m] in that frame or body "
         "(default: the model's [analysis] point; for a robot, just past its end link's meshes)",
@@ -232,6 +232,8 @@ def _show_robot(viewer, args, offset):
     robot = load_robot(args.target)
     viewer.title = robot.name
     q0 = standing(robot, robot.q0)
+    if args.point is not None:
+        frame, s_local = _robot_point(args, robot, q0, offset)  # an unknown frame is named first
     loops = len(getattr(robot, "constraint_models", ()))
     if loops:
         # the demonstration motion moves the open tree: it would tear the loops apart
@@ -242,7 +244,8 @@ def _show_robot(viewer, args, offset):
             )
         viewer.show_robot(robot, q0, collision=args.collision)
         return
-    frame, s_local = _robot_point(args, robot, q0, offset)
+    if args.point is None:
+        frame, s_local = _robot_point(args, robot, q0, offset)
     duration = 4.0 if args.duration is None else args.duration
     times = np.linspace(0.0, duration, args.frames)  # [s]
     q, derivs = demo_trajectory(robot.model, times, duration, q0=q0, move_base=args.move_base)

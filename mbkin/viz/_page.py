@@ -138,7 +138,8 @@ _SCRIPT = """
       var scale = document.createElement("span");
       scale.className = "mbkin-scale";
       scale.textContent = e.scale;
-      row.appendChild(sw); row.appendChild(name); row.appendChild(scale);
+      row.appendChild(sw); row.appendChild(name);
+      row.appendChild(document.createTextNode(" ")); row.appendChild(scale);
       row.addEventListener("click", function () {
         state.off[e.order] = !state.off[e.order];
         row.classList.toggle("mbkin-off", state.off[e.order]);
