@@ -727,3 +727,132 @@ def test_cli_takes_a_shipped_model_by_name(capsys, tmp_path, monkeypatch, name):
     paths = object_paths(commands((tmp_path / "n.html").read_text(encoding="utf-8")))
     m = mbkin.load_mechanism("fourbar")
     assert {f"/meshcat/mechanism/bodies/{n}/origin" for n in m.body_names} <= paths
+
+
+# ---------------------------------------------------------------------------- named points, defaults, page
+
+
+def overlay_track(cmds, path):
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    return {t["name"]: t["keys"] for t in clips[path]["tracks"]}
+
+
+@pytest.mark.filterwarnings("ignore:.*redundant constraint")
+def test_cli_point_takes_a_models_named_point(capsys, tmp_path):
+    # as `mbkin analyze fourbar --point coupler_point` does
+    code, out, err = run_cli(capsys, "fourbar", "--html", tmp_path / "c.html", "--animate",
+                             "--point", "coupler_point", "--frames", 7, "--triads")
+    assert code == 0, err
+    cmds = commands((tmp_path / "c.html").read_text(encoding="utf-8"))
+    m, model = mbkin.load_mechanism("fourbar", return_model=True)
+    sol = mbkin.analyze(m, np.linspace(0.0, model.analysis["duration"], 7), order=4)
+    qb = sol.q.reshape(7, -1, 7)[:, list(m.body_names).index("coupler")]
+    A = mbkin.ep_to_rotation(qb[:, 3:])
+    expected = qb[:, :3] + A @ [0.175, 0.1, 0.0]  # coupler_point in the coupler's frame [m]
+    keys = overlay_track(cmds, "/meshcat/overlays/coupler_point/marker")
+    np.testing.assert_allclose([k["value"] for k in keys[".position"]], expected, atol=1e-9)
+    # the stem runs from the coupler's origin to the point
+    stem = overlay_track(cmds, "/meshcat/overlays/coupler_point/stem")
+    np.testing.assert_allclose([k["value"] for k in stem[".position"]], qb[:, :3], atol=1e-9)
+    np.testing.assert_allclose([k["value"][1] for k in stem[".scale"]], np.linalg.norm(expected - qb[:, :3], axis=1),
+                               atol=1e-9)  # fmt: skip
+    # the triad of the tracked body moves with it
+    triad = overlay_track(cmds, "/meshcat/overlays/coupler/triad")
+    np.testing.assert_allclose([k["value"] for k in triad[".position"]], qb[:, :3], atol=1e-9)
+    # the point is part of the coupler's drawing: a closed triangle B, C, coupler_point
+    objs = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
+    bars = sorted(objs[p]["geometries"][0]["height"] for p in objs if p.startswith("/meshcat/mechanism/bodies/coupler/bar"))
+    sides = sorted([0.35, np.hypot(0.175, 0.1), np.hypot(0.175, 0.1)])
+    np.testing.assert_allclose(bars, sides, atol=1e-12)
+    spec = page_spec(cmds)
+    assert spec["title"] == "fourbar" and spec["animation"]["loop"] is True
+
+
+@pytest.mark.filterwarnings("ignore:.*redundant constraint")
+def test_cli_bad_point_name_is_one_line_listing_the_valid_names(capsys, tmp_path):
+    code, out, err = run_cli(capsys, "fourbar", "--html", tmp_path / "b.html", "--point", "coupler_pt")
+    assert code == 2
+    assert err.strip() == (
+        "mbkin view: error: --point: unknown point 'coupler_pt'; named points: coupler_point, crank_pin, "
+        "rocker_pin; bodies: crank, coupler, rocker"
+    )
+    code, out, err = run_cli(capsys, "panda", "--html", tmp_path / "b.html", "--point", "a", "b")
+    assert code == 2 and err.strip() == "mbkin view: error: --point: expected NAME or FRAME X Y Z, got a b"
+    assert not (tmp_path / "b.html").exists()
+
+
+@pytest.mark.filterwarnings("ignore:.*redundant constraint")
+def test_cli_once_plays_once_and_a_robot_frame_name_alone_is_its_origin(capsys, tmp_path):
+    code, out, err = run_cli(capsys, "panda", "--html", tmp_path / "o.html", "--animate", "--once",
+                             "--point", "panda_hand", "--frames", 5, "--duration", 1)
+    assert code == 0, err
+    cmds = commands((tmp_path / "o.html").read_text(encoding="utf-8"))
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    assert anim["options"] == {"play": False, "repetitions": 1}  # the page starts it once loaded
+    assert page_spec(cmds)["animation"]["loop"] is False
+    import example_robot_data as erd
+
+    robot = erd.load("panda")
+    q, _ = demo_trajectory(robot.model, np.linspace(0, 1.0, 5), 1.0, q0=robot.q0)
+    fid = robot.model.getFrameId("panda_hand")
+    keys = overlay_track(cmds, "/meshcat/overlays/panda_hand/marker")
+    for t in (0, 2, 4):
+        pin.framesForwardKinematics(robot.model, robot.data, q[t])
+        np.testing.assert_allclose(keys[".position"][t]["value"], robot.data.oMf[fid].translation, atol=1e-12)
+
+
+def test_default_robot_point_is_outside_the_end_links_meshes(panda):
+    from mbkin.viz import default_point
+    from mbkin.viz._robot import _VisualCloud
+
+    frame, s_local = default_point(panda, panda.q0)
+    assert frame == "panda_link7"
+    data = panda.model.createData()
+    pin.framesForwardKinematics(panda.model, data, panda.q0)
+    M = data.oMf[panda.model.getFrameId(frame)]
+    point = M.act(s_local)
+    # every mesh vertex of the hand and fingers is at least 2 cm from the point, and the point
+    # is beyond them along the link's direction (not buried inside the gripper)
+    cloud = _VisualCloud(panda.model, panda.visual_model).world(panda.q0)
+    assert np.linalg.norm(cloud - point, axis=1).min() > 0.015
+    joint = panda.model.frames[panda.model.getFrameId(frame)].parentJoint
+    gids = [g for g, geom in enumerate(panda.visual_model.geometryObjects) if geom.parentJoint >= joint]
+    end = _VisualCloud(panda.model, panda.visual_model).world(panda.q0, gids)
+    d = (point - M.translation) / np.linalg.norm(point - M.translation)
+    assert ((end - M.translation) @ d).max() < (point - M.translation) @ d
+
+
+def test_live_page_carries_the_page_script_and_the_spec():
+    import urllib.request
+
+    port = free_port()
+    with Viewer(port=port, title="live test") as viewer:
+        page = urllib.request.urlopen(viewer.url, timeout=10).read().decode("utf-8")
+        assert "window.mbkinPage" in page and "#mbkin-legend" in page
+        page = urllib.request.urlopen(viewer.url + "index.html", timeout=10).read().decode("utf-8")
+        assert "window.mbkinPage" in page
+        rng = np.random.default_rng(9)
+        viewer.show_point(point_motion(rng), "p")
+        spec = page_spec(commands(viewer.static_html()))
+    assert spec["title"] == "live test"
+    assert [e["order"] for e in spec["legend"]["entries"]] == list(ORDER_NAMES)
+
+
+def test_save_html_is_atomic_and_leaves_no_temporary_file(tmp_path, monkeypatch):
+    target = tmp_path / "scene.html"
+    target.write_text("old", encoding="utf-8")
+    with Viewer(serve=False) as viewer:
+        viewer.show_point(point_motion(np.random.default_rng(10)), "p")
+
+        def broken(self):
+            raise RuntimeError("disk full")
+
+        # a failure while writing leaves the old file whole and no temporary file behind
+        monkeypatch.setattr(type(viewer), "static_html", broken)
+        with pytest.raises(RuntimeError):
+            viewer.save_html(target)
+        monkeypatch.undo()
+        assert target.read_text(encoding="utf-8") == "old"
+        size = viewer.save_html(target)
+    assert size == target.stat().st_size and sorted(os.listdir(tmp_path)) == ["scene.html"]

@@ -310,7 +310,7 @@ class Viewer:
         self._pin_viz = pv
         self.robot_name = str(name)
         if self.title is None:
-            self.title = str(getattr(robot, "name", None) or name)
+            self.title = str(getattr(robot, "name", None) or robot.model.name or name)
         if q is None:
             q0 = getattr(robot, "q0", None)
             q = rest_configuration(robot.model) if q0 is None else q0
