@@ -460,3 +460,26 @@ def test_talos_stands_on_the_ground_in_its_reference_pose(browser, tmp_path_fact
     lift = tail - gdata.oMg[g].translation
     np.testing.assert_allclose(lift[:2], 0.0, atol=1e-5)  # a pure vertical lift of half_sitting
     assert abs(lift[2]) < 0.01  # half_sitting has its soles within a mm of z = 0 already
+
+
+@pytest.mark.filterwarnings("ignore:.*redundant constraint")
+def test_live_viewer_has_the_legend_title_and_plays_in_a_loop(browser):
+    from selenium.webdriver.common.by import By
+
+    m = mbkin.load_mechanism("fourbar")
+    times = np.linspace(0.0, 1.0, 31)  # [s]
+    sol = mbkin.analyze(m, times, order=4)
+    with Viewer(port=free_port()) as viewer:
+        viewer.show_mechanism(m, sol.q[0], name="fourbar")
+        viewer.animate_solution(sol, points={"pin": ("coupler", [0.35, 0.0, 0.0])})
+        browser.get(viewer.url)
+        wait_ready(browser)
+        assert browser.title == "fourbar"
+        legend = browser.find_element(By.ID, "mbkin-legend")
+        assert legend.is_displayed() and "m/s⁴" in legend.text
+        state = browser.execute_script(
+            "const a = viewer.animator; return [a.playing, a.actions.length, a.actions[0].repetitions];"
+        )
+        assert state[0] is True and state[1] > 10 and state[2] is None  # Infinity: loops
+        time.sleep(1.3)  # past the 1 s trajectory: still playing, looped
+        assert browser.execute_script("return viewer.animator.playing;") is True
