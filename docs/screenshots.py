@@ -24,13 +24,17 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 #: (file stem, `mbkin view` arguments, animation time [s] of the picture)
 VIEWS = [
-    ("view_robot", ["panda", "--animate"], 0.9),
-    ("view_mechanism", ["fourbar", "--animate"], 0.3),
+    ("view_robot", ["panda", "--animate"], 0.3),
+    ("view_mechanism", ["fourbar", "--animate"], 0.15),
     ("view_parallel", ["delta", "--animate"], 0.6),
 ]
+# a closed-chain robot in joint coordinates (issue 13's MJCF leg), once it is in models/
+_LEG = os.path.join(HERE, "..", "models", "cassie_leg.xml")
+if os.path.exists(_LEG):
+    VIEWS.append(("view_closed_chain", [_LEG], 0.0))
 
 
-def browser(width=960, height=640):
+def browser(width=1280, height=760):
     """A headless Chromium session (selenium), with a fresh profile in a temporary folder."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
@@ -62,7 +66,10 @@ def wait_until_ready(driver, timeout=90.0):
 
 
 def hold_at(driver, t):
-    """Pause the animation at time t [s] (after it has started) and render."""
+    """Pause the animation at time t [s] (after it has started) and render; a still scene as is."""
+    if not driver.execute_script("return !!window.mbkinPage.spec.animation;"):
+        driver.execute_script("viewer.render();")
+        return
     deadline = time.monotonic() + 30.0
     while not driver.execute_script("return window.mbkinStarted !== undefined;"):
         if time.monotonic() > deadline:
@@ -74,6 +81,8 @@ def hold_at(driver, t):
 
 
 def write_png(path, png, max_width=800):
+    from mbkin._files import atomic_write
+
     """Write a PNG (bytes), scaled down to `max_width`, atomically; returns its size [bytes]."""
     from PIL import Image
 
@@ -84,12 +93,8 @@ def write_png(path, png, max_width=800):
     image.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(
         buffer, "PNG", optimize=True
     )
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".screenshot-", suffix=".png", dir=folder)
-    with os.fdopen(fd, "wb") as f:
+    with atomic_write(path, "wb") as f:  # a temporary file beside it, then os.replace
         f.write(buffer.getvalue())
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
     return len(buffer.getvalue())
 
 

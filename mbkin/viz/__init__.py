@@ -21,7 +21,6 @@ from .viewer import (
     ORDER_NAMES,
     Viewer,
     rest_configuration,
-    write_atomic,
 )
 
 __all__ = [
@@ -35,6 +34,5 @@ __all__ = [
     "default_point",
     "has_floating_base",
     "scale_words",
-    "write_atomic",
 ]
 _ = (_frames_along, _js_quaternion)  # re-exported for the tests' scene checks

@@ -46,7 +46,7 @@ def view(points, normal=None):
         if abs(direction @ _UP) > 0.9999:
             direction = direction + np.array([0.0, -1.7e-3, 0.0])  # about 0.1 deg
             direction /= np.linalg.norm(direction)
-    distance = 1.08 * radius / np.sin(0.5 * FOV)
+    distance = 0.95 * radius / np.sin(0.5 * FOV)  # the box inside its sphere leaves a margin
     if normal is not None:
         # a flat scene seen square on: its in-plane extent fits the view (aspect >= 4:3)
         n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)

@@ -160,3 +160,28 @@ def default_point(robot, q: ArrayLike) -> tuple[str, NDArray[np.float64]]:
     size = float(np.linalg.norm(local.max(axis=0) - local.min(axis=0)))
     reach = float((local @ d).max())
     return frame.name, (max(reach, 0.0) + max(0.02, 0.1 * size)) * d
+
+
+def motion_plane_normal(model, q: ArrayLike):
+    """Normal of the plane a robot moves in, or None: every joint turns about one direction.
+
+    From the world-frame joint Jacobian at `q`: a planar linkage has all its
+    revolute axes parallel (that direction is the normal) and its sliding
+    axes perpendicular to them; any other joint (free-flyer, ball) is spatial.
+    """
+    import pinocchio as pin
+
+    if model.nv == 0 or any(j.nq != j.nv or j.nv != 1 for j in model.joints[1:]):
+        return None
+    data = model.createData()
+    J = pin.computeJointJacobians(model, data, np.asarray(q, dtype=float))  # (6, nv), WORLD
+    axes = [J[3:, k] / np.linalg.norm(J[3:, k]) for k in range(model.nv) if np.linalg.norm(J[3:, k]) > 1e-9]
+    if not axes:
+        return None
+    n = axes[0]
+    if any(np.linalg.norm(np.cross(n, a)) > 1e-6 for a in axes):
+        return None
+    for k in range(model.nv):
+        if np.linalg.norm(J[3:, k]) <= 1e-9 and abs(J[:3, k] @ n) > 1e-6 * np.linalg.norm(J[:3, k]):
+            return None  # a slide out of the plane
+    return n

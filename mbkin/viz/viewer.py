@@ -34,11 +34,11 @@ The page shows the scales in words in an on-screen legend.
 from __future__ import annotations
 
 import os
-import tempfile
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._files import atomic_write
 from ..errors import InputError, MbkinError
 from ..robot.demo import rest_configuration
 from . import _camera, _mechanism, _overlays, _page
@@ -317,7 +317,11 @@ class Viewer:
         q = self._robot_q(q)
         self.display(q)
         if frame_camera:
-            self.frame_camera(self._cloud().world(q), floor=0.0)
+            from ._robot import motion_plane_normal
+
+            self._plane = motion_plane_normal(pv.model, q)
+            self.frame_camera(self._cloud().world(q), self._plane,
+                              floor=0.0 if self._plane is None else None)
         self._write_page()
         return self
 
@@ -661,7 +665,8 @@ class Viewer:
             cloud = self._cloud()
             picks = np.unique(np.linspace(0, len(q) - 1, min(len(q), 9)).round().astype(int))
             world = np.concatenate([cloud.world(q[t]) for t in picks] + paths)
-            self.frame_camera(world, floor=0.0)
+            plane = getattr(self, "_plane", None)
+            self.frame_camera(world, plane, floor=0.0 if plane is None else None)
         else:
             r, A = self._mechanism.poses(q)
             world = np.concatenate([self._mechanism.world_points(r, A)] + paths)
@@ -729,24 +734,7 @@ class Viewer:
         if not os.path.isdir(folder):
             raise InputError(f"html: directory {folder!r} does not exist")
         data = self.static_html().encode("utf-8")
-        write_atomic(path, data)
+        with atomic_write(path, "wb") as f:
+            f.write(data)
         return len(data)
 
-
-def write_atomic(path, data: bytes) -> None:
-    """Write `data` to `path` through a temporary file in the same folder and os.replace."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".mbkin-", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # as open() would have made it
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
