@@ -26,7 +26,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 VIEWS = [
     ("view_robot", ["panda", "--animate"], 0.3),
     ("view_mechanism", ["fourbar", "--animate"], 0.15),
-    ("view_parallel", ["delta", "--animate"], 0.6),
+    ("view_parallel", ["delta", "--animate"], 1.2),
 ]
 # a closed-chain robot in joint coordinates (issue 13's MJCF leg), once it is in models/
 _LEG = os.path.join(HERE, "..", "models", "cassie_leg.xml")

@@ -823,6 +823,24 @@ def test_default_robot_point_is_outside_the_end_links_meshes(panda):
     assert ((end - M.translation) @ d).max() < (point - M.translation) @ d
 
 
+@pytest.mark.parametrize("name", ["panda", "talos"])
+def test_default_demo_separates_velocity_and_snap_of_the_tracked_point(name):
+    # before: one frequency for every joint, and on the panda's first frame v and snap 11 deg apart
+    from mbkin.viz import default_point
+
+    robot = mbkin.load_robot(name)
+    q0 = standing(robot, robot.q0)
+    frame, s_local = default_point(robot, q0)
+    times = np.linspace(0.0, 4.0, 41)  # [s]
+    q, derivs = demo_trajectory(robot.model, times, 4.0, q0=q0)
+    d = robot.motion(q, *derivs).point(frame, s_local).derivatives  # (T, 4, 3)
+    cos = np.einsum("ti,ti->t", d[:, 0], d[:, 3]) / np.linalg.norm(d[:, 0], axis=1) / np.linalg.norm(d[:, 3], axis=1)
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    assert angle[0] > 45.0 and np.median(angle) > 45.0
+    if name == "talos":
+        np.testing.assert_allclose(q[:, :7], np.tile(q0[:7], (len(q), 1)), atol=0)  # the base stays still
+
+
 def test_live_page_carries_the_page_script_and_the_spec():
     import urllib.request
 

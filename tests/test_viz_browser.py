@@ -421,15 +421,25 @@ def test_parallel_robots_rods_and_legs_are_in_the_scene(browser, tmp_path_factor
                 "const out = [];"
                 "for (const k of Object.keys(n.children)) { if (!k.startsWith('bar')) continue;"
                 "  const o = n.children[k].children['<object>'].object; const V = o.position.constructor;"
-                "  for (const y of [-0.5, 0.5]) { const w = root.worldToLocal(o.localToWorld(new V(0, y, 0)));"
+                "  const h = o.geometry.parameters.height;"
+                "  for (const y of [-h / 2, h / 2]) { const w = root.worldToLocal(o.localToWorld(new V(0, y, 0)));"
                 "    out.push([w.x, w.y, w.z]); } }"
                 "return out;",
                 ["meshcat", "mechanism", "bodies", piston],
             )
-            # the bar's end points are mesh-local (0, +-h/2, 0) scaled to the bar: one is the ball
+            # a bar's ends are its cylinder's (0, +-h/2, 0): one is the platform's ball, one the
+            # piston's origin (the prismatic joint, in the cylinder's sleeve)
             assert ends, f"{piston} has no bar"
-            target = world(j.body_j, j.point_j)
-            assert min(np.linalg.norm(np.array(e) - target) for e in ends) < 0.2
+            gaps = [np.linalg.norm(np.array(e) - world(j.body_j, j.point_j)) for e in ends]
+            assert min(gaps) < 1e-5
+            origin = qb[names.index(piston), :3]
+            assert min(np.linalg.norm(np.array(e) - origin) for e in ends) < 1e-5
+            sleeve = browser.execute_script(
+                "const n = viewer.scene_tree.find(arguments[0]);"
+                "return n.children['bar0'].children['<object>'].object.geometry.parameters.height;",
+                ["meshcat", "mechanism", "bodies", piston.replace("piston", "cylinder")],
+            )
+            assert 0.1 < sleeve < 0.6  # [m] the cylinder is drawn, along the leg
 
 
 def test_talos_stands_on_the_ground_in_its_reference_pose(browser, tmp_path_factory):

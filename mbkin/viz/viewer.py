@@ -475,7 +475,6 @@ class Viewer:
         self.scales[name] = used
         radius = self._radius(radius)
         node = self.vis["overlays"][name]
-        node["legend"].delete()
         origin = None if origin is None else np.asarray(origin, dtype=float)
         if position.ndim == 2:
             _overlays.draw_path(node, position, samples, 0.45 * radius)
