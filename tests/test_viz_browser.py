@@ -298,6 +298,9 @@ def test_robot_page_plays_its_animation_and_has_the_robots_name(browser, panda_p
     open_page(browser, panda_page)
     assert browser.title == "panda"
     # playing, in a loop: the arm moves between two pictures 2 s apart (half the 4 s period)
+    browser.execute_script("viewer.animator.pause(); viewer.animator.seek(0);")
+    assert_framed(browser, "robot")
+    browser.execute_script("viewer.animator.play();")
     state = browser.execute_script(
         "const a = viewer.animator; return [a.playing, a.actions[0].loop, a.actions[0].repetitions, a.duration];"
     )
@@ -333,6 +336,29 @@ def test_legend_is_on_screen_with_the_four_orders_and_their_units(browser, fourb
     assert [t.split()[0] for t in texts] == list(ORDER_NAMES)
     for text, unit in zip(texts, ("m/s", "m/s²", "m/s³", "m/s⁴"), strict=True):
         assert text.endswith(" " + unit) and " cm per " in text, text
+
+
+_FRAMING_JS = """
+viewer.scene.updateMatrixWorld(true);
+const THREE = MeshCat.THREE;
+const obj = viewer.scene_tree.find(arguments[0]).object;
+const lo = [Infinity, Infinity], hi = [-Infinity, -Infinity], v = new THREE.Vector3();
+obj.traverse(o => { if (!o.isMesh) return; const a = o.geometry.attributes.position;
+  const step = Math.max(1, Math.floor(a.count / 2000));
+  for (let i = 0; i < a.count; i += step) { v.fromBufferAttribute(a, i); o.localToWorld(v);
+    v.project(viewer.camera);
+    lo[0] = Math.min(lo[0], v.x); lo[1] = Math.min(lo[1], v.y);
+    hi[0] = Math.max(hi[0], v.x); hi[1] = Math.max(hi[1], v.y); } });
+return [lo, hi];
+"""
+
+
+def assert_framed(driver, *path):
+    """The drawing's bounding box is inside the picture and fills a good part of it."""
+    lo, hi = np.array(driver.execute_script(_FRAMING_JS, ["meshcat", *path]))  # screen x, y in -1..1
+    assert lo.min() > -1.0 and hi.max() < 1.0, f"the drawing leaves the picture: {lo}, {hi}"
+    span = hi - lo
+    assert span.max() > 0.8, f"the drawing fills only {span.round(2).tolist()} of the picture (of 2)"
 
 
 def _hue_share(image, mask, colour):
@@ -404,6 +430,7 @@ def test_parallel_robots_rods_and_legs_are_in_the_scene(browser, tmp_path_factor
         b = names.index(body)
         return qb[b, :3] + mbkin.ep_to_rotation(qb[b, 3:]) @ np.asarray(s, dtype=float)
 
+    assert_framed(browser, "mechanism")
     rods = [j for j in joints if j.kind == "distance"]
     if model == "delta":
         assert len(rods) == 6

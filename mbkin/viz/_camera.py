@@ -28,10 +28,11 @@ def plane_normal(points, tolerance=1e-6):
 def view(points, normal=None):
     """(target, camera position, radius) framing the bounding box of `points` (N, 3) [m].
 
-    The camera sits on the bounding sphere's axis at the distance where the
-    sphere fills the vertical field of view, along `normal` (a planar scene,
-    seen square on; tilted by 0.1 degree when the normal is vertical, so
-    meshcat's up axis stays defined) or obliquely from above.
+    The camera looks at the box's centre along `normal` (a planar scene, seen
+    square on; tilted by 0.1 degree when the normal is vertical, so meshcat's
+    up axis stays defined) or obliquely from above, from the nearest distance
+    at which every point is in meshcat's field of view (75 deg vertical, a
+    window at least 4:3 wide), with a 25 % margin (arrows reach out of the box).
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -46,17 +47,16 @@ def view(points, normal=None):
         if abs(direction @ _UP) > 0.9999:
             direction = direction + np.array([0.0, -1.7e-3, 0.0])  # about 0.1 deg
             direction /= np.linalg.norm(direction)
-    distance = 0.95 * radius / np.sin(0.5 * FOV)  # the box inside its sphere leaves a margin
-    if normal is not None:
-        # a flat scene seen square on: its in-plane extent fits the view (aspect >= 4:3)
-        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-        v = _UP - (_UP @ n) * n
-        if np.linalg.norm(v) < 1e-6:
-            v = np.array([0.0, 1.0, 0.0]) - n[1] * n
-        v /= np.linalg.norm(v)  # screen up
-        u = np.cross(v, n)  # screen right
-        half_u = 0.5 * float(np.ptp(pts @ u))
-        half_v = 0.5 * float(np.ptp(pts @ v))
-        half_n = 0.5 * float(np.ptp(pts @ n))
-        distance = half_n + 1.25 * max(half_v, half_u / 1.33, 0.05) / np.tan(0.5 * FOV)
+    # the nearest distance at which every point is inside the view (aspect >= 4:3), 25 % margin for the arrows
+    up = _UP - (_UP @ direction) * direction
+    if np.linalg.norm(up) < 1e-6:
+        up = np.array([0.0, 1.0, 0.0]) - direction[1] * direction
+    up /= np.linalg.norm(up)
+    right = np.cross(up, direction)
+    rel = pts - centre
+    toward = rel @ direction  # how far each point is toward the camera
+    tan_v = np.tan(0.5 * FOV)
+    lateral = np.maximum(np.abs(rel @ up) / tan_v, np.abs(rel @ right) / (tan_v * 4.0 / 3.0))
+    distance = float(np.max(toward + 1.25 * lateral))
+    distance = max(distance, float(toward.max()) + 0.05, 0.1)
     return centre, centre + distance * direction, radius

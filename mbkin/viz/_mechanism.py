@@ -148,9 +148,13 @@ class _MechanismLayout:
                 out.append((name, np.asarray(a), R, length))
         return out
 
-    def world_points(self, r, A):
-        """Every joint and body point at every pose, (N, 3) [m]: the drawing's extent."""
+    def world_points(self, r, A, bar=0.0):
+        """Every joint and body point at every pose, and the ground blocks, (N, 3) [m]: the extent."""
         pts = [r.reshape(-1, 3)]
+        for _name, _kind, bi, bj, si, sj in self.joints:
+            for b, s in ((bi, si), (bj, sj)):
+                if b < 0:  # the block under a ground joint reaches 4.5 bar radii below it
+                    pts.append((s - [0.0, 0.0, 4.5 * bar])[None])
         for b in range(len(self.body_names)):
             for s in self.body_points[b]:
                 pts.append(self._world(r, A, b, s).reshape(-1, 3))

@@ -416,13 +416,14 @@ class Viewer:
         if self.title is None:
             self.title = str(name)
         r, A = layout.poses(q)
-        world = layout.world_points(r, A)
-        extent = max(0.1, float(np.ptp(world, axis=0).max()))
+        extent = max(0.1, float(np.ptp(layout.world_points(r, A), axis=0).max()))
+        self._bar = 0.012 * extent  # [m] bar radius
+        world = layout.world_points(r, A, self._bar)
         base = self.vis[self.mechanism_name]
-        _mechanism.draw(base, layout, bar=0.012 * extent)
+        _mechanism.draw(base, layout, bar=self._bar)
         _mechanism.place(base, layout, q)
         if frame_camera:
-            self.frame_camera(world, _camera.plane_normal(world))
+            self.frame_camera(world, _camera.plane_normal(layout.world_points(r, A)))
         self._write_page()
         return self
 
@@ -668,8 +669,9 @@ class Viewer:
             self.frame_camera(world, plane, floor=0.0 if plane is None else None)
         else:
             r, A = self._mechanism.poses(q)
-            world = np.concatenate([self._mechanism.world_points(r, A)] + paths)
-            self.frame_camera(world, _camera.plane_normal(world))
+            drawn = np.concatenate([self._mechanism.world_points(r, A)] + paths)
+            world = np.concatenate([self._mechanism.world_points(r, A, self._bar)] + paths)
+            self.frame_camera(world, _camera.plane_normal(drawn))  # the blocks are not in the plane
 
     def animate_solution(self, solution, times: ArrayLike | None = None, *,
                          points: dict | None = None, **kwargs) -> int:
