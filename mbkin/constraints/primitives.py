@@ -28,14 +28,14 @@ Each primitive knows
 - its right-hand side of order k: minus the k-th time derivative of the
   residual with the highest body derivative level set to zero, so that
   :math:`\Phi_\pi x^{(k)} = \text{rhs}_k`. The time derivatives of the body-fixed
-  vectors come from :func:`mbkin.kinematics._leibniz` (the one numpy Leibniz
+  vectors come from :func:`mbkin.kinematics._leibniz` (``leibniz_levels``, the one numpy Leibniz
   recursion), the dot products from the Leibniz rule, the rotations from
-  :func:`mbkin.rotation._ep_to_rotation`.
+  :func:`mbkin.rotation._ep_to_rotation` (``ep_to_rotation_unchecked``).
 
-Compiled or numpy: :class:`BodyState`, :meth:`VectorTable.evaluate` (and the
-Jacobian fill of the mechanism) take the twins of :mod:`mbkin._kernels.constraints`
-when :func:`mbkin._kernels.compiled` returns them, else the numpy code here (the
-reference).
+Compiled or numpy: :class:`BodyState`, :meth:`VectorTable.evaluate` and
+:meth:`_Primitive.fill_jacobian` (the Jacobian values of the assembly) take the
+twins of :mod:`mbkin._kernels.constraints` when :func:`mbkin._kernels.compiled`
+returns them, else the numpy code here (the reference).
 
 Layout (for speed at 10^4 joints): arrays are component first, instances last
 (vectors (3, N), rotations (3, 3, N)); the two sides i, j of a joint are
@@ -51,8 +51,8 @@ import numpy as np
 
 from .. import _kernels
 from ..errors import InputError
-from ..kinematics import _BINOMIAL, _leibniz
-from ..rotation import _ep_to_rotation
+from ..kinematics import BINOMIAL, leibniz_levels
+from ..rotation import ep_to_rotation_unchecked
 
 __all__ = ["BodyState", "VectorTable", "Evaluation", "Point", "Dot1", "Dot2", "Distance",
            "Angle", "PRIMITIVES", "p_form", "rotational"]
@@ -94,7 +94,7 @@ def _dot_k(a, b, k):
     return _BINOMIAL_K[k] @ s
 
 
-_BINOMIAL_K = [np.array(c) for c in _BINOMIAL]   # k = 0..4
+_BINOMIAL_K = [np.array(c) for c in BINOMIAL]   # k = 0..4
 
 
 def p_form(rot, E):
@@ -192,7 +192,7 @@ class BodyState:
         p[:, :nb] = Q[:, 3:].T
         n2 = self.n2 = np.einsum("cb,cb->b", p, p)
         with np.errstate(divide="ignore", invalid="ignore"):     # p = 0 is refused by the caller
-            A = self.A = _ep_to_rotation(p * (1.0 / np.sqrt(n2)), first=True)
+            A = self.A = ep_to_rotation_unchecked(p * (1.0 / np.sqrt(n2)), first=True)
         A[:, :, nb] = np.eye(3)
         S[0, :, :nb] = Q[:, :3].T
         if order > 1:
@@ -268,7 +268,7 @@ class VectorTable:
             u = A[:, 0] * self.vec[0]
             u += A[:, 1] * self.vec[1]
             u += A[:, 2] * self.vec[2]
-            L = _leibniz(u, st.W[:, :, self.body], order) if order else u[None]
+            L = leibniz_levels(u, st.W[:, :, self.body], order) if order else u[None]
             if not offsets:
                 L[:npl, :, self.p0:] += st.S[:npl, :, self.point_body]
                 return L, None
@@ -287,8 +287,8 @@ class _Primitive:
     """
 
     rows = 1
-    fields = {}
-    scalars = ()
+    fields: dict[str, tuple[str, bool]] = {}
+    scalars: tuple[str, ...] = ()
 
     def __init__(self, specs, table):
         n = self.n = len(specs)
@@ -309,6 +309,38 @@ class _Primitive:
         """Read the slots of the fields once the table is frozen."""
         self.sl = {f: table.slot(h) for f, h in self._handles.items()}
 
+    def residual(self, ev, t):
+        """Residual rows at the evaluation `ev` and time t: (N,), or (rows, N)."""
+        raise NotImplementedError
+
+    def jacobian(self, ev):
+        """``(kind, V, trans)``: the rotational data of :func:`rotational` and the
+        translational values (3, R, 2, N) or None (point rows: constant ±I)."""
+        raise NotImplementedError
+
+    def rhs(self, ev, k, t):
+        """Right-hand side of order k at `ev` and t: (N,), or (rows, N)."""
+        raise NotImplementedError
+
+    def fill_jacobian(self, ev, data, pos_rot, pos_trans, pform):
+        """Write this primitive's Jacobian values into the CSR ``data`` of an assembly.
+
+        ``pos_rot`` (w - 3, R, 2, N) and ``pos_trans`` (3, R, 2, N) are the positions of
+        the rotational and translational values (:class:`~.assembly.Pattern`);
+        ``pform``: rotational values in the Euler-parameter form (:func:`p_form`)
+        instead of π'. Through the compiled kernel when there is one.
+        """
+        kind, V, trans = self.jacobian(ev)
+        st = ev.state
+        kernel = _kernels.compiled("constraints")
+        if kernel is not None:
+            kernel.fill(data, pos_rot, kind, V, st.A, self.B, st.p, st.n2, pform)
+        else:
+            rot = rotational(kind, V, st.A, self.B)
+            data[pos_rot] = p_form(rot, ev.ep_scale()[:, self.B]) if pform else rot
+        if trans is not None:
+            data[pos_trans] = trans
+
     def _get(self, X, f, count=1):
         # field f (and the count - 1 fields after it) of a table array X (..., M): (..., [count,] N)
         s = self.sl[f].start
@@ -319,6 +351,8 @@ class _Primitive:
 
 class _Timed:
     """Mixin: a time function per instance (polynomial coefficients or callable f(t, k))."""
+
+    n: int
 
     def _init_time(self, specs):
         motions = [s.get("motion") for s in specs]
@@ -362,6 +396,8 @@ class Point(_Primitive):
 
     rows = 3
     fields = {"si": ("i", True), "sj": ("j", True)}
+    si: np.ndarray
+    sj: np.ndarray
 
     def __init__(self, specs, table):
         super().__init__(specs, table)
@@ -404,6 +440,7 @@ class Dot2(_Primitive, _Timed):
 
     fields = {"ai": ("i", False), "si": ("i", True), "sj": ("j", True)}
     scalars = ("offset",)
+    offset: np.ndarray
 
     def __init__(self, specs, table):
         super().__init__(specs, table)
@@ -441,6 +478,7 @@ class Distance(_Primitive):
 
     fields = {"si": ("i", True), "sj": ("j", True)}
     scalars = ("length",)
+    length: np.ndarray
 
     def residual(self, ev, t):
         P = self._get(ev.V, "si", 2)
@@ -525,13 +563,20 @@ class Evaluation:
     the point offsets :math:`A s'` (without r) for :meth:`offset`.
     """
 
-    __slots__ = ("state", "V", "L", "offsets", "p0")
+    __slots__ = ("state", "V", "L", "offsets", "p0", "_ep_scale")
 
     def __init__(self, state, table, order=0, offsets=False, point_levels=None):
         self.state = state
         self.L, self.offsets = table.evaluate(state, order, offsets, point_levels)
         self.V = self.L[0]
         self.p0 = table.p0
+        self._ep_scale = None
+
+    def ep_scale(self):
+        """:math:`2 p / |p|^2` (4, nb + 1) of every body (for :func:`p_form`), computed once."""
+        if self._ep_scale is None:
+            self._ep_scale = self.state.p * (2.0 / self.state.n2)   # 2 G(p/|p|) / |p|
+        return self._ep_scale
 
     def offset(self, prim, f):
         """A s' (3, N) of point field f of a primitive."""
