@@ -655,7 +655,7 @@ def test_cli_model_redundancy_is_one_note_not_a_raw_warning(capsys, tmp_path):
     # before: the RedundantConstraintWarning with its source line, from assemble and analyze
     import warnings
 
-    from mbkin.analysis import RedundantConstraintWarning
+    from mbkin.errors import RedundantConstraintWarning
 
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")

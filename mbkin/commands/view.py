@@ -119,7 +119,7 @@ def _check_paths(args):
 @contextlib.contextmanager
 def _redundancy_noted():
     """Print each RedundantConstraintWarning once as a ``note:`` line (as mbkin analyze does)."""
-    from ..analysis import RedundantConstraintWarning
+    from ..errors import RedundantConstraintWarning
 
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always", RedundantConstraintWarning)

@@ -118,11 +118,11 @@ class _MechanismLayout:
 
     def poses(self, q):
         """Positions (..., nb, 3) and rotations (..., nb, 3, 3) from q (..., 7 nb)."""
-        from ..rotation import _ep_to_rotation
+        from ..rotation import ep_to_rotation_unchecked
 
         qb = q.reshape(*q.shape[:-1], len(self.body_names), 7)
         ep = qb[..., 3:] / np.linalg.norm(qb[..., 3:], axis=-1, keepdims=True)
-        return qb[..., :3], _ep_to_rotation(ep)
+        return qb[..., :3], ep_to_rotation_unchecked(ep)
 
     @staticmethod
     def _world(r, A, b, s):

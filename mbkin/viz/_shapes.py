@@ -35,9 +35,9 @@ def _homogeneous(rotation, translation, scale_y=None):
 
 def _js_quaternion(rotation):
     """three.js quaternions [x, y, z, w] (..., 4) of rotations (..., 3, 3)."""
-    from ..rotation import _rotation_to_ep
+    from ..rotation import rotation_to_ep_unchecked
 
-    ep = _rotation_to_ep(np.asarray(rotation, dtype=float))  # [e0, e1, e2, e3], e0 scalar
+    ep = rotation_to_ep_unchecked(np.asarray(rotation, dtype=float))  # [e0, e1, e2, e3], e0 scalar
     return np.concatenate([ep[..., 1:], ep[..., :1]], axis=-1)
 
 
