@@ -47,15 +47,15 @@ def surface_points(geometry) -> NDArray[np.float64]:
     if kind == "Ellipsoid":
         return _sphere(geometry.radii)
     if kind in ("Cylinder", "Cone", "Capsule"):
-        r, h = float(geometry.radius), float(geometry.halfLength)
-        rings = [_circle(r, -h)]
+        radius, half = float(geometry.radius), float(geometry.halfLength)
+        rings = [_circle(radius, -half)]
         if kind == "Cone":
-            rings.append(np.array([[0.0, 0.0, h]]))
+            rings.append(np.array([[0.0, 0.0, half]]))
         else:
-            rings.append(_circle(r, h))
+            rings.append(_circle(radius, half))
         if kind == "Capsule":
-            cap = _sphere([r] * 3)
-            rings += [cap + [0.0, 0.0, h], cap - [0.0, 0.0, h]]
+            cap = _sphere([radius] * 3)
+            rings += [cap + [0.0, 0.0, half], cap - [0.0, 0.0, half]]
         return np.vstack(rings)
     geometry.computeLocalAABB()
     lo, hi = np.asarray(geometry.aabb_local.min_), np.asarray(geometry.aabb_local.max_)

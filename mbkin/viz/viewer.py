@@ -34,6 +34,7 @@ The page shows the scales in words in an on-screen legend.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -119,7 +120,7 @@ class Viewer:
                 raise
         else:
             window = RecordingWindow()
-        self._objects = {}  # scene paths with an object, in order: what the page waits for
+        self._objects: dict[str, bool] = {}  # scene paths with an object, in order: what the page waits for
         send = window.send
 
         def recording_send(command):
@@ -138,16 +139,17 @@ class Viewer:
         self.window = window
         self.vis = meshcat.Visualizer(window=window)
         self.title = title
-        self.robot_name = None
-        self.mechanism_name = None
-        self._pin_viz = None
-        self._mechanism = None
-        self.scales = {}  # point name -> {order name: scale [s^k]}
+        self.robot_name: str | None = None
+        self.mechanism_name: str | None = None
+        self._pin_viz: Any = None
+        self._mechanism: _MechanismLayout | None = None
+        self.scales: dict[str, dict[str, float]] = {}  # point name -> {order name: scale [s^k]}
         self.animation_frames = 0
-        self._animation = None  # {"id", "loop"} of the page spec
+        self._animation: dict[str, Any] | None = None  # {"id", "loop", "play"} of the page spec
         self._size = 1.0  # [m] size of the scene, for default radii
-        self._camera = None  # {"target", "position"} world [m] of the page spec
-        self._framed = None  # [m] radius of the scene framed by frame_camera
+        self._camera: dict[str, list[float]] | None = None  # {"target", "position"} world [m]
+        self._framed: float | None = None  # [m] radius of the scene framed by frame_camera
+        self._bar = 0.0  # [m] bar radius of the mechanism shown
 
     # ------------------------------------------------------------------ server
     @property
@@ -188,7 +190,7 @@ class Viewer:
     # ------------------------------------------------------------------ page and camera
     def _write_page(self) -> None:
         """Send the page spec (title, legend, objects to wait for, animation) to the scene."""
-        spec = {"title": self.title or "mbkin", "objects": [
+        spec: dict[str, Any] = {"title": self.title or "mbkin", "objects": [
             [p for p in path.split("/") if p] for path in self._objects
         ]}  # fmt: skip
         entries = []
@@ -476,7 +478,7 @@ class Viewer:
         self.scales[name] = used
         radius = self._radius(radius)
         node = self.vis["overlays"][name]
-        origin = None if origin is None else np.asarray(origin, dtype=float)
+        origin = None if origin is None else np.asarray(origin, dtype=float)  # (3,) or (T, 3)
         if position.ndim == 2:
             _overlays.draw_path(node, position, samples, 0.45 * radius)
             T = position.shape[0]
@@ -492,8 +494,9 @@ class Viewer:
             node[ORDER_NAMES[k]].set_transform(_homogeneous(R, position, np.maximum(length, 1e-9)))
         node["marker"].set_transform(_homogeneous(np.eye(3), position))
         if origin is not None:
-            R, length = _frames_along(position - origin.reshape(3))
-            node["stem"].set_transform(_homogeneous(R, origin.reshape(3), max(float(length), 1e-9)))
+            tail = np.asarray(origin, dtype=float).reshape(3)
+            R, length = _frames_along(position - tail)
+            node["stem"].set_transform(_homogeneous(R, tail, max(float(length), 1e-9)))
         self._write_page()
         return used
 
@@ -538,7 +541,7 @@ class Viewer:
         loop: bool = True,
         samples: int = 10,
         play: bool = True,
-        repetitions: int | None = None,
+        repetitions: float | None = None,
         frame_camera: bool = True,
     ) -> int:
         """Animate the robot (or the mechanism) along `q`, with point overlays moving along.
@@ -568,8 +571,8 @@ class Viewer:
         play : bool
             Start playing when the scene has loaded (default); False leaves it
             at the first frame for meshcat's controls.
-        repetitions : int, optional
-            Number of plays, overriding `loop`.
+        repetitions : float, optional
+            Number of plays (``inf``: for ever), overriding `loop`.
         frame_camera : bool
             Frame the camera on the whole motion (and a planar mechanism's
             motion along its plane's normal).
@@ -581,24 +584,24 @@ class Viewer:
         """
         from meshcat.animation import Animation
 
-        q = np.asarray(q, dtype=float)
+        qs = np.asarray(q, dtype=float)
         if self._pin_viz is not None:
-            q = self._robot_q(q, batch=True)
+            qs = self._robot_q(qs, batch=True)
         elif self._mechanism is not None:
-            q = self._mechanism.check_q(q, batch=True)
+            qs = self._mechanism.check_q(qs, batch=True)
         else:
             raise MbkinError("animate: show a robot or a mechanism first")
-        T = q.shape[0]
-        times = np.arange(T) / float(fps) if times is None else np.asarray(times, dtype=float)
-        if times.shape != (T,) or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+        T = qs.shape[0]
+        stamps = np.arange(T) / float(fps) if times is None else np.asarray(times, dtype=float)
+        if stamps.shape != (T,) or not np.all(np.isfinite(stamps)) or np.any(np.diff(stamps) <= 0):
             raise InputError(
-                f"times: expected increasing finite values, shape ({T},), got {times.shape}"
+                f"times: expected increasing finite values, shape ({T},), got {stamps.shape}"
             )
-        frames = (times - times[0]) * float(fps)  # meshcat key times are in frames
+        frames = (stamps - stamps[0]) * float(fps)  # meshcat key times are in frames
         anim = Animation(default_framerate=fps)
         if frame_camera:
             paths = [np.asarray(getattr(m, "position", None), dtype=float) for m in (points or {}).values()]
-            self._frame_motion(q, [p for p in paths if p.shape == (T, 3) and np.all(np.isfinite(p))])
+            self._frame_motion(qs, [p for p in paths if p.shape == (T, 3) and np.all(np.isfinite(p))])
 
         def add(node, R=None, p=None, scale_y=None):
             tracks = {}
@@ -613,13 +616,13 @@ class Viewer:
             anim.clips[node.path] = _clip(tracks, fps)
 
         if self._pin_viz is not None:
-            self.display(q[0])  # sets the meshes' constant scale
-            for path, (R, p) in self._robot_placements(q).items():
+            self.display(qs[0])  # sets the meshes' constant scale
+            for path, (R, p) in self._robot_placements(qs).items():
                 add(self.vis[path], R, p)
         else:
             base = self.vis[self.mechanism_name]
-            self.display(q[0])
-            for node, R, p, scale_y in _mechanism.tracks(base, self._mechanism, q):
+            self.display(qs[0])
+            for node, R, p, scale_y in _mechanism.tracks(base, self._mechanism, qs):
                 add(node, R, p, scale_y)
         origins = origins or {}
         for pname, motion in (points or {}).items():
