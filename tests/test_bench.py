@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,7 +122,7 @@ def test_mechanisms_match_exudyn_systems():
 
         _, mbs = bench.build_exudyn(7, "revolute", tree=True)
         solver = exu.MainSolverStatic()
-        solver.InitializeSolver(mbs, bench._exudyn_settings())
+        solver.InitializeSolver(mbs, bench.exudyn_settings())
         assert solver.GetAEsize() == m.n_constraints + 7
         assert solver.GetODE2size() == 7 * 7
 
@@ -143,3 +144,42 @@ def test_unknown_robot_exits_two_before_measuring(capsys):
     captured = capsys.readouterr()
     assert "no_such_robot_xyz" in captured.err
     assert "machine:" not in captured.out
+
+
+@pytest.mark.skipif(not HAS_EXUDYN, reason="exudyn not installed (pip install 'mbkin[bench]')")
+def test_exudyn_part_writes_nothing_into_the_working_directory(tmp_path, monkeypatch):
+    # Exudyn's default is to write solution/coordinatesSolution.txt relative to the cwd
+    monkeypatch.chdir(tmp_path)
+    rows = bench.assembly_bench((5,), repeat=1, exudyn=True, trees=False)
+    assert [r["n"] for r in rows] == [5, 5]
+    assert all(r["exu_jacobian"] > 0.0 and r["exu_newton"] > 0.0 for r in rows)
+    ss = bench.exudyn_settings()
+    assert not ss.solution.file.write and not ss.solution.sensors.active
+    assert not ss.solution.restart.write
+    for name in (ss.solution.file.name, ss.solution.restart.name,
+                 ss.solution.solverInformationFileName):
+        assert Path(name).is_absolute() and not Path(name).is_relative_to(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_jerk_and_snap_routes_are_the_reference():
+    # the bench's Pinocchio jerk/snap routes are mbkin.robot.reference: same numbers as
+    # reference.reference() on frames at the joint origins
+    import pinocchio as pin
+
+    from mbkin.robot import load_robot, reference
+
+    robot = load_robot("double_pendulum")
+    model, data = robot.model, robot.model.createData()
+    q, v, a, j, s = bench.random_trajectory(model, 2, np.random.default_rng(4))
+    jb = bench.pin_route_b(model, data, q, v, a, j)
+    sc = bench.pin_route_c(model, data, q, v, a, j, s)
+    pts = reference.Points(model, [(k, pin.SE3.Identity()) for k in range(1, model.njoints)])
+    for i in range(2):
+        ref = reference.reference(pts, q[i], v[i], a[i], j[i], s[i])
+        assert np.abs(jb[i] - ref["jerk"]).max() < 1e-12
+        assert np.abs(sc[i] - ref["snap"]).max() < 1e-12
+    # and mbkin agrees with them (analytic jerk; Richardson snap, h = 2e-3)
+    err = bench.agreement(robot.motion(q, v, a, j, s).bodies, *bench.pin_route_a(model, data, q, v, a),
+                          jb, sc)
+    assert err["v,a"] < 1e-12 and err["jerk"] < 1e-11 and err["snap"] < 1e-6

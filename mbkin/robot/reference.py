@@ -1,4 +1,4 @@
-r"""Pinocchio references for the kinematics of points of a robot, to snap (private).
+r"""The Pinocchio reference for the kinematics of points of a robot, to snap.
 
 - position, rotation: ``data.oMf`` of frames added at the tested points;
 - velocity: ``pin.getFrameVelocity`` (LOCAL_WORLD_ALIGNED);
@@ -13,13 +13,38 @@ r"""Pinocchio references for the kinematics of points of a robot, to snap (priva
   manifold: :math:`q(t) = q \oplus w(t)` with
   :math:`\dot w = (\partial (q\oplus w)/\partial w)^{-1} v(t)` by RK4.
 
-Used by ``mbkin verify`` and the tests; one sample at a time (it is a reference,
-not a kernel).
+The one Pinocchio reference of the package: ``mbkin verify``, ``mbkin point``,
+``mbkin bench`` (its jerk and snap routes are :func:`jerk` and :func:`snap`) and the
+tests use it. One sample at a time (it is a reference, not a kernel).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from .model import Robot, RobotMotion
+
+__all__ = [
+    "LEVELS",
+    "TOLERANCES",
+    "TOLERANCES_FD",
+    "Points",
+    "random_state",
+    "jerk",
+    "path",
+    "snap",
+    "needs_fd_jerk",
+    "reference",
+    "ours",
+    "compare",
+]
+
+Array = NDArray[np.float64]
 
 LEVELS = ("position", "velocity", "acceleration", "jerk", "snap")
 TOLERANCES = {"position": 1e-11, "velocity": 1e-11, "acceleration": 1e-11, "jerk": 1e-10,
@@ -28,8 +53,13 @@ TOLERANCES = {"position": 1e-11, "velocity": 1e-11, "acceleration": 1e-11, "jerk
 TOLERANCES_FD = dict(TOLERANCES, jerk=1e-8, snap=1e-5)
 
 
-def random_state(model, rng, batch=(), scale=1.0):
-    """Random q (on the manifold), v, a, jerk, snap of shapes batch + (nq,) / (nv,)."""
+def random_state(model: Any, rng: np.random.Generator, batch: Sequence[int] = (),
+                 scale: float = 1.0) -> tuple[Array, Array, Array, Array, Array]:
+    """Random q (on the manifold), v, a, jerk, snap of shapes batch + (nq,) / (nv,).
+
+    q is ``pinocchio.integrate`` of the neutral configuration by a standard normal
+    tangent vector; v, a, jerk, snap are standard normal times `scale`.
+    """
     import pinocchio as pin
 
     n = int(np.prod(batch, dtype=int))
@@ -37,13 +67,13 @@ def random_state(model, rng, batch=(), scale=1.0):
     q = np.array([pin.integrate(model, q0, rng.normal(size=model.nv)) for _ in range(n)])
     q = q.reshape(tuple(batch) + (model.nq,))
     d = [scale * rng.normal(size=tuple(batch) + (model.nv,)) for _ in range(4)]
-    return (q, *d)
+    return q, d[0], d[1], d[2], d[3]
 
 
 class Points:
     """Points to test: (joint id, placement in the joint frame), as added frames."""
 
-    def __init__(self, model, points):
+    def __init__(self, model: Any, points: Sequence[tuple[int, Any]]) -> None:
         import pinocchio as pin
 
         self.model = model.copy()
@@ -55,8 +85,29 @@ class Points:
         self.data = self.model.createData()
 
 
-def _jerk(model, data, pts, q, v, a, j):
+def jerk(model: Any, data: Any, pts: Sequence[tuple[int, Any]], q: ArrayLike, v: ArrayLike,
+         a: ArrayLike, j: ArrayLike) -> Array:
+    """Jerk of points fixed in joint frames at one state, from Pinocchio's kinematic derivatives.
+
+    Parameters
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+    pts : sequence of (joint id, pinocchio.SE3)
+        The points: translation of the placement in the joint frame [m].
+    q : array-like, shape (nq,)
+    v, a, j : array-like, shape (nv,)
+        Tangent velocity, acceleration and jerk (Pinocchio's sense).
+
+    Returns
+    -------
+    ndarray, shape (P, 6)
+        [linear, angular], world frame: the classical jerk of each point [m/s^3]
+        (``getPointClassicAccelerationDerivatives``) and the angular jerk of its
+        joint [rad/s^3] (angular rows of ``getJointAccelerationDerivatives``).
+    """
     import pinocchio as pin
+
+    v, a, j = (np.asarray(x, dtype=float) for x in (v, a, j))
 
     LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
@@ -70,6 +121,9 @@ def _jerk(model, data, pts, q, v, a, j):
                                pin.getJointAccelerationDerivatives(model, data, jid, LWA))
         out[k, 3:] = A_dq[3:] @ v + A_dv[3:] @ a + A_da[3:] @ j
     return out
+
+
+_jerk_of = jerk   # reference() below has a parameter named jerk
 
 
 def _path_q(model, q, v, a, j, s, t, substeps=4):
@@ -106,20 +160,50 @@ def _acc(model, data, fids, q, v, a):
                      for f in fids])
 
 
-def _path(model, q, v, a, j, s, t):
-    # state (q, v, a, jerk) at time t along the path of the class docstring
+def path(model: Any, q: ArrayLike, v: ArrayLike, a: ArrayLike, j: ArrayLike, s: ArrayLike,
+         t: float) -> tuple[Array, Array, Array, Array]:
+    """State (q, v, a, jerk) at time `t` [s] along the path of the module docstring.
+
+    q(t) is integrated on the configuration manifold (RK4 in the tangent space);
+    v, a, jerk are the cubic, quadratic and linear Taylor polynomials of the state.
+    """
+    v, a, j, s = (np.asarray(x, dtype=float) for x in (v, a, j, s))
     qt = _path_q(model, q, v, a, j, s, t)
     return (qt, v + a * t + j * t ** 2 / 2 + s * t ** 3 / 6, a + j * t + s * t ** 2 / 2, j + s * t)
 
 
-def needs_fd_jerk(model):
+_path = path   # the former private name (tests use it)
+
+
+def snap(model: Any, data: Any, pts: Sequence[tuple[int, Any]], q: ArrayLike, v: ArrayLike,
+         a: ArrayLike, j: ArrayLike, s: ArrayLike, h: float = 2e-3) -> Array:
+    """Snap of points fixed in joint frames at one state: Richardson central difference of :func:`jerk`.
+
+    The jerk is evaluated along :func:`path` at t = -2h, -h, h, 2h; the two central
+    differences (steps h, 2h) are combined as (4 d_h - d_2h) / 3 (error O(h^4)).
+
+    Returns
+    -------
+    ndarray, shape (P, 6)
+        [linear, angular] snap, world frame [m/s^4], [rad/s^4].
+    """
+    J = {t: jerk(model, data, pts, *path(model, q, v, a, j, s, t))
+         for t in (-2 * h, -h, h, 2 * h)}
+    d1 = (J[h] - J[-h]) / (2 * h)
+    d2 = (J[2 * h] - J[-2 * h]) / (4 * h)
+    return (4 * d1 - d2) / 3
+
+
+def needs_fd_jerk(model: Any) -> list[str]:
     """Joints whose motion subspace depends on q, where Pinocchio's kinematic derivatives
     disagree with a finite difference of its own acceleration (Pinocchio 4.1)."""
     bad = ("JointModelUniversal", "JointModelSphericalZYX", "JointModelComposite")
     return [model.names[i] for i in range(1, model.njoints) if model.joints[i].shortname() in bad]
 
 
-def reference(pts, q, v, a=None, j=None, s=None, h=2e-3, jerk="analytic"):
+def reference(pts: Points, q: ArrayLike, v: ArrayLike | None, a: ArrayLike | None = None,
+              j: ArrayLike | None = None, s: ArrayLike | None = None, h: float = 2e-3,
+              jerk: str = "analytic") -> dict[str, Array]:
     """Reference motion of the points at one state.
 
     Returns a dict level -> ndarray: position (P, 12) = [r, A.ravel()],
@@ -132,7 +216,7 @@ def reference(pts, q, v, a=None, j=None, s=None, h=2e-3, jerk="analytic"):
 
     model, data = pts.model, pts.data
     LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    out = {}
+    out: dict[str, Array] = {}
     args = [x for x in (v, a) if x is not None]
     pin.forwardKinematics(model, data, q, *args)
     pin.updateFramePlacements(model, data)
@@ -145,9 +229,11 @@ def reference(pts, q, v, a=None, j=None, s=None, h=2e-3, jerk="analytic"):
         out["acceleration"] = _acc(model, data, pts.fids, q, v, a)
     if j is None:
         return out
+    if v is None or a is None:
+        raise ValueError("reference: a jerk needs v and a")
     s0 = np.zeros_like(j) if s is None else s
     if jerk == "fd":
-        f = {t: _acc(model, data, pts.fids, *_path(model, q, v, a, j, s0, t)[:3])
+        f = {t: _acc(model, data, pts.fids, *path(model, q, v, a, j, s0, t)[:3])
              for t in (-2 * h, -h, h, 2 * h)}
         d1 = (f[h] - f[-h]) / (2 * h)
         d2 = (f[2 * h] - f[-2 * h]) / (4 * h)
@@ -157,28 +243,23 @@ def reference(pts, q, v, a=None, j=None, s=None, h=2e-3, jerk="analytic"):
             c2 = (f[2 * h] - 2 * out["acceleration"] + f[-2 * h]) / (4 * h ** 2)
             out["snap"] = (4 * c1 - c2) / 3
         return out
-    out["jerk"] = _jerk(model, data, pts.points, q, v, a, j)
+    out["jerk"] = _jerk_of(model, data, pts.points, q, v, a, j)
     if s is not None:
-        J = {t: _jerk(model, data, pts.points, *_path(model, q, v, a, j, s, t))
-             for t in (-2 * h, -h, h, 2 * h)}
-        d1 = (J[h] - J[-h]) / (2 * h)
-        d2 = (J[2 * h] - J[-2 * h]) / (4 * h)
-        out["snap"] = (4 * d1 - d2) / 3
+        out["snap"] = snap(model, data, pts.points, q, v, a, j, s, h)
     return out
 
 
-def ours(mo, pts):
+def ours(mo: RobotMotion, pts: Points) -> dict[str, Array]:
     """The same quantities from an mbkin RobotMotion with batch shape (S,): level -> (S, P, ·)."""
-    from ..kinematics import _vector_derivatives
+    from ..kinematics import vector_derivatives
 
-    out = {lvl: [] for lvl in LEVELS[:mo.order + 1]}
+    out: dict[str, list[Array]] = {lvl: [] for lvl in LEVELS[:mo.order + 1]}
     for jid, M in pts.points:
         body = mo._slot_motion(jid)  # joint 0: the world frame
         p, R = np.array(M.translation), np.array(M.rotation)
-        u = np.einsum("...ij,j->...i", body.rotation, p)
-        r = body.position + u
+        r = body.position + np.einsum("...ij,j->...i", body.rotation, p)
         A = body.rotation @ R
-        lin = body.linear + _vector_derivatives(u, body.angular)
+        lin = body.linear + vector_derivatives(body.rotation, body.angular, p)
         out["position"].append(np.concatenate([r, A.reshape(A.shape[:-2] + (9,))], axis=-1))
         for k in range(mo.order):
             out[LEVELS[k + 1]].append(np.concatenate([lin[..., k, :], body.angular[..., k, :]],
@@ -186,7 +267,9 @@ def ours(mo, pts):
     return {k: np.stack(v, axis=-2) for k, v in out.items()}
 
 
-def compare(robot, samples=20, seed=0, points=None, order=4):
+def compare(robot: Robot, samples: int = 20, seed: int = 0,
+            points: Sequence[tuple[int, Any]] | None = None,
+            order: int = 4) -> list[tuple[str, float, float, float, bool]]:
     """Worst errors of mbkin against Pinocchio over random states.
 
     Returns a list of rows (level, worst abs, worst rel, tolerance, ok); rel is
@@ -209,7 +292,8 @@ def compare(robot, samples=20, seed=0, points=None, order=4):
     rows = []
     mode = "fd" if needs_fd_jerk(model) else "analytic"
     tol = TOLERANCES_FD if mode == "fd" else TOLERANCES
-    refs = [reference(pts, q[i], *[x[i] for x in d], jerk=mode) for i in range(samples)]
+    refs = [reference(pts, q[i], **dict(zip("vajs", (x[i] for x in d))), jerk=mode)
+            for i in range(samples)]
     for lvl in LEVELS[:order + 1]:
         ref = np.stack([r[lvl] for r in refs])  # (S, P, .)
         err = np.abs(mine[lvl] - ref)
