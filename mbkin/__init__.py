@@ -1,14 +1,25 @@
 """mbkin: multibody kinematics in absolute coordinates, to jerk and snap, on Pinocchio models.
 
-The maths core (rotation, kinematics, jacobians, planar, constraints, mechanism,
-analysis) needs only numpy and scipy. The Pinocchio bridge (``load_robot``), the
-model files (``load_mechanism``) and the viewer are imported on first use, so
-``import mbkin`` stays fast and works without Pinocchio installed.
+What lives here: the core maths at the top level (:mod:`.rotation`,
+:mod:`.kinematics`, :mod:`.jacobians`, :mod:`.planar`, :mod:`.errors`,
+:mod:`._validate`), the constraints (:mod:`.constraints`), the mechanism builder
+(:mod:`.mechanism`), its analysis (:mod:`.analysis`) and model files
+(:mod:`.models`); the compiled kernels behind one loader (:mod:`._kernels`); the
+Pinocchio bridge (:mod:`.robot`), the viewer (:mod:`.viz`), the benchmark
+(:mod:`.bench`) and the command line (:mod:`.cli`, :mod:`.commands`).
+
+May import: the core imports only numpy, scipy and the kernel loader, never
+Pinocchio, meshcat, matplotlib, tqdm or numba (``tests/test_architecture.py``).
+This module imports the light core eagerly; ``Robot``, ``Mechanism``, ``analyze``
+and the other names of ``_LAZY`` load on first access (PEP 562), so
+``import mbkin`` stays fast and never imports Pinocchio or scipy. Type checkers
+and IDEs see them through the ``TYPE_CHECKING`` imports below.
 """
 
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, Any
 
 from . import planar
 from .errors import (
@@ -39,17 +50,26 @@ from .rotation import (
     skew,
 )
 
+if TYPE_CHECKING:   # what the lazy names below are, for mypy and IDEs (not run)
+    from .analysis import RedundantConstraintWarning, Solution, analyze, assemble
+    from .mechanism import Joint, Mechanism
+    from .models import load_mechanism
+    from .robot import Robot, RobotMotion, load_robot
+
 __version__ = "0.1.0"
 
-# name -> submodule, imported on first attribute access (PEP 562)
+# name -> submodule, imported on first attribute access (PEP 562); keep in step with the
+# TYPE_CHECKING imports above (tests/test_architecture.py checks that they agree)
 _LAZY = {
     "load_robot": "robot",
     "Robot": "robot",
     "RobotMotion": "robot",
     "Mechanism": "mechanism",
+    "Joint": "mechanism",
     "assemble": "analysis",
     "analyze": "analysis",
     "Solution": "analysis",
+    "RedundantConstraintWarning": "analysis",
     "load_mechanism": "models",
 }
 
@@ -81,11 +101,21 @@ __all__ = [
     "point_jacobian",
     "vector_jacobian",
     "planar",
-    *_LAZY,
+    # loaded on first use
+    "RedundantConstraintWarning",
+    "Mechanism",
+    "Joint",
+    "assemble",
+    "analyze",
+    "Solution",
+    "load_mechanism",
+    "Robot",
+    "RobotMotion",
+    "load_robot",
 ]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'mbkin' has no attribute {name!r}")
@@ -94,5 +124,5 @@ def __getattr__(name):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))

@@ -88,10 +88,10 @@ __all__ = [
 ]
 
 FULL: dict[str, Any] = {
-    "samples": 4000, "sizes": (10, 100, 1000, 10000), "repeat": 5,
+    "samples": 4000, "pin_samples": 1000, "sizes": (10, 100, 1000, 10000), "repeat": 5,
     "memory_robot": "talos", "memory_samples": 1_000_000, "chunk": 50_000, "bandwidth_mib": 256}
 QUICK: dict[str, Any] = {
-    "samples": 50, "sizes": (10, 100), "repeat": 2,
+    "samples": 50, "pin_samples": None, "sizes": (10, 100), "repeat": 2,
     "memory_robot": "talos", "memory_samples": 2_000, "chunk": 1_000, "bandwidth_mib": 32}
 
 
@@ -109,7 +109,8 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
     out = out or sys.stdout
     cfg = dict(QUICK if quick else FULL)
     for key, val in (("samples", samples), ("sizes", sizes), ("repeat", repeat),
-                     ("memory_samples", memory_samples), ("chunk", chunk)):
+                     ("memory_samples", memory_samples), ("chunk", chunk),
+                     ("pin_samples", pin_samples)):
         if val is not None:
             cfg[key] = val
 
@@ -128,7 +129,7 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
             if progress:
                 progress(f"trajectory: {name}")
             traj.append(trajectory_bench(name, cfg["samples"], cfg["repeat"],
-                                         pin_samples=pin_samples))
+                                         pin_samples=cfg["pin_samples"]))
         return traj, trajectory_text(traj)
 
     def assembly() -> tuple[Any, str]:

@@ -8,6 +8,8 @@ ROBOT), constraint assembly (µs per joint, with Exudyn when installed) and memo
 
 from __future__ import annotations
 
+import argparse
+
 from . import positive_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
@@ -15,7 +17,7 @@ HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the
 _SECTIONS = ("trajectory", "assembly", "memory")
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", nargs="?", default=None,
                         help="a robot to add to panda and talos (example-robot-data name or "
                              ".urdf / .xml path)")
@@ -31,14 +33,15 @@ def add_arguments(parser):
     parser.add_argument("--chunk", type=positive_int, metavar="C",
                         help="samples per robot.motion call in the memory section (default 50000)")
     parser.add_argument("--pin-samples", type=positive_int, metavar="P",
-                        help="time the per-sample Pinocchio routes on the first P samples only")
+                        help="time the per-sample Pinocchio routes on the first P samples only "
+                             "(default: 1000; --quick: all T)")
     parser.add_argument("--only", choices=_SECTIONS, nargs="+", metavar="SECTION",
                         help=f"run only these sections ({', '.join(_SECTIONS)})")
     parser.add_argument("--no-exudyn", action="store_true", help="skip the Exudyn columns")
     parser.add_argument("--verbose", action="store_true", help="print progress to stderr")
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     import sys
 
     from .. import bench

@@ -7,6 +7,8 @@ configuration manifold, v, a, jerk, snap standard normal).
 
 from __future__ import annotations
 
+import argparse
+
 from . import seed_int
 
 HELP = "position, velocity .. snap of a point fixed in a robot frame, at a random state"
@@ -15,7 +17,7 @@ _UNITS = ("m", "m/s", "m/s^2", "m/s^3", "m/s^4")
 _NAMES = ("position", "velocity", "acceleration", "jerk", "snap")
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", help="example-robot-data name or .urdf / .xml path")
     parser.add_argument("frame", help="a Pinocchio frame, body or joint name")
     parser.add_argument("--offset", nargs=3, type=float, default=(0.0, 0.0, 0.0),
@@ -23,15 +25,14 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..robot import load_robot
-    from ..robot import reference as _pinref
+    from ..robot import load_robot, reference
 
     robot = load_robot(args.robot)
     rng = np.random.default_rng(args.seed)
-    q, v, a, jerk, snap = _pinref.random_state(robot.model, rng)
+    q, v, a, jerk, snap = reference.random_state(robot.model, rng)
     pm = robot.motion(q, v, a, jerk, snap).point(args.frame, args.offset)
     off = " ".join(f"{x:g}" for x in args.offset)
     print(f"# point [{off}] m in frame {args.frame!r} of {robot.name}, random state (seed {args.seed}), "

@@ -15,14 +15,21 @@ a note line says so.
 
 from __future__ import annotations
 
+import argparse
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
 from . import positive_int, seed_int
+
+if TYPE_CHECKING:
+    from ..robot import Robot
 
 HELP = "check mbkin's kinematics of every body, position to snap, against Pinocchio"
 EPILOG = ("exit status: 0 when every order is within its tolerance, 1 when some order "
           "exceeds it, 2 for a usage error (unknown robot, bad option)")
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = EPILOG
     parser.add_argument("robot", nargs="?", default="panda",
                         help="example-robot-data name or .urdf / .xml path (default: panda)")
@@ -31,7 +38,9 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 
 
-def format_table(robot, rows, samples, seed, fd_joints=(), equalities=()):
+def format_table(robot: Robot, rows: Sequence[tuple[str, float, float, float, bool]],
+                 samples: int, seed: int, fd_joints: Sequence[str] = (),
+                 equalities: Sequence[dict[str, Any]] = ()) -> tuple[list[str], bool]:
     """The verify report as text lines (one header, notes, one row per order, a verdict).
 
     `equalities`: the robot's loop closures (``robot.equalities``), named in a note
@@ -54,17 +63,16 @@ def format_table(robot, rows, samples, seed, fd_joints=(), equalities=()):
     return lines, ok
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
-    from ..robot import load_robot
-    from ..robot import reference as _pinref
+    from ..robot import load_robot, reference
 
     if args.samples < 1:
         raise InputError(f"--samples: expected a positive integer, got {args.samples}")
     robot = load_robot(args.robot)
-    rows = _pinref.compare(robot, samples=args.samples, seed=args.seed)
+    rows = reference.compare(robot, samples=args.samples, seed=args.seed)
     lines, ok = format_table(robot, rows, args.samples, args.seed,
-                             _pinref.needs_fd_jerk(robot.model),
+                             reference.needs_fd_jerk(robot.model),
                              getattr(robot, "equalities", ()))
     print("\n".join(lines))
     return 0 if ok else 1

@@ -21,8 +21,11 @@ from __future__ import annotations
 import difflib
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validate import EP_TOLERANCE, as_array, broadcast_batch
 from ..errors import InputError, MbkinError
@@ -30,19 +33,22 @@ from ..kinematics import BodyMotion, PointMotion, _angular_to_local, _matvec, _v
 from ..rotation import _rotation_to_ep
 from . import tree as _tree
 
+if TYPE_CHECKING:
+    from ..mechanism import Mechanism
+
 __all__ = ["load_robot", "Robot", "RobotMotion"]
 
 _ORDER_NAMES = ("v", "a", "jerk", "snap")
 
 
-def robot_names():
+def robot_names() -> list[str]:
     """Names of the example-robot-data robots (``example_robot_data.robots_loader.ROBOTS``)."""
     from example_robot_data.robots_loader import ROBOTS
 
     return sorted(ROBOTS)
 
 
-def load_robot(name_or_path):
+def load_robot(name_or_path: str | os.PathLike[str]) -> Robot:
     """Load a robot: an example-robot-data name, a ``.urdf`` path or an MJCF ``.xml`` path.
 
     Parameters
@@ -146,7 +152,7 @@ def _floats(text):
     return None if text is None else [float(x) for x in text.split()]
 
 
-def parse_mjcf_equalities(path):
+def parse_mjcf_equalities(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """The ``<equality>`` elements of an MJCF file as plain dictionaries.
 
     Each has ``name`` (None when unnamed), ``kind`` (the tag: ``connect``, ``weld``,
@@ -192,8 +198,10 @@ class Robot:
         relpose, attrib.
     """
 
-    def __init__(self, model, visual_model=None, collision_model=None, name=None, source=None,
-                 q0=None, constraint_models=(), equalities=()):
+    def __init__(self, model: Any, visual_model: Any = None, collision_model: Any = None,
+                 name: str | None = None, source: str | None = None, q0: ArrayLike | None = None,
+                 constraint_models: Sequence[Any] = (),
+                 equalities: Sequence[dict[str, Any]] = ()) -> None:
         import pinocchio as pin
 
         self.model = model
@@ -212,7 +220,8 @@ class Robot:
         self._packed = None  # the steps for the compiled kernel, made on first use
 
     @classmethod
-    def from_model(cls, model, visual_model=None, collision_model=None, name=None):
+    def from_model(cls, model: Any, visual_model: Any = None, collision_model: Any = None,
+                   name: str | None = None) -> Robot:
         """Wrap a :class:`pinocchio.Model` built by hand (e.g. with ``addJoint``).
 
         Parameters
@@ -231,16 +240,16 @@ class Robot:
         return cls(model, visual_model, collision_model, name=name)
 
     @property
-    def nq(self):
+    def nq(self) -> int:
         """Size of q (``model.nq``)."""
         return self.model.nq
 
     @property
-    def nv(self):
+    def nv(self) -> int:
         """Size of v, a, jerk, snap (``model.nv``)."""
         return self.model.nv
 
-    def mechanism(self):
+    def mechanism(self) -> Mechanism:
         """The robot as a :class:`mbkin.Mechanism` in absolute coordinates (+ MJCF loop closures).
 
         One body per Pinocchio joint, in :attr:`bodies` order, whose frame is the joint
@@ -266,7 +275,8 @@ class Robot:
 
         return _robot_mechanism.build(self)
 
-    def motion(self, q, v=None, a=None, jerk=None, snap=None):
+    def motion(self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None,
+               jerk: ArrayLike | None = None, snap: ArrayLike | None = None) -> RobotMotion:
         r"""Forward kinematics of every body up to the order given.
 
         Parameters
@@ -298,7 +308,10 @@ class Robot:
         V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
         return RobotMotion(self, batch, *self._forward(qf, V))
 
-    def motion_chunks(self, q, v=None, a=None, jerk=None, snap=None, chunk=16384, reuse=False):
+    def motion_chunks(self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None,
+                      jerk: ArrayLike | None = None, snap: ArrayLike | None = None,
+                      chunk: int = 16384,
+                      reuse: bool = False) -> Iterator[tuple[slice, RobotMotion]]:
         r"""Forward kinematics of a long trajectory, `chunk` samples at a time.
 
         The results of :meth:`motion` take 8 (3 + 9 + 6 n) bytes per body and
@@ -411,11 +424,11 @@ class Robot:
                                  f"{nrm.flat[np.argmax(err)]:.9g}; normalise it first "
                                  "(pinocchio.normalize)")
 
-    def frame_names(self):
+    def frame_names(self) -> list[str]:
         """Names of all Pinocchio frames, in ``model.frames`` order."""
         return [f.name for f in self.model.frames]
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, bodies={len(self.bodies)}, "
                 f"frames={len(self.model.frames)})")
 
@@ -454,7 +467,7 @@ class RobotMotion:
         self._pos, self._rot, self._lin, self._ang = pos, rot, lin, ang
 
     @property
-    def order(self):
+    def order(self) -> int:
         """Number of time derivatives carried: 1 velocity .. 4 snap."""
         return self._lin.shape[-2]
 
@@ -483,7 +496,7 @@ class RobotMotion:
             return j
         return None
 
-    def body(self, name_or_joint_id):
+    def body(self, name_or_joint_id: str | int) -> BodyMotion:
         """Motion of a body.
 
         Parameters
@@ -515,7 +528,7 @@ class RobotMotion:
         f = model.frames[_frame_id(model, frame_name)]
         return f.parentJoint, np.array(f.placement.translation), np.array(f.placement.rotation)
 
-    def frame(self, frame_name):
+    def frame(self, frame_name: str) -> BodyMotion:
         """Motion of a Pinocchio frame (placement fixed on its parent joint).
 
         Parameters
@@ -542,7 +555,7 @@ class RobotMotion:
         return BodyMotion._trusted(body.position + u, body.rotation @ R,
                                    body.linear + _vector_derivatives(u, body.angular), body.angular)
 
-    def point(self, frame_name, offset=(0.0, 0.0, 0.0)):
+    def point(self, frame_name: str, offset: ArrayLike = (0.0, 0.0, 0.0)) -> PointMotion:
         """Motion of a point fixed in a frame.
 
         Parameters
@@ -567,7 +580,7 @@ class RobotMotion:
         return PointMotion(body.position + u, body.linear + _vector_derivatives(u, ang))
 
     @property
-    def bodies(self):
+    def bodies(self) -> BodyMotion:
         """BodyMotion of all bodies with batch shape (..., nb), in ``robot.bodies`` order."""
         b, n = self.batch_shape, self.order
         nb = self._pos.shape[1]
@@ -575,7 +588,7 @@ class RobotMotion:
                                    self._lin.reshape(b + (nb, n, 3)),
                                    self._ang.reshape(b + (nb, n, 3)))
 
-    def cartesian(self):
+    def cartesian(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Absolute coordinates of all bodies for :meth:`Robot.mechanism`.
 
         Returns
@@ -593,7 +606,7 @@ class RobotMotion:
         x = np.concatenate([bm.linear, _angular_to_local(bm.rotation, bm.angular)], axis=-1)
         return q_abs, x
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"RobotMotion({self.robot.name!r}, batch_shape={self.batch_shape}, "
                 f"order={self.order})")
 
