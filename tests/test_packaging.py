@@ -28,3 +28,12 @@ def test_every_model_file_is_package_data():
     files = [p.name for p in (ROOT / "models").iterdir() if p.is_file()]
     assert len(files) >= 6
     assert [f for f in files if not any(fnmatch(f, g) for g in globs)] == []
+
+
+def test_the_wheel_is_typed():
+    # PEP 561: the py.typed marker ships in the wheel, so that mypy reads mbkin's hints
+    assert (ROOT / "mbkin" / "py.typed").is_file()
+    assert "py.typed" in _setuptools()["package-data"]["mbkin"]
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert cfg["tool"]["mypy"]["python_version"] == "3.10"
+    assert any(d.startswith("mypy") for d in cfg["project"]["optional-dependencies"]["dev"])
