@@ -5,22 +5,22 @@ import pytest
 
 import mbkin
 from mbkin.cli import main
-from mbkin.robot import reference as _pinref
+from mbkin.robot import reference
 
 
 def _rows(out):
     return {ln.split()[0]: ln.split() for ln in out.splitlines()
-            if ln.split() and ln.split()[0] in _pinref.LEVELS}
+            if ln.split() and ln.split()[0] in reference.LEVELS}
 
 
 def test_verify_passes_and_prints_the_table(capsys):
     assert main(["verify", "double_pendulum", "--samples", "3", "--seed", "4"]) == 0
     out = capsys.readouterr().out
     rows = _rows(out)
-    assert list(rows) == list(_pinref.LEVELS)
+    assert list(rows) == list(reference.LEVELS)
     for lvl, cols in rows.items():
         worst_abs, worst_rel, tol = (float(x) for x in cols[1:4])
-        assert worst_rel <= tol == _pinref.TOLERANCES[lvl]
+        assert worst_rel <= tol == reference.TOLERANCES[lvl]
         assert worst_abs >= 0.0 and cols[4] == "pass"
     assert "all orders within tolerance" in out
 
@@ -32,7 +32,7 @@ def test_verify_default_robot_is_panda(capsys):
 
 
 def test_verify_exits_1_when_a_tolerance_is_exceeded(capsys, monkeypatch):
-    monkeypatch.setitem(_pinref.TOLERANCES, "snap", 1e-30)
+    monkeypatch.setitem(reference.TOLERANCES, "snap", 1e-30)
     assert main(["verify", "double_pendulum", "--samples", "2"]) == 1
     out = capsys.readouterr().out
     assert _rows(out)["snap"][4] == "FAIL" and "FAILED" in out
@@ -51,11 +51,11 @@ def test_point_prints_the_levels_with_units(capsys):
     assert main(["point", "ur5", "tool0", "--offset", "0", "0", "0.1", "--seed", "3"]) == 0
     out = capsys.readouterr().out
     lines = [ln.split() for ln in out.splitlines()[1:]]
-    assert [ln[0] for ln in lines] == list(_pinref.LEVELS)
+    assert [ln[0] for ln in lines] == list(reference.LEVELS)
     assert [ln[-1] for ln in lines] == ["[m]", "[m/s]", "[m/s^2]", "[m/s^3]", "[m/s^4]"]
     # the same numbers from the API at the same random state
     r = mbkin.load_robot("ur5")
-    st = _pinref.random_state(r.model, np.random.default_rng(3))
+    st = reference.random_state(r.model, np.random.default_rng(3))
     pm = r.motion(*st).point("tool0", [0, 0, 0.1])
     printed = np.array([[float(x) for x in ln[1:4]] for ln in lines])
     expect = np.vstack([pm.position, pm.derivatives])
