@@ -1,6 +1,6 @@
 """mbkin: multibody kinematics in absolute coordinates, to jerk and snap, on Pinocchio models.
 
-What lives here: the core maths at the top level (:mod:`.rotation`,
+Lives here: the core maths at the top level (:mod:`.rotation`,
 :mod:`.kinematics`, :mod:`.jacobians`, :mod:`.planar`, :mod:`.errors`,
 :mod:`._validate`), the constraints (:mod:`.constraints`), the mechanism builder
 (:mod:`.mechanism`), its analysis (:mod:`.analysis`) and model files

@@ -1,6 +1,6 @@
 """Measured speed and memory of mbkin beside Pinocchio and Exudyn: ``mbkin bench``.
 
-What lives here, one module per section, all printed by :func:`run`:
+Lives here, one module per section, all printed by :func:`run`:
 
 - :mod:`.report`: timing (:func:`best_time`: a warm-up call, then the best of N
   repeats with ``time.perf_counter``), the machine and library versions, the text

@@ -1,6 +1,6 @@
 """Subcommands of the ``mbkin`` command line (see :mod:`mbkin.cli`), and their shared argument types.
 
-What lives here: one module per subcommand (``verify``, ``point``, ``view``, ``analyze``,
+Lives here: one module per subcommand (``verify``, ``point``, ``view``, ``analyze``,
 ``bench``), each with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``, and
 the argparse types below. May import: the whole of mbkin (inside ``run``, so that
 ``mbkin --help`` stays fast), and the optional integrations (tqdm, Pinocchio, the
