@@ -179,10 +179,13 @@ def test_import_mbkin_loads_no_optional_package():
 
 
 def _init_tables():
+    """mbkin/__init__.py's _LAZY, its TYPE_CHECKING imports, __all__ and its eager imports."""
     tree = ast.parse((PKG / "__init__.py").read_text())
-    lazy, checked, all_ = None, {}, None
+    lazy, checked, all_, eager = None, {}, None, set()
     for node in tree.body:
-        if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            eager.update(alias.asname or alias.name for alias in node.names)
+        elif isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name):
             if node.targets[0].id == "_LAZY":
                 lazy = ast.literal_eval(node.value)
             elif node.targets[0].id == "__all__":
@@ -192,16 +195,17 @@ def _init_tables():
                 assert isinstance(imp, ast.ImportFrom) and imp.level == 1
                 for alias in imp.names:
                     checked[alias.asname or alias.name] = imp.module.split(".")[0]
-    return lazy, checked, all_
+    return lazy, checked, all_, eager
 
 
 def test_lazy_names_are_visible_to_type_checkers():
-    lazy, checked, all_ = _init_tables()
+    lazy, checked, all_, eager = _init_tables()
     required = {"Robot", "Mechanism", "Joint", "RedundantConstraintWarning", "RobotMotion",
                 "Solution", "load_robot", "assemble", "analyze", "load_mechanism"}
-    assert required <= set(lazy)
+    assert required <= set(lazy) | eager          # each one lazy or imported for real
     assert checked == lazy            # each lazy name is imported under TYPE_CHECKING from its module
-    assert set(lazy) <= set(all_) and len(all_) == len(set(all_))
+    assert not set(lazy) & eager
+    assert (set(lazy) | (required & eager)) <= set(all_) and len(all_) == len(set(all_))
 
 
 def test_lazy_names_resolve_to_their_classes():
