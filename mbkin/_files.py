@@ -45,7 +45,7 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w",
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(target)}.",
                                suffix=".part")
     try:
-        kw = {} if "b" in mode else {"encoding": encoding, "newline": ""}
+        kw: dict[str, Any] = {} if "b" in mode else {"encoding": encoding, "newline": ""}
         with os.fdopen(fd, mode, **kw) as f:
             yield f
             f.flush()
