@@ -46,6 +46,8 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+from .joint_types import JOINT_TYPES
+
 LEVELS = ("position", "velocity", "acceleration", "jerk", "snap")
 TOLERANCES = {"position": 1e-11, "velocity": 1e-11, "acceleration": 1e-11, "jerk": 1e-10,
               "snap": 1e-6}
@@ -197,8 +199,11 @@ def snap(model: Any, data: Any, pts: Sequence[tuple[int, Any]], q: ArrayLike, v:
 def needs_fd_jerk(model: Any) -> list[str]:
     """Joints whose motion subspace depends on q, where Pinocchio's kinematic derivatives
     disagree with a finite difference of its own acceleration (Pinocchio 4.1)."""
-    bad = ("JointModelUniversal", "JointModelSphericalZYX", "JointModelComposite")
-    return [model.names[i] for i in range(1, model.njoints) if model.joints[i].shortname() in bad]
+    def varies(jm):
+        jt = JOINT_TYPES.get(jm.shortname())
+        return jt is not None and jt.varying_subspace
+
+    return [model.names[i] for i in range(1, model.njoints) if varies(model.joints[i])]
 
 
 def reference(pts: Points, q: ArrayLike, v: ArrayLike | None, a: ArrayLike | None = None,

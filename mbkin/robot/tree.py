@@ -28,37 +28,40 @@ joint axis, which is fixed on both bodies (so it is carried with the parent's
 orders only (and over blocks of ``CHUNK`` samples); every array holds all the
 samples of a block, component-first with the samples last (``(3, N)``,
 ``(3, 3, N)``) so that each arithmetic pass runs over contiguous rows.
+
+The compiled twin is :mod:`mbkin._kernels.tree` (it reads the steps as
+:func:`pack` writes them); :meth:`mbkin.robot.Robot.motion` picks one through
+:func:`mbkin._kernels.compiled`. Joint types come from the one table
+:data:`mbkin.robot.joint_types.JOINT_TYPES`; the binomial table and the
+quaternion rotation from :data:`mbkin.kinematics._BINOMIAL` and
+:func:`mbkin.rotation._ep_to_rotation`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .. import _kernels as _numba
+from .. import _kernels
+from .._kernels import tree_layout as L
 from ..errors import UnsupportedJointError
-from ..rotation import _skew
+from ..kinematics import _BINOMIAL as _BINOM
+from ..kinematics import _cyclic, _leibniz_step
+from ..rotation import _ep_to_rotation, _skew
+from .joint_types import (
+    COMPOSITE,
+    FREE,
+    JOINT_TYPES,
+    PLANAR,
+    SCREW,
+    SPHERICAL,
+    SPHERICAL_ZYX,
+    TRANSLATION,
+    UNIVERSAL,
+)
 
 CHUNK = 2048  # samples evaluated together (cache-sized blocks)
-_BINOM = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
 
-SCREW, FREE, SPHERICAL, TRANSLATION, PLANAR = "screw", "free", "spherical", "translation", "planar"
-
-# shortname -> how the joint is compiled
-_SCREW_TYPES = {
-    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-    "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
-    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
-    "JointModelHX", "JointModelHY", "JointModelHZ", "JointModelHelicalUnaligned",
-}
-_OTHER_TYPES = {
-    "JointModelFreeFlyer": FREE,
-    "JointModelSpherical": SPHERICAL,
-    "JointModelTranslation": TRANSLATION,
-    "JointModelPlanar": PLANAR,
-}
-SUPPORTED_TYPES = tuple(sorted(_SCREW_TYPES | set(_OTHER_TYPES)
-                               | {"JointModelUniversal", "JointModelSphericalZYX",
-                                  "JointModelComposite"}))
+SUPPORTED_TYPES = tuple(sorted(JOINT_TYPES))
 
 
 class Step:
@@ -153,14 +156,14 @@ def compile_model(model):
         if hasattr(jm, "extract"):  # the variant wrapper -> the concrete joint model
             jm = jm.extract()
         t = jm.shortname()
+        kind = JOINT_TYPES[t].tree if t in JOINT_TYPES else None
         iq, iv = jm.idx_q, jm.idx_v
-        if t in _SCREW_TYPES:
+        if kind == SCREW:
             steps.append(_make_screw(parent, out, iq, iv, jm.nq, placement, _screw_subspace(jm), name))
-        elif t in _OTHER_TYPES:
-            steps.append(_make_other(_OTHER_TYPES[t], parent, out, iq, iv, jm.nq, jm.nv,
-                                     placement, name))
-        elif t in ("JointModelUniversal", "JointModelSphericalZYX"):
-            if t == "JointModelUniversal":
+        elif kind in (FREE, SPHERICAL, TRANSLATION, PLANAR):
+            steps.append(_make_other(kind, parent, out, iq, iv, jm.nq, jm.nv, placement, name))
+        elif kind in (UNIVERSAL, SPHERICAL_ZYX):
+            if kind == UNIVERSAL:
                 axes = [np.array(jm.axis1, dtype=float), np.array(jm.axis2, dtype=float)]
             else:
                 axes = [np.eye(3)[2], np.eye(3)[1], np.eye(3)[0]]
@@ -171,7 +174,7 @@ def compile_model(model):
                 steps.append(_make_screw(prev, dst, iq + k, iv + k, 1,
                                          placement if k == 0 else pin.SE3.Identity(), S, name))
                 prev = dst
-        elif t == "JointModelComposite":
+        elif kind == COMPOSITE:
             subs = list(jm.joints)
             places = list(jm.jointPlacements)
             prev = parent
@@ -199,49 +202,47 @@ def _check_composite_indexes(model, steps):
                                         joint=st.name, joint_type="composite")
 
 
-def _cross_into(w, x, out):
-    # out = w x x, component-first arrays (3, ...); w broadcasts against x
-    np.multiply(w[1], x[2], out=out[0])
-    out[0] -= w[2] * x[1]
-    np.multiply(w[2], x[0], out=out[1])
-    out[1] -= w[0] * x[2]
-    np.multiply(w[0], x[1], out=out[2])
-    out[2] -= w[1] * x[0]
-    return out
-
-
-def _leibniz(w, F, k):
-    # sum_j C(k, j) w^(j) x F^(k - j): the (k+1)-th derivative of vectors fixed in the frame of w;
-    # w[k][j] is w^(j) already scaled by C(k, j)
-    out = _cross_into(w[k][0], F[k], np.empty(F[k].shape))
-    if k:
-        tmp = np.empty(F[k].shape)
-        for j in range(1, k + 1):
-            out += _cross_into(w[k][j], F[k - j], tmp)
-    return out
-
-
-def _scaled(w, n):
-    # [[C(k, j) w^(j) for j <= k] for k < n], broadcast as (3, 1, N); scaled copies made once
-    cache = {}
-    out = []
-    for k in range(n):
-        row = []
-        for j in range(k + 1):
-            c = _BINOM[k][j]
-            if (j, c) not in cache:
-                cache[j, c] = (w[j] if c == 1 else c * w[j])[:, None, :]
-            row.append(cache[j, c])
-        out.append(row)
-    return out
-
-
-_KERNEL = []  # [module or None] once looked up
-
-
 def kernel():
-    """The compiled kernel module :mod:`mbkin._kernels.tree`, or None (numpy only); see :mod:`mbkin._kernels`."""
-    return _numba.load(_KERNEL, "mbkin._kernels.tree")
+    """The compiled twin :mod:`mbkin._kernels.tree`, or None: :func:`mbkin._kernels.compiled` decides."""
+    return _kernels.compiled("tree")
+
+
+def pack(steps):
+    """The steps as the compiled kernel reads them: ``meta`` (nsteps, NMETA) int64, ``cst`` (nsteps, NCONST).
+
+    Columns are those of :mod:`mbkin._kernels.tree_layout`.
+    """
+    meta = np.full((len(steps), L.NMETA), -1, dtype=np.int64)
+    cst = np.zeros((len(steps), L.NCONST))
+    for i, st in enumerate(steps):
+        screw = st.kind == SCREW
+        meta[i, :L.TW0] = (0 if screw else 1, st.parent, st.out, st.iq, st.iv, int(st.has_rot),
+                           int(st.has_d), int(st.unbounded), 0, st.iq, 0)
+        if not screw:
+            if st.kind == FREE:
+                meta[i, L.ROTMODE], meta[i, L.QROT], meta[i, L.TMODE] = 1, st.iq + 3, 1
+            elif st.kind == SPHERICAL:
+                meta[i, L.ROTMODE], meta[i, L.QROT] = 1, st.iq
+            elif st.kind == PLANAR:
+                meta[i, L.ROTMODE], meta[i, L.QROT], meta[i, L.TMODE] = 2, st.iq + 2, 2
+            else:  # translation
+                meta[i, L.TMODE] = 1
+            for col, terms in ((L.TW0, st.terms_w), (L.TV0, st.terms_v)):
+                for l, r, f in terms:
+                    if f != 1.0:
+                        raise ValueError("kernel: direction factors other than 1 are not supported")
+                    meta[i, col + l] = r
+        K = st.KT.T  # (3, ncols)
+        cst[i, :3 * K.shape[1]].reshape(3, K.shape[1])[...] = K  # row-major (3, ncols) block
+        cst[i, L.KW], cst[i, L.KV] = st.k_w, (st.k_v if screw else 0.0)
+    return meta, cst
+
+
+def forward_compiled(kern, packed, nbodies, q, V, out=None):
+    """The outputs of :func:`forward` from the compiled twin `kern` and :func:`pack`'s `packed`."""
+    if out is None:
+        out = empty_outputs(q.shape[0], int(nbodies), len(V))
+    return kern.forward(*packed, nbodies, q, V, out)
 
 
 def empty_outputs(N, nb, n):
@@ -279,8 +280,11 @@ def forward(steps, nslots, nbodies, q, V, out=None):
         out = empty_outputs(N, nb, n)
     pos, rot, lin, ang = out
     B = max(1, min(CHUNK, N))
+    scratch = _Scratch(n, B)
     wpos, wrot = np.empty((nslots, 3, B)), np.empty((nslots, 3, 3, B))
-    wlin, wang = np.empty((nslots, n, 3, B)), np.empty((nslots, n, 3, B))
+    # the angular levels are stored cyclically extended ([x, y, z, x, y], for
+    # kinematics._leibniz_step); the outputs take their first three components
+    wlin, wang = np.empty((nslots, n, 3, B)), np.empty((nslots, n, 5, B))
     wpos[0], wrot[0], wlin[0], wang[0] = 0.0, np.eye(3)[:, :, None], 0.0, 0.0
     for lo in range(0, N, B):  # blocks of samples stay in cache through the whole tree
         hi = min(lo + B, N)
@@ -289,29 +293,12 @@ def forward(steps, nslots, nbodies, q, V, out=None):
         Vt = [np.ascontiguousarray(x[lo:hi].T) for x in V]  # (nv, m)
         work = (wpos[..., :m], wrot[..., :m], wlin[..., :m], wang[..., :m])
         for st in steps:
-            _step(st, qt, Vt, n, *work)
+            _step(st, qt, Vt, n, scratch.view(m), *work)
         pos[lo:hi] = np.moveaxis(work[0][1:nb + 1], -1, 0)
         rot[lo:hi] = np.moveaxis(work[1][1:nb + 1], -1, 0)
         lin[lo:hi] = np.transpose(work[2][1:nb + 1], (3, 0, 1, 2))
-        ang[lo:hi] = np.transpose(work[3][1:nb + 1], (3, 0, 1, 2))
+        ang[lo:hi] = np.transpose(work[3][1:nb + 1, :, :3], (3, 0, 1, 2))
     return pos, rot, lin, ang
-
-
-def _rotation_from_quaternion(x, y, z, w):
-    # Pinocchio's unit quaternion [x, y, z, w] -> rotation matrix (3, 3, N)
-    R = np.empty((3, 3) + x.shape)
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz, xw, yw, zw = x * y, x * z, y * z, x * w, y * w, z * w
-    R[0, 0] = 1.0 - 2.0 * (yy + zz)
-    R[1, 1] = 1.0 - 2.0 * (xx + zz)
-    R[2, 2] = 1.0 - 2.0 * (xx + yy)
-    R[0, 1] = 2.0 * (xy - zw)
-    R[1, 0] = 2.0 * (xy + zw)
-    R[0, 2] = 2.0 * (xz + yw)
-    R[2, 0] = 2.0 * (xz - yw)
-    R[1, 2] = 2.0 * (yz - xw)
-    R[2, 1] = 2.0 * (yz + xw)
-    return R
 
 
 def _matmul_into(A, B, out):
@@ -322,7 +309,7 @@ def _matmul_into(A, B, out):
         out[:, k] += A[:, 2] * B[2, k]
 
 
-def _step(st, qt, Vt, n, pos, rot, lin, ang):
+def _step(st, qt, Vt, n, scratch, pos, rot, lin, ang):
     lam, c_ = st.parent, st.out
     K = np.matmul(st.KT, rot[lam])  # (3, ncols, N): A_l times the step's constant columns
     s = K[:, 0]  # A_l p, (3, N)
@@ -352,7 +339,8 @@ def _step(st, qt, Vt, n, pos, rot, lin, ang):
         Q = qt[st.iq:st.iq + st.nq]
         if st.kind in (FREE, SPHERICAL):
             qu = Q[3:7] if st.kind == FREE else Q
-            _matmul_into(A_P, _rotation_from_quaternion(qu[0], qu[1], qu[2], qu[3]), A_c)
+            # Pinocchio's quaternion [x, y, z, w] is the Euler parameters [w, x, y, z]
+            _matmul_into(A_P, _ep_to_rotation((qu[3], qu[0], qu[1], qu[2]), first=True), A_c)
         elif st.kind == PLANAR:
             co, si = Q[2], Q[3]
             np.multiply(A_P[:, 0], co, out=A_c[:, 0])
@@ -376,7 +364,7 @@ def _step(st, qt, Vt, n, pos, rot, lin, ang):
     if st.has_d:
         pos[c_] += F0[:, 1]
     if n:
-        _derivatives(st, Vt, n, F0, A_c, lin, ang)
+        _derivatives(st, Vt, n, scratch, F0, A_c, lin, ang)
 
 
 def _combine_terms(D, Vj, k, terms):
@@ -394,18 +382,52 @@ def _combine_terms(D, Vj, k, terms):
     return acc
 
 
-def _derivatives(st, Vt, n, F0, A_c, lin, ang):
-    # orders 1..n of the step's child frame from its parent's (see the module docstring)
+class _Scratch:
+    """Work arrays of :func:`_derivatives`, allocated once per :func:`forward` call.
+
+    Levels are stored cyclically extended (axis 1 of length 5) for
+    :func:`mbkin.kinematics._leibniz_step`: F (n + 1, 5, 3, B) the parent-fixed rows,
+    D (n, 5, 3, B) the child-fixed directions, and the step's two (3, 3, B) product
+    buffers.
+    """
+
+    def __init__(self, n, B):
+        self.F = np.empty((n + 1, 5, 3, B))
+        self.D = np.empty((max(n, 1), 5, 3, B))
+        self.work = (np.empty((3, 3, B)), np.empty((3, 3, B)))
+
+    def view(self, m):
+        # the arrays cut to the m samples of a (last, shorter) block
+        if m == self.F.shape[-1]:
+            return self
+        out = object.__new__(_Scratch)
+        out.F, out.D = self.F[..., :m], self.D[..., :m]
+        out.work = tuple(x[..., :m] for x in self.work)
+        return out
+
+
+def _derivatives(st, Vt, n, scratch, F0, A_c, lin, ang):
+    # orders 1..n of the step's child frame from its parent's (see the module docstring);
+    # every level of a body-fixed vector by kinematics._leibniz_step, on cyclically
+    # extended levels (axis 1 of length 5)
     lam, c_ = st.parent, st.out
-    w_l, w_c = ang[lam], ang[c_]
-    wl_b = _scaled(w_l, n)  # (3, 1, N) against F (3, R, N)
-    F = [F0]  # parent-fixed rows and their derivatives
+    w_l, w_c = ang[lam], ang[c_]  # (n, 5, N): extended levels
+    R = F0.shape[1]
+    W_l, W_c = w_l[:, :, None], w_c[:, :, None]  # (n, 5, 1, N) against rows (5, R, N)
+    w_l, w_c = w_l[:, :3], w_c[:, :3]
+    F5 = scratch.F[:, :, :R]  # parent-fixed rows and their derivatives
+    F5[0, :3] = F0
+    _cyclic(F5[0])
+    F = F5[:, :3]
     screw = st.kind == SCREW
     if screw:
         qd = [x[st.iv] for x in Vt]  # (N,) joint rate and its derivatives
         iu = F0.shape[1] - 1  # row of the axis
     else:
-        D = [A_c]  # child-fixed directions: the columns of A_c, (3, 3, N)
+        D5 = scratch.D  # child-fixed directions: the columns of A_c
+        D5[0, :3] = A_c
+        _cyclic(D5[0])
+        D = D5[:, :3]
         Vj = [x[st.iv:st.iv + st.nv] for x in Vt]
     for k in range(n):
         if screw:
@@ -421,17 +443,22 @@ def _derivatives(st, Vt, n, F0, A_c, lin, ang):
             src = acc * st.k_v if st.has_d else None
         else:
             if k >= 1:
-                D.append(_leibniz(_scaled(w_c, k), D, k - 1))
+                _leibniz_step(W_c, D5, k - 1, k, scratch.work)
+                _cyclic(D5[k])
             if st.has_rot:
                 np.add(w_l[k], _combine_terms(D, Vj, k, st.terms_w), out=w_c[k])
             else:
                 w_c[k] = w_l[k]
             src = _combine_terms(D, Vj, k, st.terms_v) if st.has_d else None
-        rows = F[0].shape[1] if k < n - 1 else (2 if st.has_d else 1)  # last level: s, [d]
-        Fk1 = _leibniz(wl_b, [f[:, :rows] for f in F], k)
+        _cyclic(ang[c_, k])  # the child's omega level k, extended for its own children
+        rows = F0.shape[1] if k < n - 1 else (2 if st.has_d else 1)  # last level: s, [d]
+        Fr = F5[:, :, :rows]
+        _leibniz_step(W_l, Fr, k, k + 1, tuple(x[:, :rows] for x in scratch.work))
+        Fk1 = F[k + 1]
         if src is not None:
             Fk1[:, 1] += src
-        F.append(Fk1)
+        if k < n - 1:
+            _cyclic(Fr[k + 1])
         np.add(lin[lam, k], Fk1[:, 0], out=lin[c_, k])
         if st.has_d:
             lin[c_, k] += Fk1[:, 1]
