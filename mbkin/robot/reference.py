@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .joint_types import JOINT_TYPES
+
 if TYPE_CHECKING:
     from .model import Robot, RobotMotion
 
@@ -45,8 +47,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-
-from .joint_types import JOINT_TYPES
 
 LEVELS = ("position", "velocity", "acceleration", "jerk", "snap")
 TOLERANCES = {"position": 1e-11, "velocity": 1e-11, "acceleration": 1e-11, "jerk": 1e-10,
