@@ -26,6 +26,7 @@ from .errors import (
     AssemblyError,
     InputError,
     MbkinError,
+    RedundantConstraintWarning,
     SingularConfigurationError,
     UnsupportedJointError,
 )
@@ -51,7 +52,7 @@ from .rotation import (
 )
 
 if TYPE_CHECKING:   # what the lazy names below are, for mypy and IDEs (not run)
-    from .analysis import RedundantConstraintWarning, Solution, analyze, assemble
+    from .analysis import Solution, analyze, assemble
     from .mechanism import Joint, Mechanism
     from .models import load_mechanism
     from .robot import Robot, RobotMotion, load_robot
@@ -69,7 +70,6 @@ _LAZY = {
     "assemble": "analysis",
     "analyze": "analysis",
     "Solution": "analysis",
-    "RedundantConstraintWarning": "analysis",
     "load_mechanism": "models",
 }
 
@@ -81,6 +81,7 @@ __all__ = [
     "AssemblyError",
     "SingularConfigurationError",
     "UnsupportedJointError",
+    "RedundantConstraintWarning",
     # rotations and Euler parameters
     "skew",
     "ep_to_rotation",
@@ -102,7 +103,6 @@ __all__ = [
     "vector_jacobian",
     "planar",
     # loaded on first use
-    "RedundantConstraintWarning",
     "Mechanism",
     "Joint",
     "assemble",

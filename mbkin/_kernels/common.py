@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..kinematics import _BINOMIAL
+from ..kinematics import BINOMIAL as _BINOMIAL
 
 __all__ = ["BINOM", "leibniz_step", "ep_rotation", "quat_rotation"]
 

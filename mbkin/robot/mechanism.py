@@ -30,7 +30,8 @@ import numpy as np
 
 from ..errors import MbkinError, UnsupportedJointError
 from ..mechanism import Mechanism
-from ..rotation import _ep_to_rotation, _rotation_to_ep
+from ..rotation import ep_to_rotation_unchecked as _ep_to_rotation
+from ..rotation import rotation_to_ep_unchecked as _rotation_to_ep
 from .joint_types import JOINT_TYPES
 
 __all__ = ["build", "JOINT_MAP"]

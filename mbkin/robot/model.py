@@ -30,8 +30,11 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _kernels
 from .._validate import EP_TOLERANCE, as_array, broadcast_batch
 from ..errors import InputError, MbkinError
-from ..kinematics import BodyMotion, PointMotion, _angular_to_local, _matvec, _vector_derivatives
-from ..rotation import _rotation_to_ep
+from ..kinematics import BodyMotion, PointMotion
+from ..kinematics import angular_to_local_unchecked as _angular_to_local
+from ..kinematics import matvec_unchecked as _matvec
+from ..kinematics import vector_derivatives_unchecked as _vector_derivatives
+from ..rotation import rotation_to_ep_unchecked as _rotation_to_ep
 from . import tree as _tree
 
 if TYPE_CHECKING:

@@ -44,9 +44,11 @@ import numpy as np
 from .. import _kernels
 from .._kernels import tree_layout as L
 from ..errors import UnsupportedJointError
-from ..kinematics import _BINOMIAL as _BINOM
-from ..kinematics import _cyclic, _leibniz_step
-from ..rotation import _ep_to_rotation, _skew
+from ..kinematics import BINOMIAL as _BINOM
+from ..kinematics import cyclic_extend as _cyclic
+from ..kinematics import leibniz_step as _leibniz_step
+from ..rotation import ep_to_rotation_unchecked as _ep_to_rotation
+from ..rotation import skew_unchecked as _skew
 from .joint_types import (
     COMPOSITE,
     FREE,
