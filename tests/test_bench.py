@@ -89,7 +89,9 @@ def test_quick_assembly_table(quick_output):
         mb = [float(x) for x in r[3:6]]
         assert all(math.isfinite(c) and c > 0.0 for c in mb)
         if r[1] == "revolute":
-            assert float(r[6]) > 0.0
+            # a difference of two timings (assemble max_iter=2 minus 1): it prints as 0.00
+            # when the machine's load noise exceeds a step (n = 10), never below 0
+            assert math.isfinite(float(r[6])) and float(r[6]) >= 0.0
         else:
             assert r[6] == "—"
         if HAS_EXUDYN:

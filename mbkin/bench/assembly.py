@@ -71,7 +71,12 @@ def build_mechanism(n: int, joint: str = "revolute", tree: bool = False,
 
 
 def _newton_step_time(m: Any, q_guess: np.ndarray, repeat: int) -> float:
-    """One Newton step of assemble: t(max_iter=2) - t(max_iter=1) from q_guess, in [s]."""
+    """One Newton step of assemble: t(max_iter=2) - t(max_iter=1) from q_guess, in [s].
+
+    The two are timed in interleaved pairs (so that a change of load hits both) and
+    the median difference of max(repeat, 5) pairs is taken; 0 when load noise exceeds
+    the step.
+    """
     from ..analysis import assemble
     from ..errors import AssemblyError
 
@@ -81,9 +86,12 @@ def _newton_step_time(m: Any, q_guess: np.ndarray, repeat: int) -> float:
         except AssemblyError:
             pass
 
-    t1 = best_time(lambda: run(1), repeat=repeat)
-    t2 = best_time(lambda: run(2), repeat=repeat)
-    return max(t2 - t1, 0.0)
+    diffs = []
+    for _ in range(max(int(repeat), 5)):
+        t1 = best_time(lambda: run(1), repeat=1)
+        t2 = best_time(lambda: run(2), repeat=1)
+        diffs.append(t2 - t1)
+    return max(float(np.median(diffs)), 0.0)
 
 
 def mbkin_assembly(n: int, joint: str = "revolute", tree: bool = False, repeat: int = 3,
