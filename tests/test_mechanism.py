@@ -129,8 +129,8 @@ def test_rhs_against_finite_differences_along_a_motion(kernel):
     # along an arbitrary (not admissible) motion, d^k Phi/dt^k = J x^(k) - rhs_k; the
     # derivatives of Phi(t) from its Chebyshev interpolant at 25 Chebyshev points on
     # [t - h, t + h] (Phi is analytic there: resolved to the last coefficients)
+    from _jets import free_motion, to_qx
     from numpy.polynomial import chebyshev as C
-    from test_constraints import free_motion, to_qx
 
     rng = np.random.default_rng(5)
     m = random_mechanism(rng)

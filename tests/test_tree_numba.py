@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from _fallback import HOWS, run_without_numba
-from test_robot import DATA, HAND_BUILT, ROBOTS, _chain_with, robot
+from _robots import DATA, HAND_BUILT, ROBOTS, _chain_with, robot
 
 import mbkin
 from mbkin import _kernels
