@@ -26,13 +26,12 @@ from mbkin.viz import (
     AUTO_LENGTH,
     ORDER_NAMES,
     Viewer,
-    _frames_along,
-    _js_quaternion,
     rest_configuration,
     scale_words,
     standing,
 )
 from mbkin.viz._overlays import nice_scale
+from mbkin.viz._shapes import frames_along, js_quaternion
 from mbkin.viz._window import import_meshcat
 
 mtf = import_meshcat().transformations  # meshcat, without its pyzmq DeprecationWarning
@@ -86,7 +85,7 @@ def test_frames_along_put_the_y_axis_on_the_vector():
     d[0] = [0.0, 0.0, 0.0]
     d[1] = [3.0, 0.0, 0.0]  # along the helper axis
     d[2] = [0.0, -2.0, 0.0]
-    R, length = _frames_along(d)
+    R, length = frames_along(d)
     np.testing.assert_allclose(length, np.linalg.norm(d, axis=-1), rtol=1e-14)
     np.testing.assert_allclose(R @ R.swapaxes(-1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-14)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-14)
@@ -96,7 +95,7 @@ def test_frames_along_put_the_y_axis_on_the_vector():
 def test_js_quaternion_matches_meshcat_transformations():
     rng = np.random.default_rng(1)
     R = np.stack([mtf.random_rotation_matrix(rng.random(3))[:3, :3] for _ in range(20)])
-    ours = _js_quaternion(R)  # [x, y, z, w]
+    ours = js_quaternion(R)  # [x, y, z, w]
     for Ri, q in zip(R, ours, strict=True):
         wxyz = mtf.quaternion_from_matrix(np.block([[Ri, np.zeros((3, 1))], [np.zeros((1, 3)), 1.0]]))
         ref = np.r_[wxyz[1:], wxyz[0]]
@@ -804,7 +803,7 @@ def test_cli_once_plays_once_and_a_robot_frame_name_alone_is_its_origin(capsys, 
 
 def test_default_robot_point_is_outside_the_end_links_meshes(panda):
     from mbkin.viz import default_point
-    from mbkin.viz._robot import _VisualCloud
+    from mbkin.viz._robot import VisualCloud
 
     frame, s_local = default_point(panda, panda.q0)
     assert frame == "panda_link7"
@@ -814,11 +813,11 @@ def test_default_robot_point_is_outside_the_end_links_meshes(panda):
     point = M.act(s_local)
     # every mesh vertex of the hand and fingers is at least 2 cm from the point, and the point
     # is beyond them along the link's direction (not buried inside the gripper)
-    cloud = _VisualCloud(panda.model, panda.visual_model).world(panda.q0)
+    cloud = VisualCloud(panda.model, panda.visual_model).world(panda.q0)
     assert np.linalg.norm(cloud - point, axis=1).min() > 0.015
     joint = panda.model.frames[panda.model.getFrameId(frame)].parentJoint
     gids = [g for g, geom in enumerate(panda.visual_model.geometryObjects) if geom.parentJoint >= joint]
-    end = _VisualCloud(panda.model, panda.visual_model).world(panda.q0, gids)
+    end = VisualCloud(panda.model, panda.visual_model).world(panda.q0, gids)
     d = (point - M.translation) / np.linalg.norm(point - M.translation)
     assert ((end - M.translation) @ d).max() < (point - M.translation) @ d
 

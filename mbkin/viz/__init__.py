@@ -14,7 +14,6 @@ from __future__ import annotations
 from ._page import scale_words
 from ._robot import default_point, has_floating_base, standing
 from ._server import MeshcatServer
-from ._shapes import _frames_along, _js_quaternion
 from .viewer import (
     AUTO_LENGTH,
     ORDER_COLOURS,
@@ -35,4 +34,3 @@ __all__ = [
     "has_floating_base",
     "scale_words",
 ]
-_ = (_frames_along, _js_quaternion)  # re-exported for the tests' scene checks

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ._shapes import _frames_along, _homogeneous, _segment_transform
+from ._shapes import frames_along, homogeneous, segment_transform
 
 _JOINT_COLOURS = {
     "spherical": 0xD62728,
@@ -54,7 +54,7 @@ def _outline(points):
     return list(pts[order]) + [pts[order[0]]]  # a closed polygon in its best-fit plane
 
 
-class _MechanismLayout:
+class MechanismLayout:
     """What the viewer reads of a Mechanism: body names, joints, their points and axes."""
 
     def __init__(self, mechanism, points=None):
@@ -144,7 +144,7 @@ class _MechanismLayout:
         for name, kind, bi, bj, si, sj in self.joints:
             if kind == "distance":
                 a, b = self._world(r, A, bi, si), self._world(r, A, bj, sj)
-                R, length = _frames_along(b - a)
+                R, length = frames_along(b - a)
                 out.append((name, np.asarray(a), R, length))
         return out
 
@@ -181,7 +181,7 @@ def draw(vis, layout, bar):
             chain = [np.zeros(3), pts[0]] if len(pts) == 1 else _outline(pts)
             radius = bar
         for k in range(len(chain) - 1):
-            T, length = _segment_transform(chain[k], chain[k + 1])
+            T, length = segment_transform(chain[k], chain[k + 1])
             if length < 1e-9:
                 continue
             seg = node[f"bar{k}"]
@@ -203,7 +203,7 @@ def draw(vis, layout, bar):
             if b < 0:  # a block on the ground, just below the joint point
                 block = vis["ground"][jname]
                 block.set_object(mg.Box([5.0 * bar, 5.0 * bar, 2.0 * bar]), ground_material)
-                block.set_transform(_homogeneous(np.eye(3), s - [0.0, 0.0, 3.5 * bar]))
+                block.set_transform(homogeneous(np.eye(3), s - [0.0, 0.0, 3.5 * bar]))
 
 
 def _partner_reach(layout, b):
@@ -221,11 +221,11 @@ def place(vis, layout, q):
     """Set the transforms of the bodies, joint markers and rods at q (7 nb,)."""
     r, A = layout.poses(q)
     for b, bname in enumerate(layout.body_names):
-        vis["bodies"][bname].set_transform(_homogeneous(A[b], r[b]))
+        vis["bodies"][bname].set_transform(homogeneous(A[b], r[b]))
     for jname, side, position in layout.marker_positions(r, A):
-        vis["joints"][jname][side].set_transform(_homogeneous(np.eye(3), position))
+        vis["joints"][jname][side].set_transform(homogeneous(np.eye(3), position))
     for jname, tail, R, length in layout.rods(r, A):
-        vis["rods"][jname].set_transform(_homogeneous(R, tail, max(float(length), 1e-9)))
+        vis["rods"][jname].set_transform(homogeneous(R, tail, max(float(length), 1e-9)))
 
 
 def tracks(vis, layout, q):

@@ -215,11 +215,11 @@ def draw_triad(node, length: float) -> None:
     """Three bars along the local x, y, z axes, `length` [m] long."""
     import meshcat.geometry as mg
 
-    from ._shapes import _segment_transform
+    from ._shapes import segment_transform
 
     for axis, colour in zip("xyz", _AXIS_COLOURS, strict=True):
         tip = np.zeros(3)
         tip["xyz".index(axis)] = length
-        T, _ = _segment_transform(np.zeros(3), tip)
+        T, _ = segment_transform(np.zeros(3), tip)
         node["triad"][axis].set_object(mg.Cylinder(length, 0.04 * length), _material(colour))
         node["triad"][axis].set_transform(T)

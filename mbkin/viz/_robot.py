@@ -62,7 +62,7 @@ def surface_points(geometry) -> NDArray[np.float64]:
     return np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])])
 
 
-class _VisualCloud:
+class VisualCloud:
     """Surface points of every visual geometry, placed at a configuration by Pinocchio."""
 
     def __init__(self, model, visual_model):
@@ -105,7 +105,7 @@ def standing(robot, q: ArrayLike) -> NDArray[np.float64]:
     if not has_floating_base(robot.model) or robot.visual_model.ngeoms == 0:
         return q
     first = q if q.ndim == 1 else q[0]
-    lowest = float(_VisualCloud(robot.model, robot.visual_model).world(first)[:, 2].min())
+    lowest = float(VisualCloud(robot.model, robot.visual_model).world(first)[:, 2].min())
     q[..., 2] -= lowest  # the free-flyer's translation is world-frame: z moves straight up
     return q
 
@@ -146,7 +146,7 @@ def default_point(robot, q: ArrayLike) -> tuple[str, NDArray[np.float64]]:
     for j in range(joint + 1, model.njoints):
         if model.parents[j] in subtree:
             subtree.add(j)
-    cloud = _VisualCloud(model, robot.visual_model)
+    cloud = VisualCloud(model, robot.visual_model)
     geoms = [g for g, p in enumerate(cloud.parents) if p in subtree]
     pin = cloud._pin
     if not geoms:

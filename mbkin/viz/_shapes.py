@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def _frames_along(direction):
+def frames_along(direction):
     """Rotations whose y axis is the unit of `direction` (..., 3) -> (..., 3, 3), lengths (...)."""
     d = np.asarray(direction, dtype=float)
     length = np.linalg.norm(d, axis=-1)  # (...)
@@ -20,7 +20,7 @@ def _frames_along(direction):
     return np.stack([x, y, z], axis=-1), length  # columns x, y, z
 
 
-def _homogeneous(rotation, translation, scale_y=None):
+def homogeneous(rotation, translation, scale_y=None):
     """(..., 4, 4) from rotation (..., 3, 3), translation (..., 3) and an optional y scale (...)."""
     rotation = np.asarray(rotation, dtype=float)
     batch = rotation.shape[:-2]
@@ -33,7 +33,7 @@ def _homogeneous(rotation, translation, scale_y=None):
     return T
 
 
-def _js_quaternion(rotation):
+def js_quaternion(rotation):
     """three.js quaternions [x, y, z, w] (..., 4) of rotations (..., 3, 3)."""
     from ..rotation import rotation_to_ep_unchecked
 
@@ -41,7 +41,7 @@ def _js_quaternion(rotation):
     return np.concatenate([ep[..., 1:], ep[..., :1]], axis=-1)
 
 
-def _segment_transform(a, b):
+def segment_transform(a, b):
     """Transform placing a y-axis cylinder of height |b - a| centred between a and b."""
-    R, length = _frames_along(np.asarray(b, float) - np.asarray(a, float))
-    return _homogeneous(R, 0.5 * (np.asarray(a, float) + np.asarray(b, float))), float(length)
+    R, length = frames_along(np.asarray(b, float) - np.asarray(a, float))
+    return homogeneous(R, 0.5 * (np.asarray(a, float) + np.asarray(b, float))), float(length)

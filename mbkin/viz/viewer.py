@@ -43,10 +43,10 @@ from .._files import atomic_write
 from ..errors import InputError, MbkinError
 from ..robot.demo import rest_configuration
 from . import _camera, _mechanism, _overlays, _page
-from ._mechanism import _MechanismLayout
+from ._mechanism import MechanismLayout
 from ._overlays import AUTO_LENGTH, ORDER_COLOURS, ORDER_NAMES
 from ._server import MeshcatServer
-from ._shapes import _frames_along, _homogeneous, _js_quaternion
+from ._shapes import frames_along, homogeneous, js_quaternion
 
 __all__ = [
     "Viewer",
@@ -142,7 +142,7 @@ class Viewer:
         self.robot_name: str | None = None
         self.mechanism_name: str | None = None
         self._pin_viz: Any = None
-        self._mechanism: _MechanismLayout | None = None
+        self._mechanism: MechanismLayout | None = None
         self.scales: dict[str, dict[str, float]] = {}  # point name -> {order name: scale [s^k]}
         self.animation_frames = 0
         self._animation: dict[str, Any] | None = None  # {"id", "loop", "play"} of the page spec
@@ -328,11 +328,11 @@ class Viewer:
         return self
 
     def _cloud(self):
-        from ._robot import _VisualCloud
+        from ._robot import VisualCloud
 
         pv = self._pin_viz
         if getattr(self, "_visual_cloud", None) is None or self._visual_cloud.model is not pv.model:
-            self._visual_cloud = _VisualCloud(pv.model, pv.visual_model)
+            self._visual_cloud = VisualCloud(pv.model, pv.visual_model)
         return self._visual_cloud
 
     def _robot_q(self, q, batch=False):
@@ -409,7 +409,7 @@ class Viewer:
         frame_camera : bool
             Frame the camera on the drawing.
         """
-        layout = _MechanismLayout(mechanism, points)
+        layout = MechanismLayout(mechanism, points)
         if q is None:
             q = mechanism.q0()
         q = layout.check_q(q)
@@ -490,13 +490,13 @@ class Viewer:
         _overlays.draw_arrows(node, n, radius)
         _overlays.draw_marker(node, 2.2 * radius, with_stem=origin is not None)
         for k in range(n):
-            R, length = _frames_along(used[ORDER_NAMES[k]] * derivs[k])
-            node[ORDER_NAMES[k]].set_transform(_homogeneous(R, position, np.maximum(length, 1e-9)))
-        node["marker"].set_transform(_homogeneous(np.eye(3), position))
+            R, length = frames_along(used[ORDER_NAMES[k]] * derivs[k])
+            node[ORDER_NAMES[k]].set_transform(homogeneous(R, position, np.maximum(length, 1e-9)))
+        node["marker"].set_transform(homogeneous(np.eye(3), position))
         if origin is not None:
             tail = np.asarray(origin, dtype=float).reshape(3)
-            R, length = _frames_along(position - tail)
-            node["stem"].set_transform(_homogeneous(R, tail, max(float(length), 1e-9)))
+            R, length = frames_along(position - tail)
+            node["stem"].set_transform(homogeneous(R, tail, max(float(length), 1e-9)))
         self._write_page()
         return used
 
@@ -524,7 +524,7 @@ class Viewer:
         node = self.vis["overlays"][name]
         _overlays.draw_triad(node, length)
         node["triad"].set_transform(
-            _homogeneous(np.asarray(rotation, float).reshape(3, 3), np.asarray(position, float).reshape(3))
+            homogeneous(np.asarray(rotation, float).reshape(3, 3), np.asarray(position, float).reshape(3))
         )
 
     # ------------------------------------------------------------------ animation
@@ -608,7 +608,7 @@ class Viewer:
             if p is not None:
                 tracks["position"] = ("vector3", frames, p.tolist())
             if R is not None:
-                tracks["quaternion"] = ("quaternion", frames, _js_quaternion(R).tolist())
+                tracks["quaternion"] = ("quaternion", frames, js_quaternion(R).tolist())
             if scale_y is not None:
                 scale = np.ones((T, 3))
                 scale[:, 1] = scale_y
@@ -639,11 +639,11 @@ class Viewer:
             used = self.show_point(motion, pname, scales=scales, samples=samples, origin=origin)
             node = self.vis["overlays"][pname]
             for k in range(derivs.shape[-2]):
-                R, length = _frames_along(used[ORDER_NAMES[k]] * derivs[:, k])
+                R, length = frames_along(used[ORDER_NAMES[k]] * derivs[:, k])
                 add(node[ORDER_NAMES[k]], R, position, np.maximum(length, 1e-9))
             add(node["marker"], None, position)
             if origin is not None:
-                R, length = _frames_along(position - origin)
+                R, length = frames_along(position - origin)
                 add(node["stem"], R, origin, np.maximum(length, 1e-9))
         for tname, (R, p) in (triads or {}).items():
             R, p = np.asarray(R, dtype=float), np.asarray(p, dtype=float)
