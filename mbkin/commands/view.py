@@ -146,8 +146,8 @@ def _model_point(args, mech, model, offset):
         name = model.analysis.get("point") or next(iter(model.points), None)
         if name is None:
             return None
-        args.point = [name]
-    name = args.point[0]
+    else:
+        name = args.point[0]
     if offset is not None:
         if name not in names:
             raise InputError(f"--point: unknown body {name!r}; bodies: {', '.join(names)}")
