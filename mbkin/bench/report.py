@@ -140,7 +140,11 @@ def _f(x: float | None, digits: int = 1) -> str:
 
 
 def _ratio(num: float | None, den: float | None) -> str:
-    return "—" if num is None or den is None or den <= 0 else f"{num / den:.3f}"
+    if num is None or den is None or den <= 0:
+        return "—"
+    r = num / den
+    # three decimals down to 0.001, then significant digits: a ratio never prints as 0.000
+    return f"{r:.3f}" if r >= 1e-3 else f"{r:.2g}"
 
 
 def _e(x: float | None) -> str:
