@@ -60,7 +60,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
-from ._dense import DENSE_SOLVE_LIMIT, CompiledRun, DenseFactor, Evaluator
+from ._solver import DENSE_SOLVE_LIMIT, CompiledRun, DenseFactor, Evaluator, halving
 from ._validate import as_array
 from .errors import (
     AssemblyError,
@@ -251,7 +251,7 @@ class _Solver:
         """Factor J at an assembled configuration; detect redundancy once; raise when singular.
 
         Singular: the estimated reciprocal condition is below the limit; or Newton
-        converged linearly (`linear`, :func:`_halving`) to a configuration whose
+        converged linearly (`linear`, :func:`mbkin._solver.halving`) to a configuration whose
         reciprocal condition is below :data:`LINEAR_RCOND`; or (along a motion,
         `prev_rcond` given) it fell below :data:`DROP_RCOND` by a factor of more than
         :data:`DROP_RATIO` in one step: Newton lands only ~sqrt(tol) close to an
@@ -325,7 +325,7 @@ class _Solver:
         """Newton iterations from q; F: a factorisation to reuse (chord steps) while it converges.
 
         Returns (q, iterations, linear, max |Phi(q)|): `linear` is True when the last full
-        Newton steps converged linearly towards a singular root (:func:`_halving`). Raises
+        Newton steps converged linearly towards a singular root (:func:`mbkin._solver.halving`). Raises
         AssemblyError when it does not converge.
 
         Once ``max |Phi| <= tol``, one more step with the last factorisation (the chord
@@ -361,7 +361,7 @@ class _Solver:
         flips = ev.flipped(q)
         if flips:
             raise self._mirror_branch(q, t, flips, norm, it)
-        return q, it, _halving(steps), norm
+        return q, it, halving(steps, LINEAR_STEPS), norm
 
     def polish(self, q, t, phi, norm, G=None):
         """Up to :data:`POLISH_STEPS` Newton steps past the tolerance with the factorisation
@@ -433,25 +433,6 @@ class _Solver:
                 if float(np.max(np.abs(res))) > 1e-8 * scale:
                     raise self._inconsistent(res, t, k)
         return x
-
-
-def _halving(steps):
-    """True when full Newton steps halve along one direction: a singular root.
-
-    At a regular root Newton converges quadratically. At a singular one (a dead centre:
-    the root of a fold, where the Jacobian loses rank) it converges linearly: each step
-    is about half the previous one, along the null direction of the Jacobian (for a
-    quadratic fold exactly 1/2; (p-1)/p at a root of multiplicity p), and it stops only
-    ~sqrt(tol) from the singular point, where the condition number is large but finite.
-    """
-    if len(steps) < LINEAR_STEPS:
-        return False
-    for a, b in zip(steps[:-1], steps[1:]):
-        na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-        if not (na > 0.0 and nb > 0.0 and 0.3 * na <= nb <= 0.9 * na
-                and float(a @ b) >= 0.99 * na * nb):
-            return False
-    return True
 
 
 def _check_mechanism(m):
@@ -539,18 +520,6 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     solver = _Solver(m, tol, max_iter)
     q, _, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
     return q
-
-
-def _predict(ev, q, x, h):
-    # Taylor predictor: r += sum h^(k+1)/(k+1)! r^(k+1); rotation vector from omega_local levels
-    n = x.shape[1]
-    if n == 0 or h == 0.0:
-        return q
-    c = np.array([h ** (k + 1) / math.factorial(k + 1) for k in range(n)])
-    dx = np.einsum("k,bkc->bc", c, x)   # (nb, 6) [dr, dpi']
-    if n >= 2:  # second Magnus term of A' = A L: h^3/12 (w' x w'_dot)
-        dx[:, 3:] += h ** 3 / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
-    return ev.integrate(q, dx.ravel())
 
 
 def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | None = None,
@@ -653,7 +622,7 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
                 continue
         t = float(t_arr[i])
         if i:
-            q = _predict(solver.ev, q, x, t - float(t_arr[i - 1]))
+            q = solver.ev.predict(q, x, t - float(t_arr[i - 1]))
         q, it, J, F, res[i] = _solve_position(solver, q, t, F, solver.rcond if i else None)
         x = solver.derivatives(q, J, F, t, order)
         Q[i], X[i], its[i], rcs[i] = q, x, it, solver.rcond

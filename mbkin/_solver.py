@@ -26,7 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
-__all__ = ["DENSE_SOLVE_LIMIT", "DenseFactor", "Evaluator", "column_scales"]
+__all__ = ["DENSE_SOLVE_LIMIT", "DenseFactor", "Evaluator", "CompiledRun", "column_scales",
+           "halving"]
 
 #: Largest number of coordinates 6 nb solved densely. Measured on driven revolute chains
 #: (analyze, compiled, CPU time per step): dense / sparse 42 / 1681 µs at 30 coordinates,
@@ -170,11 +171,46 @@ class Evaluator:
         out[:, 4:] = p0[:, None] * dqv + dq0[:, None] * pv + np.cross(pv, dqv)
         return out.ravel()
 
+    def predict(self, q: NDArray[np.float64], x: NDArray[np.float64],
+                h: float) -> NDArray[np.float64]:
+        """Taylor predictor over a time step h from q and its levels x (nb, n, 6).
+
+        r += sum_k h^(k+1)/(k+1)! r^(k+1); the rotation vector from the omega_local levels,
+        with the second Magnus term h^3/12 (w' x w'_dot) of A' = A L.
+        """
+        n = x.shape[1]
+        if n == 0 or h == 0.0:
+            return q
+        c = np.array([h ** (k + 1) / math.factorial(k + 1) for k in range(n)])
+        dx = np.einsum("k,bkc->bc", c, x)   # (nb, 6) [dr, dpi']
+        if n >= 2:
+            dx[:, 3:] += h ** 3 / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
+        return self.integrate(q, dx.ravel())
+
     def flipped(self, q: NDArray[np.float64]) -> list[tuple[str, str]]:
         """:meth:`mbkin.Mechanism.flipped_joints` at q."""
         if self.asm is None:
             return list(self.m.flipped_joints(q))
         return self.m._branches.flipped(self.asm.state(q.reshape(self.nb, 7)).A)
+
+
+def halving(steps: list[NDArray[np.float64]], count: int) -> bool:
+    """True when full Newton steps halve along one direction: a singular root.
+
+    At a regular root Newton converges quadratically. At a singular one (a dead centre:
+    the root of a fold, where the Jacobian loses rank) it converges linearly: each step
+    is about half the previous one, along the null direction of the Jacobian (for a
+    quadratic fold exactly 1/2; (p-1)/p at a root of multiplicity p), and it stops only
+    ~sqrt(tol) from the singular point, where the condition number is large but finite.
+    """
+    if len(steps) < count:
+        return False
+    for a, b in zip(steps[:-1], steps[1:]):
+        na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+        if not (na > 0.0 and nb > 0.0 and 0.3 * na <= nb <= 0.9 * na
+                and float(a @ b) >= 0.99 * na * nb):
+            return False
+    return True
 
 
 _KIND = {"Point": 0, "Dot1": 1, "Dot2": 2, "Distance": 3, "Angle": 4}
