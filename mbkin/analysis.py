@@ -25,6 +25,16 @@ equilibrated (scaled to unit max-norm) before factorising, and columns by one sc
 body and unit (its three translation columns, its three rotation columns), so that the
 condition estimate sees a single column's collapse at a dead centre.
 
+Small mechanisms (6 nb <= ``mbkin._solver.DENSE_SOLVE_LIMIT`` = 300 coordinates) are
+solved on a dense Jacobian: LAPACK LU of the equilibrated J (or of its normal matrix),
+the condition estimate read from the factors; with numba, all time steps of
+:func:`analyze` run in one compiled call (:mod:`mbkin._kernels.closed`), and a step it
+does not pass is repeated here (the errors and messages are this module's). Larger ones
+keep the sparse LU. Once Newton meets the tolerance, up to :data:`POLISH_STEPS` = 2 more
+steps with the last factorisation (the second only while max |Phi| > :data:`POLISH_FLOOR`
+x tol) take the residual from ~tol to rounding level (~1e-15): nearly free, not counted
+in the iterations.
+
 Tolerances (documented defaults, overridable per call):
 
 - :data:`TOLERANCE` = 1e-11: Newton stops when :math:`\max_i |\Phi_i| \le` tol (rows in
