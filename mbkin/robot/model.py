@@ -298,6 +298,28 @@ class Robot:
         V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
         return RobotMotion(self, batch, *self._forward(qf, V))
 
+    def motion_derivatives(self, q, v, a=None, jerk=None, snap=None):
+        r"""Exact partial derivatives of the motion (sensitivities, for optimisation).
+
+        Parameters
+        ----------
+        q, v, a, jerk, snap : array-like
+            As in :meth:`motion` (v may be None: order 0, the Jacobian only).
+
+        Returns
+        -------
+        MotionDerivatives
+            ``.motion`` (the RobotMotion of the same inputs), ``.point(frame, offset)``
+            (PointSensitivity), ``.body(name_or_joint_id)`` / ``.frame(name)``
+            (BodySensitivity), each with ``partial(k, wrt)`` (..., 3 or 6, nv) for
+            k = 0..order, wrt in "q" (along ``pin.integrate``), "v", "a", "jerk",
+            "snap", and ``jacobian_derivatives`` (..., order, 3 or 6, nv).
+            See :mod:`mbkin.robot.sensitivity` for the maths.
+        """
+        from . import sensitivity as _sensitivity
+
+        return _sensitivity.motion_derivatives(self, q, v, a, jerk, snap)
+
     def motion_chunks(self, q, v=None, a=None, jerk=None, snap=None, chunk=16384, reuse=False):
         r"""Forward kinematics of a long trajectory, `chunk` samples at a time.
 
