@@ -36,31 +36,43 @@ def _leibniz(w, u, k, nj):  # pragma: no cover - compiled
 
 
 @njit(inline="always")
-def _lie_matrix(kind, V, i, iv, M):  # pragma: no cover - compiled
-    # M = (-ad_w)^T of the joint's algebra, w = V[i, iv:iv + m] (see lie_algebra_matrix)
-    if kind == 2:  # spherical: skew(w)
-        a, b, c = V[i, iv], V[i, iv + 1], V[i, iv + 2]
-        M[0, 0], M[0, 1], M[0, 2] = 0.0, -c, b
-        M[1, 0], M[1, 1], M[1, 2] = c, 0.0, -a
-        M[2, 0], M[2, 1], M[2, 2] = -b, a, 0.0
-    elif kind == 1:  # free flyer: [[W, 0], [N, W]]
-        for r in range(6):
-            for c in range(6):
-                M[r, c] = 0.0
-        n0, n1, n2 = V[i, iv], V[i, iv + 1], V[i, iv + 2]
-        a, b, c = V[i, iv + 3], V[i, iv + 4], V[i, iv + 5]
-        for o in (0, 3):
-            M[o + 0, o + 1], M[o + 0, o + 2] = -c, b
-            M[o + 1, o + 0], M[o + 1, o + 2] = c, -a
-            M[o + 2, o + 0], M[o + 2, o + 1] = -b, a
-        M[3, 1], M[3, 2] = -n2, n1
-        M[4, 0], M[4, 2] = n2, -n0
-        M[5, 0], M[5, 1] = -n1, n0
-    else:  # planar
-        w, nx, ny = V[i, iv + 2], V[i, iv], V[i, iv + 1]
-        M[0, 0], M[0, 1], M[0, 2] = 0.0, -w, 0.0
-        M[1, 0], M[1, 1], M[1, 2] = w, 0.0, 0.0
-        M[2, 0], M[2, 1], M[2, 2] = -ny, nx, 0.0
+def _lie_matrix(kind, V, lvl, i, iv, MA, MC):  # pragma: no cover - compiled
+    # M = (-ad_w)^T of the joint's algebra, w = V[lvl, i, iv:iv + m] (see lie_algebra_matrix), as
+    # 3x3 blocks: free flyer M = [[MA, 0], [MC, MA]] (MA = skew(omega), MC = skew(nu));
+    # spherical MA = skew(omega); planar MA = [[0, -w, 0], [w, 0, 0], [-ny, nx, 0]]
+    if kind == 3:
+        w, nx, ny = V[lvl, i, iv + 2], V[lvl, i, iv], V[lvl, i, iv + 1]
+        MA[lvl, 0, 0], MA[lvl, 0, 1], MA[lvl, 0, 2] = 0.0, -w, 0.0
+        MA[lvl, 1, 0], MA[lvl, 1, 1], MA[lvl, 1, 2] = w, 0.0, 0.0
+        MA[lvl, 2, 0], MA[lvl, 2, 1], MA[lvl, 2, 2] = -ny, nx, 0.0
+        return
+    o = 3 if kind == 1 else 0
+    a, b, c = V[lvl, i, iv + o], V[lvl, i, iv + o + 1], V[lvl, i, iv + o + 2]
+    MA[lvl, 0, 0], MA[lvl, 0, 1], MA[lvl, 0, 2] = 0.0, -c, b
+    MA[lvl, 1, 0], MA[lvl, 1, 1], MA[lvl, 1, 2] = c, 0.0, -a
+    MA[lvl, 2, 0], MA[lvl, 2, 1], MA[lvl, 2, 2] = -b, a, 0.0
+    if kind == 1:
+        a, b, c = V[lvl, i, iv], V[lvl, i, iv + 1], V[lvl, i, iv + 2]
+        MC[lvl, 0, 0], MC[lvl, 0, 1], MC[lvl, 0, 2] = 0.0, -c, b
+        MC[lvl, 1, 0], MC[lvl, 1, 1], MC[lvl, 1, 2] = c, 0.0, -a
+        MC[lvl, 2, 0], MC[lvl, 2, 1], MC[lvl, 2, 2] = -b, a, 0.0
+
+
+@njit(inline="always")
+def _row_times_PT(src, s0, iv, free, PA, PC, jl, pr, ps, g, dst, d0, r, dv):  # pragma: no cover
+    # dst[d0, r, dv:dv+m] += g * src[s0, r, iv:iv+m] P^T with P = P_pr^(ps) of Lie joint jl:
+    # [[A, 0], [C, A]] (free flyer) or A, A = PA[jl, pr, ps], C = PC[jl, pr, ps]
+    x0, x1, x2 = src[s0, r, iv], src[s0, r, iv + 1], src[s0, r, iv + 2]
+    for c in range(3):
+        dst[d0, r, dv + c] += g * (PA[jl, pr, ps, c, 0] * x0 + PA[jl, pr, ps, c, 1] * x1
+                                   + PA[jl, pr, ps, c, 2] * x2)
+    if free:
+        y0, y1, y2 = src[s0, r, iv + 3], src[s0, r, iv + 4], src[s0, r, iv + 5]
+        for c in range(3):
+            dst[d0, r, dv + 3 + c] += g * ((PC[jl, pr, ps, c, 0] * x0 + PC[jl, pr, ps, c, 1] * x1
+                                            + PC[jl, pr, ps, c, 2] * x2)
+                                           + (PA[jl, pr, ps, c, 0] * y0 + PA[jl, pr, ps, c, 1] * y1
+                                              + PA[jl, pr, ps, c, 2] * y2))
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
@@ -82,12 +94,13 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
     dL = np.zeros((n + 1, 3))
     rel = np.zeros((n + 1, 3))
     Wb = np.zeros((nn, 3))
-    Wz = np.zeros((nn, 3))
+    Wf = np.zeros((nn, 3))  # the carrier frame's angular levels
     nl = lie.shape[0]
-    Ms = np.zeros((nn, 6, 6))
-    P = np.zeros((max(nl, 1), n + 1, n + 1, 6, 6))  # P[joint, r, s] = P_r^(s)
-    H = np.zeros((n + 1, n + 1, 6, 6))
-    T = np.zeros((6, 6))
+    MA = np.zeros((nn, 3, 3))
+    MC = np.zeros((nn, 3, 3))
+    PA = np.zeros((max(nl, 1), n + 1, n + 1, 3, 3))  # P_r^(s) of each Lie-group joint, blocks
+    PC = np.zeros((max(nl, 1), n + 1, n + 1, 3, 3))
+    H = np.zeros(((n + 1) * (n + 1), 6, 6))  # H[r (n + 1) + t, row, joint column] = D^t(K P_r^T)
     for i in range(N):
         b = slot - 1
         # the point: p = r_b + u, u = A_b s (body-fixed)
@@ -121,10 +134,10 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                     x = e[col, c]
                 dL[0, c] = x
             for k in range(n):
-                if f >= 0:
-                    dL[k + 1, 0], dL[k + 1, 1], dL[k + 1, 2] = _leibniz(ang[i, f], dL, k, k + 1)
-                else:
-                    dL[k + 1, 0], dL[k + 1, 1], dL[k + 1, 2] = _leibniz(Wz, dL, k, k + 1)
+                for c in range(3):
+                    Wf[k, c] = ang[i, f, k, c] if f >= 0 else 0.0
+            for k in range(n):
+                dL[k + 1, 0], dL[k + 1, 1], dL[k + 1, 2] = _leibniz(Wf, dL, k, k + 1)
             for s in range(n + 1):
                 for c in range(3):
                     oc = 0.0
@@ -153,35 +166,37 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                         K[u, 3, col] -= g * (w1 * x2 - w2 * x1)
                         K[u, 4, col] -= g * (w2 * x0 - w0 * x2)
                         K[u, 5, col] -= g * (w0 * x1 - w1 * x0)
-        # Lie-group joints: P_r^(s), and K += sum_t C(u, t) J^(t) P_1^(u-t)^T
+        # Lie-group joints: P_1 = M, P_{r+1}^(s) = sum_t C(s, t) P_r^(t) M^(s-t) - P_r^(s+1),
+        # and K^(u) += sum_t C(u, t) J^(t) P_1^(u-t)^T
         for jl in range(nl):
-            kind, iv, m = lie[jl, 0], lie[jl, 1], lie[jl, 2]
+            kind, iv = lie[jl, 0], lie[jl, 1]
+            free = kind == 1
             for s in range(n):
-                _lie_matrix(kind, V[s], i, iv, Ms[s])
-                for r in range(m):
-                    for c in range(m):
-                        P[jl, 1, s, r, c] = Ms[s, r, c]
+                _lie_matrix(kind, V, s, i, iv, MA, MC)
+                for a_ in range(3):
+                    for c in range(3):
+                        PA[jl, 1, s, a_, c] = MA[s, a_, c]
+                        PC[jl, 1, s, a_, c] = MC[s, a_, c]
             for r in range(1, n):
                 for s in range(n - r):
-                    for a_ in range(m):
-                        for c in range(m):
-                            x = -P[jl, r, s + 1, a_, c]
+                    for a_ in range(3):
+                        for c in range(3):
+                            xa = -PA[jl, r, s + 1, a_, c]
+                            xc = -PC[jl, r, s + 1, a_, c]
                             for t in range(s + 1):
                                 g = _BINOM[s, t]
-                                for d in range(m):
-                                    x += g * P[jl, r, t, a_, d] * Ms[s - t, d, c]
-                            P[jl, r + 1, s, a_, c] = x
+                                for d in range(3):
+                                    xa += g * PA[jl, r, t, a_, d] * MA[s - t, d, c]
+                                    if free:
+                                        xc += g * (PC[jl, r, t, a_, d] * MA[s - t, d, c]
+                                                   + PA[jl, r, t, a_, d] * MC[s - t, d, c])
+                            PA[jl, r + 1, s, a_, c] = xa
+                            PC[jl, r + 1, s, a_, c] = xc
             for u in range(n):
-                for r in range(rows):
-                    for c in range(m):
-                        x = 0.0
-                        for t in range(u + 1):
-                            g = _BINOM[u, t]
-                            for d in range(m):
-                                x += g * J[t, r, iv + d] * P[jl, 1, u - t, c, d]
-                        T[r, c] = x
-                    for c in range(m):
-                        K[u, r, iv + c] += T[r, c]
+                for t in range(u + 1):
+                    for r in range(rows):
+                        _row_times_PT(J, t, iv, free, PA, PC, jl, 1, u - t, _BINOM[u, t], K, u,
+                                      r, iv)
         # outputs: J^(s), and G(k, m) = [m >= 1] C(k-1, m-1) J^(k-m) + C(k-1, m) K^(k-1-m)
         for s in range(nn):
             for r in range(rows):
@@ -202,17 +217,17 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                             G[idx, i, r, c] = g1 * K[k - 1, r, c]
         # Lie-group terms r >= 1: G(k, m) += C(k-1, m+r) D^t(K P_r^T), t = k-1-m-r
         for jl in range(nl):
-            iv, mj = lie[jl, 1], lie[jl, 2]
+            kind, iv, mj = lie[jl, 0], lie[jl, 1], lie[jl, 2]
+            free = kind == 1
             for r in range(1, n):
                 for t in range(n - r):
                     for a_ in range(rows):
                         for c in range(mj):
-                            x = 0.0
-                            for u in range(t + 1):
-                                g = _BINOM[t, u]
-                                for d in range(mj):
-                                    x += g * K[u, a_, iv + d] * P[jl, r, t - u, c, d]
-                            H[r, t, a_, c] = x
+                            H[r * (n + 1) + t, a_, c] = 0.0
+                    for u in range(t + 1):
+                        for a_ in range(rows):
+                            _row_times_PT(K, u, iv, free, PA, PC, jl, r, t - u, _BINOM[t, u],
+                                          H, r * (n + 1) + t, a_, 0)
             for k in range(1, n + 1):
                 for m in range(k):
                     idx = k * (k - 1) // 2 + m
@@ -221,7 +236,7 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                         t = k - 1 - m - r
                         for a_ in range(rows):
                             for c in range(mj):
-                                G[idx, i, a_, iv + c] += g * H[r, t, a_, c]
+                                G[idx, i, a_, iv + c] += g * H[r * (n + 1) + t, a_, c]
 
 
 def partials(cols, fwd, V, slot, s_body, n, rows):
