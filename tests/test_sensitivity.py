@@ -360,3 +360,52 @@ def test_compiled_twin_equals_numpy_reference(name, monkeypatch):
                 for x, y in zip(ref, got):
                     assert x.shape == y.shape
                     _close(y, x, 1e-13, f"{name} {fname} order {n} rows {rows}")
+
+
+# --- the example ------------------------------------------------------------------------------
+
+def _example():
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(__file__), "..", "examples", "minimum_jerk_panda.py")
+    spec = importlib.util.spec_from_file_location("minimum_jerk_panda", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_example_gradient_matches_finite_differences_of_its_cost():
+    ex = _example()
+    problem = ex.Problem(robot("panda"), duration=1.5, samples=10, basis=2)
+    c = np.random.default_rng(19).normal(scale=0.05, size=int(np.prod(problem.shape)))
+    f, g = problem.cost_and_gradient(c)
+    assert f == pytest.approx(problem.cost(c), rel=1e-13)
+    h = 1e-5
+    fd = np.array([(problem.cost(c + h * e) - problem.cost(c - h * e)) / (2 * h)
+                   for e in np.eye(c.size)])
+    np.testing.assert_allclose(g, fd, rtol=0, atol=1e-7 * np.abs(fd).max())
+
+
+def test_example_runs_on_a_short_horizon(tmp_path, monkeypatch, capsys):
+    ex = _example()
+    plot = tmp_path / "jerk.png"
+    problem, results = ex.main(["--samples", "8", "--basis", "1", "--plot", str(plot)])
+    out = capsys.readouterr().out
+    assert "exact gradient" in out and "finite differences" in out and str(plot) in out
+    assert plot.stat().st_size > 1000 and os.listdir(tmp_path) == ["jerk.png"]
+    c0 = np.zeros(int(np.prod(problem.shape)))
+    for _, res in results:
+        assert res.fun < problem.cost(c0)  # both optimisations lower the cost
+    assert results[0][1].fun == pytest.approx(results[1][1].fun, rel=1e-4)
+    # without --plot the figure goes to a new temporary folder, not the working directory
+    import tempfile
+
+    work, tmp = tmp_path / "cwd", tmp_path / "tmp"
+    work.mkdir()
+    tmp.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    ex.main(["--samples", "6", "--basis", "1"])
+    assert os.listdir(work) == []
+    (made,) = os.listdir(tmp)
+    assert os.listdir(tmp / made) == ["minimum_jerk_panda.png"]
