@@ -409,3 +409,39 @@ def test_example_runs_on_a_short_horizon(tmp_path, monkeypatch, capsys):
     assert os.listdir(work) == []
     (made,) = os.listdir(tmp)
     assert os.listdir(tmp / made) == ["minimum_jerk_panda.png"]
+
+
+# --- mbkin verify's sensitivity rows ----------------------------------------------------------
+
+SENS_ROWS = ["sens J", "sens vel", "sens acc", "sens J_dot", "sens jerk fd", "sens snap fd"]
+
+
+def test_verify_prints_the_sensitivity_rows(capsys, monkeypatch):
+    from mbkin.cli import main
+
+    assert main(["verify", "double_pendulum", "--samples", "2", "--seed", "3"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = {" ".join(ln.split()[:-4]): ln.split()[-4:] for ln in lines if ln.startswith("sens ")}
+    assert list(rows) == SENS_ROWS
+    for label, (ab, rel, tol, result) in rows.items():
+        assert float(rel) <= float(tol) and result == "pass"
+        assert float(tol) == (_pinref.SENS_TOLERANCE_FD if label.endswith("fd")
+                              else _pinref.SENS_TOLERANCE)
+    monkeypatch.setattr(_pinref, "SENS_TOLERANCE_FD", 1e-30)
+    assert main(["verify", "double_pendulum", "--samples", "2"]) == 1
+    out = capsys.readouterr().out
+    assert "sens jerk fd" in out and "FAIL" in out and "FAILED" in out
+
+
+@pytest.mark.parametrize("name", ["composite+universal+spherical_zyx+translation",
+                                  "spherical+planar+free_mid"])
+def test_verify_sensitivity_rows_on_every_joint_type(name, kernel):
+    r = _fd_robot(name)
+    tip = r.model.frames[r.model.getFrameId("tip")]
+    rows = _pinref.compare_sensitivities(r, samples=2, seed=5,
+                                         point=(tip.parentJoint, [0.1, 0.2, -0.1]))
+    fd = "composite" in name  # Pinocchio's kinematic derivatives skip these joints: differences
+    assert [row[0] for row in rows] == [lbl + (" fd" if fd and lbl in ("sens vel", "sens acc", "sens J_dot")
+                                               else "") for lbl in SENS_ROWS]
+    for label, _, rel, tol, ok in rows:
+        assert rel <= tol and ok, f"{label}: {rel:.3e} > {tol:g}"

@@ -5,8 +5,10 @@ normal); for every body (Pinocchio joint frame) the position and rotation, and
 the linear and angular velocity .. snap (world) are compared with Pinocchio:
 ``getFrameVelocity``, ``getFrameClassicalAcceleration`` (LOCAL_WORLD_ALIGNED),
 the analytic kinematic derivatives for the jerk, and a Richardson central
-difference of that jerk along the manifold path for the snap. Exit 0 when all
-orders are within tolerance, 1 otherwise, 2 for a usage error.
+difference of that jerk along the manifold path for the snap. The "sens" rows
+check ``robot.motion_derivatives`` at a random point (Pinocchio's Jacobian, J_dot
+and velocity/acceleration derivatives; central differences for the jerk and snap
+partials). Exit 0 when all orders are within tolerance, 1 otherwise, 2 for a usage error.
 
 The check covers the open kinematic tree: the loop closures of an MJCF file
 (``<equality>``, ``robot.equalities``) are not imposed on the random states, and
@@ -63,6 +65,8 @@ def run(args):
         raise InputError(f"--samples: expected a positive integer, got {args.samples}")
     robot = load_robot(args.robot)
     rows = _pinref.compare(robot, samples=args.samples, seed=args.seed)
+    # the sensitivities (robot.motion_derivatives) of one random point: extra "sens ..." rows
+    rows += _pinref.compare_sensitivities(robot, samples=args.samples, seed=args.seed)
     lines, ok = format_table(robot, rows, args.samples, args.seed,
                              _pinref.needs_fd_jerk(robot.model),
                              getattr(robot, "equalities", ()))

@@ -218,3 +218,129 @@ def compare(robot, samples=20, seed=0, points=None, order=4):
         worst_rel = float((err.max(axis=(1, 2)) / scale).max())
         rows.append((lvl, worst_abs, worst_rel, tol[lvl], worst_rel <= tol[lvl]))
     return rows
+
+
+# --- sensitivities (issue 12): the partials of a random point against Pinocchio and differences
+
+SENS_TOLERANCE = 1e-10  # Pinocchio's Jacobian, J_dot and velocity/acceleration derivatives
+SENS_TOLERANCE_FD = 1e-6  # central differences (Richardson) of robot.motion
+
+
+def _point_levels(mo, jid, s_body):
+    # (..., n + 1, 3): a point fixed in joint frame jid, and its derivatives, from a RobotMotion
+    from ..kinematics import _vector_derivatives
+
+    body = mo._slot_motion(jid)
+    u = np.einsum("...ij,j->...i", body.rotation, s_body)
+    return np.concatenate([(body.position + u)[..., None, :],
+                           body.linear + _vector_derivatives(u, body.angular)], axis=-2)
+
+
+def _fd_point_partials(robot, X, jid, s_body, h=1e-3):
+    # (inputs, levels, 3, nv): Richardson central differences of the point's levels wrt every
+    # input (q along pin.integrate), one state X = (q, v, ..)
+    import pinocchio as pin
+
+    model, n, nv = robot.model, len(X) - 1, robot.nv
+    steps = (h, -h, 2 * h, -2 * h)
+    Xs = [np.broadcast_to(x, (n + 1, nv, 4) + x.shape).copy() for x in X]
+    for c in range(nv):
+        for t, dt in enumerate(steps):
+            e = np.zeros(nv)
+            e[c] = dt
+            Xs[0][0, c, t] = pin.integrate(model, X[0], e)
+            for m in range(1, n + 1):
+                Xs[m][m, c, t] = X[m] + e
+    f = _point_levels(robot.motion(*Xs), jid, s_body)  # (inputs, nv, 4, levels, 3)
+    fd = (4 * (f[:, :, 0] - f[:, :, 1]) / (2 * h) - (f[:, :, 2] - f[:, :, 3]) / (4 * h)) / 3
+    return np.transpose(fd, (0, 2, 3, 1))
+
+
+def compare_sensitivities(robot, samples=20, seed=0, point=None):
+    """Worst errors of ``robot.motion_derivatives`` for one random point, over random states.
+
+    The point is fixed in a random joint frame at a random offset (or ``point = (joint id,
+    offset)``). Pinocchio references (LOCAL_WORLD_ALIGNED, at a frame added at the point):
+    ``getFrameJacobian`` for ``partial(0, "q")`` and ``partial(k, k-th input)``,
+    ``getPointVelocityDerivatives`` for ``partial(1, "q")``,
+    ``getPointClassicAccelerationDerivatives`` for ``partial(2, q | v | a)``,
+    ``getFrameJacobianTimeVariation`` for J_dot; central differences of ``robot.motion``
+    (q along ``pin.integrate``) for the jerk and snap partials, and for the velocity and
+    acceleration ones and J_dot (in time along the path) on the joints of :func:`needs_fd_jerk`.
+
+    Returns rows (label, worst abs, worst rel, tolerance, ok) as :func:`compare`; rel is per
+    sample the worst error over the row's partials divided by their largest reference entry.
+    """
+    import pinocchio as pin
+
+    from .sensitivity import WRT, PointSensitivity
+
+    model = robot.model
+    rng = np.random.default_rng([seed, 12])
+    if point is None:
+        point = (int(rng.integers(1, model.njoints)), rng.normal(scale=0.1, size=3))
+    jid, off = int(point[0]), np.asarray(point[1], dtype=float)
+    pts = Points(model, [(jid, pin.SE3(np.eye(3), off))])
+    m2, d2, fid, M = pts.model, pts.data, pts.fids[0], pts.points[0][1]
+    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    q, *d = random_state(model, rng, (samples,))
+    sens = robot.motion_derivatives(q, *d)
+    ps = PointSensitivity(sens, jid, np.ascontiguousarray(np.broadcast_to(off, (samples, 3))))
+    fd_acc = bool(needs_fd_jerk(model))
+    labels = ["sens J", "sens vel fd" if fd_acc else "sens vel", "sens acc fd" if fd_acc else "sens acc",
+              "sens J_dot fd" if fd_acc else "sens J_dot", "sens jerk fd", "sens snap fd"]
+    errs = {lbl: [] for lbl in labels}  # per sample: (worst abs, scale)
+
+    def add(lbl, got, ref):
+        got, ref = np.asarray(got), np.asarray(ref)
+        errs[lbl].append((float(np.abs(got - ref).max()), float(np.abs(ref).max())))
+
+    nv = model.nv
+    for i in range(samples):
+        X = [q[i]] + [x[i] for x in d]
+        pin.computeJointJacobians(m2, d2, X[0])
+        pin.updateFramePlacements(m2, d2)
+        J = pin.getFrameJacobian(m2, d2, fid, LWA)[:3]
+        add(labels[0], np.stack([ps.partial(k, WRT[k])[i] for k in range(5)]),
+            np.broadcast_to(J, (5, 3, nv)))
+        fd = _fd_point_partials(robot, X, jid, off)
+        pin.computeForwardKinematicsDerivatives(m2, d2, X[0], X[1], X[2])
+        vq = (fd[0, 1] if fd_acc else
+              np.reshape(pin.getPointVelocityDerivatives(m2, d2, jid, M, LWA)[0], (3, nv)))
+        add(labels[1], ps.partial(1, "q")[i], vq)
+        if fd_acc:
+            acc = fd[:3, 2]
+        else:
+            acc = np.stack([np.reshape(x, (3, nv)) for x in
+                            pin.getPointClassicAccelerationDerivatives(m2, d2, jid, M, LWA)[1:]])
+        add(labels[2], np.stack([ps.partial(2, w)[i] for w in WRT[:3]]), acc)
+        if fd_acc:
+            dJ = _fd_jdot(robot, X, jid, off)
+        else:
+            pin.computeJointJacobiansTimeVariation(m2, d2, X[0], X[1])
+            pin.updateFramePlacements(m2, d2)
+            dJ = pin.getFrameJacobianTimeVariation(m2, d2, fid, LWA)[:3]
+        add(labels[3], ps.jacobian_derivatives[i, 1], dJ)
+        add(labels[4], np.stack([ps.partial(3, w)[i] for w in WRT]), fd[:, 3])
+        add(labels[5], np.stack([ps.partial(4, w)[i] for w in WRT]), fd[:, 4])
+    rows = []
+    for lbl in labels:
+        e = np.array(errs[lbl])
+        tol = SENS_TOLERANCE_FD if lbl.endswith("fd") else SENS_TOLERANCE
+        rel = float((e[:, 0] / np.maximum(e[:, 1], np.finfo(float).tiny)).max())
+        rows.append((lbl, float(e[:, 0].max()), rel, tol, rel <= tol))
+    return rows
+
+
+def _fd_jdot(robot, X, jid, s_body, h=1e-3):
+    # J_dot of the point as a central difference (Richardson) of J along the manifold path
+    from .sensitivity import PointSensitivity
+
+    def J(t):
+        st = _path(robot.model, *X[:4], X[4] if len(X) > 4 else np.zeros_like(X[1]), t)
+        s = robot.motion_derivatives(st[0], st[1])
+        return PointSensitivity(s, jid, s_body[None]).jacobian
+
+    d1 = (J(h) - J(-h)) / (2 * h)
+    d2 = (J(2 * h) - J(-2 * h)) / (4 * h)
+    return (4 * d1 - d2) / 3
