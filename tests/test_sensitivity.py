@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from _fallback import select_kernel
-from test_robot import DATA, HAND_BUILT, _chain_with, _rand_se3, robot
+from test_robot import DATA, HAND_BUILT, _rand_se3, robot
 
 import mbkin
 from mbkin.robot import Robot
@@ -423,7 +423,7 @@ def test_verify_prints_the_sensitivity_rows(capsys, monkeypatch):
     lines = capsys.readouterr().out.splitlines()
     rows = {" ".join(ln.split()[:-4]): ln.split()[-4:] for ln in lines if ln.startswith("sens ")}
     assert list(rows) == SENS_ROWS
-    for label, (ab, rel, tol, result) in rows.items():
+    for label, (_, rel, tol, result) in rows.items():
         assert float(rel) <= float(tol) and result == "pass"
         assert float(tol) == (_pinref.SENS_TOLERANCE_FD if label.endswith("fd")
                               else _pinref.SENS_TOLERANCE)
@@ -445,3 +445,27 @@ def test_verify_sensitivity_rows_on_every_joint_type(name, kernel):
                                                else "") for lbl in SENS_ROWS]
     for label, _, rel, tol, ok in rows:
         assert rel <= tol and ok, f"{label}: {rel:.3e} > {tol:g}"
+
+
+def test_world_frame_has_zero_partials_and_results_are_read_only(kernel):
+    r = robot("panda")
+    X = _pinref.random_state(r.model, np.random.default_rng(20), (3,))
+    sens = r.motion_derivatives(*X)
+    world = sens.frame("universe")
+    for k in range(5):
+        for wrt in WRT:
+            g = world.partial(k, wrt)
+            assert g.shape == (3, 6, r.nv) and not g.any()
+    ps = sens.point("panda_hand")
+    with pytest.raises(ValueError, match="read-only"):
+        ps.partial(2, "q")[...] = 0.0
+    J = ps.partial(0, "q").copy()
+    np.testing.assert_array_equal(ps.partial(4, "snap"), J)
+
+
+def test_sensitivity_bench_reports_both_timings():
+    out = _sens.sensitivity_bench(robot("double_pendulum"), samples=50, repeat=1)
+    assert out["body"] == robot("double_pendulum").bodies[-1] and out["nv"] == 2
+    for key in ("forward", "derivatives", "point", "frame", "all_partials"):
+        assert np.isfinite(out[key]) and out[key] > 0.0
+    assert out["ratio"] == pytest.approx(out["all_partials"] / out["forward"])

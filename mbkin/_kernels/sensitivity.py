@@ -248,8 +248,9 @@ def partials(cols, fwd, V, slot, s_body, n, rows):
     lie = np.ascontiguousarray(cols.lie[on_mask[cols.lie[:, 1]]] if len(cols.lie)
                                else cols.lie, dtype=np.int64)
     Vs = np.ascontiguousarray(np.stack(V)) if n else np.zeros((1, N, nv))
-    Jd = np.empty((max(n, 1), N, rows, nv))
-    G = np.empty((n * (n + 1) // 2, N, rows, nv))
+    from ..robot.sensitivity import empty_outputs
+
+    Jd, G = empty_outputs(N, n, rows, nv)
     partials_kernel(pos, rot, lin, ang, Vs, int(n), int(slot), np.ascontiguousarray(s_body, dtype=float),
                     int(rows), on, cols.carrier, cols.origin, cols.e, cols.alpha, cols.beta, lie,
                     Jd, G)

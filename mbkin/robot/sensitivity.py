@@ -50,12 +50,14 @@ intermediate ones of chained joints included).
 
 from __future__ import annotations
 
+import time
 from math import comb
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .. import _kernels as _numba
-from .._validate import as_array, broadcast_batch
+from .._validate import as_array
 from ..errors import InputError
 from ..kinematics import _matvec, _vector_derivatives
 from . import tree as _tree
@@ -80,7 +82,6 @@ class Columns:
     alpha, beta : (nv,) float  linear / angular coefficients of d_c
     parent : (nslots,) int   parent slot of each slot (-1 for the world)
     lie : (nlie, 3) int      Lie-group joints: (kind, first v index, nv of the joint)
-    lie_slot : (nlie,) int   the child slot of each
     """
 
     def __init__(self, steps, nslots, nv):
@@ -92,7 +93,7 @@ class Columns:
         self.beta = np.zeros(nv)
         self.parent = np.full(nslots, -1, dtype=np.int64)
         seen = np.zeros(nv, dtype=bool)
-        lie, lie_slot = [], []
+        lie = []
 
         def put(c, carrier, origin, e, alpha, beta, name):
             if seen[c]:
@@ -115,13 +116,11 @@ class Columns:
                     _tree.PLANAR: LIE_PLANAR}.get(st.kind)
             if kind is not None:
                 lie.append((kind, st.iv, st.nv))
-                lie_slot.append(st.out)
         if not seen.all():
             raise _tree.UnsupportedJointError(
                 f"the joint steps do not cover v indexes {np.flatnonzero(~seen).tolist()}",
                 joint="?", joint_type="?")
         self.lie = np.array(lie, dtype=np.int64).reshape(-1, 3)
-        self.lie_slot = np.array(lie_slot, dtype=np.int64)
 
     def support(self, slot):
         """Boolean (nv,): the columns that move frame `slot` (its joint and its ancestors')."""
@@ -173,14 +172,9 @@ def lie_P(Ms, n):
 
 # --- the numpy reference --------------------------------------------------------------------
 
-def _cross(a, b):
-    return np.cross(a, b)
-
-
-def _slot_arrays(fwd, idx, n):
+def _slot_arrays(fwd, idx):
     # slots idx (any shape) of the all-slot forward arrays, world = slot 0 -> pos, rot, lin, ang
     pos, rot, lin, ang = fwd
-    N = pos.shape[0]
     idx = np.asarray(idx)
     world = idx == 0
     j = np.where(world, 1, idx) - 1
@@ -189,7 +183,6 @@ def _slot_arrays(fwd, idx, n):
         P, R, L, W = P.copy(), R.copy(), L.copy(), W.copy()
         P[:, world], L[:, world], W[:, world] = 0.0, 0.0, 0.0
         R[:, world] = np.eye(3)
-    del N
     return P, R, L, W
 
 
@@ -198,7 +191,7 @@ def _levels(P, L):
     return np.concatenate([P[..., None, :], L], axis=-2)
 
 
-def point_jacobians(cols, fwd, slot, s_body, n, rows):
+def point_jacobians(cols, fwd, slot, s_body, n):
     """Time derivatives of the Jacobian of a point fixed in `slot`, numpy, sample-major.
 
     Parameters
@@ -208,34 +201,32 @@ def point_jacobians(cols, fwd, slot, s_body, n, rows):
     slot : int
     s_body : (N, 3) point in the slot's frame
     n : int
-    rows : 3 or 6 (6: also the angular rows)
 
     Returns
     -------
-    J : (N, n + 1, 6, nv), levels 0..n (angular rows filled also when rows == 3)
+    J : (N, n + 1, 6, nv), levels 0..n: [linear at the point; angular], world
     p : (N, n + 1, 3) the point and its derivatives
     w : (N, n, 3) the angular velocity of `slot` and its derivatives
     """
     N = s_body.shape[0]
     nv = cols.nv
-    Pb, Rb, Lb, Wb = _slot_arrays(fwd, np.array([slot]), n)
+    Pb, Rb, Lb, Wb = _slot_arrays(fwd, np.array([slot]))
     Pb, Rb, Lb, Wb = Pb[:, 0], Rb[:, 0], Lb[:, 0], Wb[:, 0]
     u = _matvec(Rb, s_body)  # (N, 3) offset, world
     p = _levels(Pb + u, Lb + _vector_derivatives(u, Wb))  # (N, n + 1, 3)
     on = np.flatnonzero(cols.support(slot))
     J = np.zeros((N, n + 1, 6, nv))
     if on.size:
-        _, Rc, _, Wc = _slot_arrays(fwd, cols.carrier[on], n)
-        Po, _, Lo, _ = _slot_arrays(fwd, cols.origin[on], n)
+        _, Rc, _, Wc = _slot_arrays(fwd, cols.carrier[on])
+        Po, _, Lo, _ = _slot_arrays(fwd, cols.origin[on])
         d0 = np.einsum("nkij,kj->nki", Rc, cols.e[on])  # (N, C, 3)
         d = _levels(d0, _vector_derivatives(d0, Wc))  # (N, C, n + 1, 3)
         rel = p[:, None] - _levels(Po, Lo)  # (N, C, n + 1, 3): p - o_c
         al, be = cols.alpha[on][:, None], cols.beta[on][:, None]
         for s in range(n + 1):
-            tw = sum(comb(s, t) * _cross(d[:, :, t], rel[:, :, s - t]) for t in range(s + 1))
+            tw = sum(comb(s, t) * np.cross(d[:, :, t], rel[:, :, s - t]) for t in range(s + 1))
             J[:, s, :3, on] = np.moveaxis(al * d[:, :, s] + be * tw, 1, 0)
             J[:, s, 3:, on] = np.moveaxis(be * d[:, :, s], 1, 0)
-    del rows
     return J, p, Wb
 
 
@@ -249,9 +240,7 @@ def partials(cols, fwd, V, slot, s_body, n, rows):
         index k (k - 1) / 2 + m; (k, m = k) is J and m > k zero (not stored)
     """
     N = s_body.shape[0]
-    nv = cols.nv
-    Jd = np.empty((max(n, 1), N, rows, nv))
-    G = np.empty((n * (n + 1) // 2, N, rows, nv))
+    Jd, G = empty_outputs(N, n, rows, cols.nv)
     for lo in range(0, N, CHUNK):
         hi = min(lo + CHUNK, N)
         sub = tuple(x[lo:hi] for x in fwd)
@@ -261,8 +250,20 @@ def partials(cols, fwd, V, slot, s_body, n, rows):
     return Jd, G
 
 
+def empty_outputs(N, n, rows, nv):
+    """Uninitialised Jd (max(n, 1), N, rows, nv) and G (n (n + 1) / 2, N, rows, nv).
+
+    Views of one allocation, as :func:`mbkin.robot.tree.empty_outputs` (large blocks get
+    huge pages: fewer page faults for fresh results).
+    """
+    a, b = max(n, 1), n * (n + 1) // 2
+    block = np.empty((a + b) * N * rows * nv)
+    size = a * N * rows * nv
+    return block[:size].reshape(a, N, rows, nv), block[size:].reshape(b, N, rows, nv)
+
+
 def _partials_block(cols, fwd, V, slot, s_body, n, rows):
-    J, _, w = point_jacobians(cols, fwd, slot, s_body, n, rows)  # (B, n+1, 6, nv)
+    J, _, w = point_jacobians(cols, fwd, slot, s_body, n)  # (B, n+1, 6, nv)
     B, nv = s_body.shape[0], cols.nv
     K = np.empty((B, n, 6, nv))
     for u in range(n):  # K^(u) = J^(u+1) - [0; sum_t C(u, t) w^(t) x J_w^(u-t)]
@@ -271,7 +272,7 @@ def _partials_block(cols, fwd, V, slot, s_body, n, rows):
             K[:, u, 3:] -= comb(u, t) * np.cross(w[:, t, :, None], J[:, u - t, 3:], axis=1)
     on = cols.support(slot)
     H = {}  # (r, t) -> {joint: (B, 6, nvj)} the Lie-group terms D^t(K P_r^T), r >= 1
-    lies = [(kind, iv, m) for (kind, iv, m), sl in zip(cols.lie, cols.lie_slot) if on[iv]]
+    lies = [(kind, iv, m) for kind, iv, m in cols.lie if on[iv]]
     Ps = []
     for kind, iv, m in lies:
         c = slice(iv, iv + m)
@@ -282,7 +283,7 @@ def _partials_block(cols, fwd, V, slot, s_body, n, rows):
         for u in range(n):  # K += sum_t C(u, t) J^(t) P_1^(u-t)^T
             K[:, u, :, c] += sum(comb(u, t) * (J_c[:, t] @ np.swapaxes(P[1][u - t], -1, -2))
                                  for t in range(u + 1))
-    for (kind, iv, m), P in zip(lies, Ps):
+    for (_, iv, m), P in zip(lies, Ps):
         c = slice(iv, iv + m)
         for r in range(1, n):
             for t in range(n - r):
@@ -342,7 +343,9 @@ def _forward_all(robot, qf, V):
 
 # --- the public objects ---------------------------------------------------------------------
 
-def motion_derivatives(robot, q, v, a=None, jerk=None, snap=None):
+def motion_derivatives(robot, q: ArrayLike, v: ArrayLike | None, a: ArrayLike | None = None,
+                       jerk: ArrayLike | None = None,
+                       snap: ArrayLike | None = None) -> MotionDerivatives:
     """See :meth:`mbkin.robot.Robot.motion_derivatives`."""
     from .model import RobotMotion
 
@@ -374,11 +377,13 @@ class MotionDerivatives:
         self._fwd, self._V = fwd, V
 
     @property
-    def order(self):
+    def order(self) -> int:
+        """Number of time derivatives given (1 velocity .. 4 snap)."""
         return self.motion.order
 
     @property
-    def batch_shape(self):
+    def batch_shape(self) -> tuple:
+        """The broadcast leading dimensions of the inputs."""
         return self.motion.batch_shape
 
     def _offset(self, p, R, offset):
@@ -392,7 +397,7 @@ class MotionDerivatives:
                              f"batch {b + (3,)}, got {s.shape}") from None
         return np.ascontiguousarray((p + s @ R.T).reshape(-1, 3))
 
-    def point(self, frame_name, offset=(0.0, 0.0, 0.0)):
+    def point(self, frame_name: str, offset: ArrayLike = (0.0, 0.0, 0.0)) -> PointSensitivity:
         """Sensitivities of a point fixed in a frame.
 
         Parameters
@@ -409,7 +414,7 @@ class MotionDerivatives:
         j, p, R = self.motion._frame_parts(frame_name)
         return PointSensitivity(self, j, self._offset(p, R, offset))
 
-    def frame(self, frame_name):
+    def frame(self, frame_name: str) -> BodySensitivity:
         """Sensitivities of a Pinocchio frame: its origin (linear rows) and its angular rows.
 
         Returns
@@ -419,7 +424,7 @@ class MotionDerivatives:
         j, p, _ = self.motion._frame_parts(frame_name)
         return BodySensitivity(self, j, self._offset(p, np.eye(3), np.zeros(3)))
 
-    def body(self, name_or_joint_id):
+    def body(self, name_or_joint_id) -> BodySensitivity:
         """Sensitivities of a body: a joint name or id (joint frame) or a link name (BODY frame).
 
         Returns
@@ -454,20 +459,23 @@ class _Sensitivity:
         n = owner.order
         self._Jd, self._G = _compute(owner.robot, owner._fwd, owner._V, int(slot), s_body, n,
                                      self._ROWS)
+        for x in (self._Jd, self._G):  # partial() hands out views (J is shared): read-only
+            x.flags.writeable = False
 
     @property
-    def order(self):
+    def order(self) -> int:
         """Number of time derivatives given (1 velocity .. 4 snap)."""
         return self._owner.order
 
     @property
-    def batch_shape(self):
+    def batch_shape(self) -> tuple:
+        """The broadcast leading dimensions of the inputs."""
         return self._owner.batch_shape
 
     def _shape(self, x):
         return x.reshape(self.batch_shape + x.shape[1:])
 
-    def partial(self, k, wrt):
+    def partial(self, k: int, wrt: str) -> NDArray[np.float64]:
         """Partial derivative of the k-th time derivative with respect to an input.
 
         Parameters
@@ -501,12 +509,12 @@ class _Sensitivity:
         return self._shape(self._G[k * (k - 1) // 2 + m])
 
     @property
-    def jacobian(self):
+    def jacobian(self) -> NDArray[np.float64]:
         """The LOCAL_WORLD_ALIGNED Jacobian (..., rows, nv) (= ``partial(0, "q")``)."""
         return self._shape(self._Jd[0])
 
     @property
-    def jacobian_derivatives(self):
+    def jacobian_derivatives(self) -> NDArray[np.float64]:
         """(..., order, rows, nv): [J, J', J'', J'''][:order], time derivatives of the Jacobian."""
         n = self.order
         x = np.moveaxis(self._Jd[:n], 0, 1)
@@ -523,3 +531,74 @@ class BodySensitivity(_Sensitivity):
     """Partials of a frame's origin and angular motion (6 rows: linear, angular; world)."""
 
     _ROWS = 6
+
+
+# --- speed (for mbkin bench) ----------------------------------------------------------------
+
+def _deepest_slot(robot):
+    cols = _columns(robot)
+    nb = len(robot.bodies)
+    return max(range(1, nb + 1), key=lambda j: (int(cols.support(j).sum()), j))
+
+
+def sensitivity_bench(robot, samples: int = 4000, repeat: int = 5, seed: int = 0,
+                      timer=None) -> dict:
+    """Time every partial of one point at all orders against the order-4 forward pass.
+
+    Parameters
+    ----------
+    robot : Robot
+    samples : int
+        Random states (q, v, a, jerk, snap), evaluated in one call each.
+    repeat : int
+        Best of `repeat` (after a warm-up call).
+    timer : callable, optional
+        ``timer(fn, repeat) -> seconds`` (e.g. :func:`mbkin.bench.best_time`); default:
+        the best of `repeat` ``time.perf_counter`` measurements after one warm-up.
+
+    Returns
+    -------
+    dict
+        ``robot``, ``samples``, ``nv``, ``body`` (the point's body: the one with most
+        joints above it; the point is 0.1 m off its origin), ``kernel`` (``"compiled"`` or
+        ``"numpy"``) and ns per sample: ``forward`` (``robot.motion`` at order 4, every
+        body), ``derivatives`` (``motion_derivatives``, the forward pass of every frame
+        slot), ``point`` (``.point``: its Jacobian's derivatives and all partials),
+        ``frame`` (``.body``: 6 rows), ``all_partials`` (``motion_derivatives`` +
+        ``point`` + ``partial(k, wrt)`` for every k and wrt) and ``ratio`` =
+        all_partials / forward (the issue's goal: <= 4, limit 10).
+    """
+    from . import reference as _ref
+
+    if timer is None:
+        def timer(fn, rep):
+            fn()
+            best = float("inf")
+            for _ in range(max(1, int(rep))):
+                t0 = time.perf_counter()
+                fn()
+                best = min(best, time.perf_counter() - t0)
+            return best
+
+    X = _ref.random_state(robot.model, np.random.default_rng(seed), (int(samples),))
+    j = _deepest_slot(robot)
+    off = (0.0, 0.0, 0.1)
+
+    def everything():
+        ps = motion_derivatives(robot, *X).point(robot.bodies[j - 1], off)
+        for k in range(5):
+            for wrt in WRT:
+                ps.partial(k, wrt)
+
+    sens = motion_derivatives(robot, *X)
+    out = {
+        "forward": timer(lambda: robot.motion(*X), repeat),
+        "derivatives": timer(lambda: motion_derivatives(robot, *X), repeat),
+        "point": timer(lambda: sens.point(robot.bodies[j - 1], off), repeat),
+        "frame": timer(lambda: sens.body(j), repeat),
+        "all_partials": timer(everything, repeat),
+    }
+    ns = {k: v * 1e9 / max(int(samples), 1) for k, v in out.items()}
+    return dict(robot=robot.name, samples=int(samples), nv=robot.nv, body=robot.bodies[j - 1],
+                kernel="numpy" if kernel() is None else "compiled", **ns,
+                ratio=out["all_partials"] / out["forward"])
