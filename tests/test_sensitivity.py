@@ -5,26 +5,52 @@ import os
 import numpy as np
 import pinocchio as pin
 import pytest
-from _fallback import select_kernel
-from test_robot import DATA, HAND_BUILT, _rand_se3, robot
 
 import mbkin
 from mbkin.robot import Robot
 from mbkin.robot import reference as _pinref
 from mbkin.robot import sensitivity as _sens
-from mbkin.robot import tree as _tree
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 WRT = ("q", "v", "a", "jerk", "snap")
 PIN_RTOL = 1e-10  # of the reference's largest entry
 FD_RTOL = 2e-8
+DATA = os.path.join(os.path.dirname(__file__), "data")
+_CACHE = {}
 
 
-@pytest.fixture(params=["compiled", "numpy"])
-def kernel(request, monkeypatch):
-    """Both kernels: the compiled twins (tree and sensitivity) and the numpy references."""
-    select_kernel(monkeypatch, _tree, "mbkin._kernels.tree", request.param)
-    return select_kernel(monkeypatch, _sens, "mbkin._kernels.sensitivity", request.param)
+def robot(name):
+    if name not in _CACHE:
+        _CACHE[name] = mbkin.load_robot(name)
+    return _CACHE[name]
+
+
+def _rand_se3(rng):
+    return pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(scale=0.3, size=3))
+
+
+def _composite(rng):
+    c = pin.JointModelComposite()
+    c.addJoint(pin.JointModelRX())
+    c.addJoint(pin.JointModelPY(), _rand_se3(rng))
+    c.addJoint(pin.JointModelSpherical(), _rand_se3(rng))
+    return c
+
+
+_AX = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+JOINTS = {  # every joint type robot.motion supports beyond the URDF/MJCF files' ones
+    "planar": lambda rng: pin.JointModelPlanar(),
+    "translation": lambda rng: pin.JointModelTranslation(),
+    "universal": lambda rng: pin.JointModelUniversal(np.array([1.0, 0, 0]), np.array([0, 0.6, 0.8])),
+    "helical_x": lambda rng: pin.JointModelHX(0.3),
+    "helical_unaligned": lambda rng: pin.JointModelHelicalUnaligned(_AX, -0.2),
+    "spherical_zyx": lambda rng: pin.JointModelSphericalZYX(),
+    "continuous_unaligned": lambda rng: pin.JointModelRevoluteUnboundedUnaligned(),
+    "continuous_y": lambda rng: pin.JointModelRUBY(),
+    "composite": _composite,
+    "free_mid": lambda rng: pin.JointModelFreeFlyer(),
+    "spherical": lambda rng: pin.JointModelSpherical(),
+}
 
 
 def _close(got, ref, rtol, what):
@@ -180,7 +206,7 @@ def _hand_built_robot(kinds, seed):
     m = pin.Model()
     parent = m.addJoint(0, pin.JointModelRX(), _rand_se3(rng), "a")
     for k, kind in enumerate(kinds):
-        parent = m.addJoint(parent, HAND_BUILT[kind](rng), _rand_se3(rng), f"j{k}_{kind}")
+        parent = m.addJoint(parent, JOINTS[kind](rng), _rand_se3(rng), f"j{k}_{kind}")
         parent = m.addJoint(parent, pin.JointModelRY(), _rand_se3(rng), f"r{k}")
     m.addFrame(pin.Frame("tip", parent, _rand_se3(rng), pin.FrameType.OP_FRAME))
     m.addJoint(1, pin.JointModelPZ(), _rand_se3(rng), "side")
@@ -244,6 +270,7 @@ def test_jacobian_derivatives_are_time_derivatives_along_a_path(name, frame, ker
 # --- structure --------------------------------------------------------------------------------
 
 def test_structure_jacobian_zeros_and_shapes(kernel):
+    assert (_sens.kernel() is None) == (kernel == "numpy")  # the fixture selects the twin
     r = robot("panda")
     rng = np.random.default_rng(15)
     X = _pinref.random_state(r.model, rng, (4,))
@@ -341,7 +368,7 @@ KERNEL_CASES = ["panda", "solo12", "xml", "urdf", "spherical+planar+free_mid",
 
 
 @pytest.mark.parametrize("name", KERNEL_CASES)
-def test_compiled_twin_equals_numpy_reference(name, monkeypatch):
+def test_compiled_twin_equals_numpy_reference(name):
     from mbkin._kernels import sensitivity as ks
 
     r = _fd_robot(name)
@@ -356,7 +383,7 @@ def test_compiled_twin_equals_numpy_reference(name, monkeypatch):
             s_body = np.ascontiguousarray(np.broadcast_to(p + R @ [0.1, -0.2, 0.05], (9, 3)))
             for rows in (3, 6):
                 ref = _sens.partials(cols, sens._fwd, sens._V, j, s_body, n, rows)
-                got = ks.partials(cols, sens._fwd, sens._V, j, s_body, n, rows)
+                got = _sens.partials_compiled(ks, cols, sens._fwd, sens._V, j, s_body, n, rows)
                 for x, y in zip(ref, got):
                     assert x.shape == y.shape
                     _close(y, x, 1e-13, f"{name} {fname} order {n} rows {rows}")

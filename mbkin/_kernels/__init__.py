@@ -8,7 +8,9 @@ What lives here
   (:func:`~.common.ep_rotation`, :func:`~.common.quat_rotation`);
 - :mod:`.tree`: the twin of :func:`mbkin.robot.tree.forward` (robot motion);
 - :mod:`.constraints`: the twin of the body state, vector table and rotational
-  Jacobian entries of :mod:`mbkin.constraints.primitives`.
+  Jacobian entries of :mod:`mbkin.constraints.primitives`;
+- :mod:`.sensitivity`: the twin of :func:`mbkin.robot.sensitivity.partials` (the
+  partial derivatives of a point's or frame's motion).
 
 Each compiled module mirrors a numpy function that is the tested source of truth
 (its docstring names it). This package may import numpy and, inside the kernel
@@ -35,7 +37,8 @@ from types import ModuleType
 
 __all__ = ["KERNELS", "compiled", "enabled", "use", "active"]
 
-KERNELS = {"tree": "mbkin._kernels.tree", "constraints": "mbkin._kernels.constraints"}
+KERNELS = {"tree": "mbkin._kernels.tree", "constraints": "mbkin._kernels.constraints",
+           "sensitivity": "mbkin._kernels.sensitivity"}
 _CHOICES = ("auto", "compiled", "numpy")
 
 _cache: dict = {}          # name -> module or None, as found under "auto"

@@ -15,24 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-_BINOM = np.array([[1.0, 0, 0, 0, 0], [1, 1, 0, 0, 0], [1, 2, 1, 0, 0], [1, 3, 3, 1, 0],
-                   [1, 4, 6, 4, 1]])
-
-
-@njit(inline="always")
-def _leibniz(w, u, k, nj):  # pragma: no cover - compiled
-    # sum_{j < nj} C(k, j) w[j] x u[k - j]
-    x = 0.0
-    y = 0.0
-    z = 0.0
-    for j in range(nj):
-        f = _BINOM[k, j]
-        w0, w1, w2 = w[j, 0], w[j, 1], w[j, 2]
-        u0, u1, u2 = u[k - j, 0], u[k - j, 1], u[k - j, 2]
-        x += f * (w1 * u2 - w2 * u1)
-        y += f * (w2 * u0 - w0 * u2)
-        z += f * (w0 * u1 - w1 * u0)
-    return x, y, z
+from .common import BINOM as _BINOM
+from .common import leibniz_step
 
 
 @njit(inline="always")
@@ -90,11 +74,13 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
     J = np.zeros((n + 1, 6, nv))  # J^(s); columns off the support stay zero
     K = np.zeros((nn, 6, nv))
     p = np.zeros((n + 1, 3))
-    uL = np.zeros((n + 1, 3))
-    dL = np.zeros((n + 1, 3))
-    rel = np.zeros((n + 1, 3))
+    uL = np.zeros((n + 1, 1, 3))  # levels of u = A_b s, as leibniz_step's u[level, 0, c]
+    dL = np.zeros((n + 1, 1, 3))  # levels of a column's direction
+    dLw = dL.reshape(1, n + 1, 3)  # the same, as leibniz_step's w[0, level, c]
+    rel = np.zeros((n + 1, 1, 3))  # levels of p - o_c
     Wb = np.zeros((nn, 3))
-    Wf = np.zeros((nn, 3))  # the carrier frame's angular levels
+    Wb3 = Wb.reshape(1, nn, 3)
+    Wf = np.zeros((1, nn, 3))  # the carrier frame's angular levels
     nl = lie.shape[0]
     MA = np.zeros((nn, 3, 3))
     MC = np.zeros((nn, 3, 3))
@@ -108,18 +94,18 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
             x = 0.0
             for d in range(3):
                 x += rot[i, b, c, d] * s_body[i, d] if b >= 0 else (s_body[i, d] if c == d else 0.0)
-            uL[0, c] = x
+            uL[0, 0, c] = x
         for k in range(n):
             for c in range(3):
                 Wb[k, c] = ang[i, b, k, c] if b >= 0 else 0.0
         for k in range(n):
-            uL[k + 1, 0], uL[k + 1, 1], uL[k + 1, 2] = _leibniz(Wb, uL, k, k + 1)
+            uL[k + 1, 0, 0], uL[k + 1, 0, 1], uL[k + 1, 0, 2] = leibniz_step(Wb3, 0, uL, 0, k, k + 1)
         for s in range(n + 1):
             for c in range(3):
                 base = 0.0
                 if b >= 0:
                     base = pos[i, b, c] if s == 0 else lin[i, b, s - 1, c]
-                p[s, c] = base + uL[s, c]
+                p[s, c] = base + uL[s, 0, c]
         # the columns: J_c = [alpha d + beta d x (p - o); beta d]
         for ci in range(on.shape[0]):
             col = on[ci]
@@ -132,28 +118,28 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                         x += rot[i, f, c, d] * e[col, d]
                 else:
                     x = e[col, c]
-                dL[0, c] = x
+                dL[0, 0, c] = x
             for k in range(n):
                 for c in range(3):
-                    Wf[k, c] = ang[i, f, k, c] if f >= 0 else 0.0
+                    Wf[0, k, c] = ang[i, f, k, c] if f >= 0 else 0.0
             for k in range(n):
-                dL[k + 1, 0], dL[k + 1, 1], dL[k + 1, 2] = _leibniz(Wf, dL, k, k + 1)
+                dL[k + 1, 0, 0], dL[k + 1, 0, 1], dL[k + 1, 0, 2] = leibniz_step(Wf, 0, dL, 0, k, k + 1)
             for s in range(n + 1):
                 for c in range(3):
                     oc = 0.0
                     if o >= 0:
                         oc = pos[i, o, c] if s == 0 else lin[i, o, s - 1, c]
-                    rel[s, c] = p[s, c] - oc
+                    rel[s, 0, c] = p[s, c] - oc
             al, be = alpha[col], beta[col]
             for s in range(n + 1):
-                t0, t1, t2 = _leibniz(dL, rel, s, s + 1)
-                J[s, 0, col] = al * dL[s, 0] + be * t0
-                J[s, 1, col] = al * dL[s, 1] + be * t1
-                J[s, 2, col] = al * dL[s, 2] + be * t2
+                t0, t1, t2 = leibniz_step(dLw, 0, rel, 0, s, s + 1)  # sum_t C(s, t) d^(t) x rel^(s-t)
+                J[s, 0, col] = al * dL[s, 0, 0] + be * t0
+                J[s, 1, col] = al * dL[s, 0, 1] + be * t1
+                J[s, 2, col] = al * dL[s, 0, 2] + be * t2
                 if rows == 6:
-                    J[s, 3, col] = be * dL[s, 0]
-                    J[s, 4, col] = be * dL[s, 1]
-                    J[s, 5, col] = be * dL[s, 2]
+                    J[s, 3, col] = be * dL[s, 0, 0]
+                    J[s, 4, col] = be * dL[s, 0, 1]
+                    J[s, 5, col] = be * dL[s, 0, 2]
             # K^(u) = J^(u+1) - [0; sum_t C(u, t) w^(t) x J_w^(u-t)]
             for u in range(n):
                 for r in range(rows):
@@ -237,21 +223,3 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                         for a_ in range(rows):
                             for c in range(mj):
                                 G[idx, i, a_, iv + c] += g * H[r * (n + 1) + t, a_, c]
-
-
-def partials(cols, fwd, V, slot, s_body, n, rows):
-    """Same outputs as :func:`mbkin.robot.sensitivity.partials`, compiled."""
-    pos, rot, lin, ang = (np.ascontiguousarray(x) for x in fwd)
-    N, nv = s_body.shape[0], cols.nv
-    on_mask = cols.support(slot)
-    on = np.flatnonzero(on_mask).astype(np.int64)
-    lie = np.ascontiguousarray(cols.lie[on_mask[cols.lie[:, 1]]] if len(cols.lie)
-                               else cols.lie, dtype=np.int64)
-    Vs = np.ascontiguousarray(np.stack(V)) if n else np.zeros((1, N, nv))
-    from ..robot.sensitivity import empty_outputs
-
-    Jd, G = empty_outputs(N, n, rows, nv)
-    partials_kernel(pos, rot, lin, ang, Vs, int(n), int(slot), np.ascontiguousarray(s_body, dtype=float),
-                    int(rows), on, cols.carrier, cols.origin, cols.e, cols.alpha, cols.beta, lie,
-                    Jd, G)
-    return Jd, G

@@ -231,17 +231,13 @@ SENS_TOLERANCE = 1e-10  # Pinocchio's Jacobian, J_dot and velocity/acceleration 
 SENS_TOLERANCE_FD = 1e-6  # central differences (Richardson) of robot.motion
 
 
-def _point_levels(mo, jid, s_body):
-    # (..., n + 1, 3): a point fixed in joint frame jid, and its derivatives, from a RobotMotion
-    from ..kinematics import _vector_derivatives
-
-    body = mo._slot_motion(jid)
-    u = np.einsum("...ij,j->...i", body.rotation, s_body)
-    return np.concatenate([(body.position + u)[..., None, :],
-                           body.linear + _vector_derivatives(u, body.angular)], axis=-2)
+def _point_levels(mo, frame):
+    # (..., n + 1, 3): a point (the origin of `frame`) and its derivatives, from a RobotMotion
+    pm = mo.point(frame)
+    return np.concatenate([pm.position[..., None, :], pm.derivatives], axis=-2)
 
 
-def _fd_point_partials(robot, X, jid, s_body, h=1e-3):
+def _fd_point_partials(robot, X, frame, h=1e-3):
     # (inputs, levels, 3, nv): Richardson central differences of the point's levels wrt every
     # input (q along pin.integrate), one state X = (q, v, ..)
     import pinocchio as pin
@@ -256,7 +252,7 @@ def _fd_point_partials(robot, X, jid, s_body, h=1e-3):
             Xs[0][0, c, t] = pin.integrate(model, X[0], e)
             for m in range(1, n + 1):
                 Xs[m][m, c, t] = X[m] + e
-    f = _point_levels(robot.motion(*Xs), jid, s_body)  # (inputs, nv, 4, levels, 3)
+    f = _point_levels(robot.motion(*Xs), frame)  # (inputs, nv, 4, levels, 3)
     fd = (4 * (f[:, :, 0] - f[:, :, 1]) / (2 * h) - (f[:, :, 2] - f[:, :, 3]) / (4 * h)) / 3
     return np.transpose(fd, (0, 2, 3, 1))
 
@@ -265,9 +261,9 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
     """Worst errors of ``robot.motion_derivatives`` for one random point, over random states.
 
     The point is fixed in a random joint frame at a random offset (or ``point = (joint id,
-    offset)``). Pinocchio references (LOCAL_WORLD_ALIGNED, at a frame added at the point):
-    ``getFrameJacobian`` for ``partial(0, "q")`` and ``partial(k, k-th input)``,
-    ``getPointVelocityDerivatives`` for ``partial(1, "q")``,
+    offset)``), as a frame added to a copy of the model. Pinocchio references
+    (LOCAL_WORLD_ALIGNED): ``getFrameJacobian`` for ``partial(0, "q")`` and
+    ``partial(k, k-th input)``, ``getPointVelocityDerivatives`` for ``partial(1, "q")``,
     ``getPointClassicAccelerationDerivatives`` for ``partial(2, q | v | a)``,
     ``getFrameJacobianTimeVariation`` for J_dot; central differences of ``robot.motion``
     (q along ``pin.integrate``) for the jerk and snap partials, and for the velocity and
@@ -278,7 +274,8 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
     """
     import pinocchio as pin
 
-    from .sensitivity import WRT, PointSensitivity
+    from .model import Robot
+    from .sensitivity import WRT
 
     model = robot.model
     rng = np.random.default_rng([seed, 12])
@@ -287,10 +284,10 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
     jid, off = int(point[0]), np.asarray(point[1], dtype=float)
     pts = Points(model, [(jid, pin.SE3(np.eye(3), off))])
     m2, d2, fid, M = pts.model, pts.data, pts.fids[0], pts.points[0][1]
+    r2, frame = Robot.from_model(m2, name=robot.name), m2.frames[fid].name
     LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     q, *d = random_state(model, rng, (samples,))
-    sens = robot.motion_derivatives(q, *d)
-    ps = PointSensitivity(sens, jid, np.ascontiguousarray(np.broadcast_to(off, (samples, 3))))
+    ps = r2.motion_derivatives(q, *d).point(frame)
     fd_acc = bool(needs_fd_jerk(model))
     labels = ["sens J", "sens vel fd" if fd_acc else "sens vel", "sens acc fd" if fd_acc else "sens acc",
               "sens J_dot fd" if fd_acc else "sens J_dot", "sens jerk fd", "sens snap fd"]
@@ -308,7 +305,7 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
         J = pin.getFrameJacobian(m2, d2, fid, LWA)[:3]
         add(labels[0], np.stack([ps.partial(k, WRT[k])[i] for k in range(5)]),
             np.broadcast_to(J, (5, 3, nv)))
-        fd = _fd_point_partials(robot, X, jid, off)
+        fd = _fd_point_partials(r2, X, frame)
         pin.computeForwardKinematicsDerivatives(m2, d2, X[0], X[1], X[2])
         vq = (fd[0, 1] if fd_acc else
               np.reshape(pin.getPointVelocityDerivatives(m2, d2, jid, M, LWA)[0], (3, nv)))
@@ -320,7 +317,7 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
                             pin.getPointClassicAccelerationDerivatives(m2, d2, jid, M, LWA)[1:]])
         add(labels[2], np.stack([ps.partial(2, w)[i] for w in WRT[:3]]), acc)
         if fd_acc:
-            dJ = _fd_jdot(robot, X, jid, off)
+            dJ = _fd_jdot(r2, X, frame)
         else:
             pin.computeJointJacobiansTimeVariation(m2, d2, X[0], X[1])
             pin.updateFramePlacements(m2, d2)
@@ -337,14 +334,11 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
     return rows
 
 
-def _fd_jdot(robot, X, jid, s_body, h=1e-3):
+def _fd_jdot(robot, X, frame, h=1e-3):
     # J_dot of the point as a central difference (Richardson) of J along the manifold path
-    from .sensitivity import PointSensitivity
-
     def J(t):
         st = _path(robot.model, *X[:4], X[4] if len(X) > 4 else np.zeros_like(X[1]), t)
-        s = robot.motion_derivatives(st[0], st[1])
-        return PointSensitivity(s, jid, s_body[None]).jacobian
+        return robot.motion_derivatives(st[0], st[1]).point(frame).jacobian
 
     d1 = (J(h) - J(-h)) / (2 * h)
     d2 = (J(2 * h) - J(-2 * h)) / (4 * h)

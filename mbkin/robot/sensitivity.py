@@ -56,10 +56,11 @@ from math import comb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import _kernels as _numba
+from .. import _kernels
 from .._validate import as_array
 from ..errors import InputError
-from ..kinematics import _matvec, _vector_derivatives
+from ..kinematics import vector_derivatives
+from ..rotation import skew
 from . import tree as _tree
 
 __all__ = ["MotionDerivatives", "PointSensitivity", "BodySensitivity"]
@@ -140,16 +141,14 @@ def lie_algebra_matrix(kind, w):
     :math:`\tilde\omega`; planar, w = [νx, νy, ωz]:
     :math:`[[0, -ω, 0], [ω, 0, 0], [-ν_y, ν_x, 0]]`.
     """
-    from ..rotation import _skew
-
     if kind == LIE_SPHERICAL:
-        return _skew(w)
+        return skew(w)
     if kind == LIE_FREE:
         M = np.zeros(w.shape[:-1] + (6, 6))
-        W = _skew(w[..., 3:])
+        W = skew(w[..., 3:])
         M[..., :3, :3] = W
         M[..., 3:, 3:] = W
-        M[..., 3:, :3] = _skew(w[..., :3])
+        M[..., 3:, :3] = skew(w[..., :3])
         return M
     M = np.zeros(w.shape[:-1] + (3, 3))
     M[..., 0, 1], M[..., 1, 0] = -w[..., 2], w[..., 2]
@@ -186,6 +185,13 @@ def _slot_arrays(fwd, idx):
     return P, R, L, W
 
 
+def _fixed_derivatives(R, W, v_local):
+    # (..., n, 3): derivatives of the world vector R v_local fixed in a frame of angular levels W
+    if W.shape[-2] == 0:
+        return np.zeros(W.shape[:-2] + (0, 3))
+    return vector_derivatives(R, W, np.broadcast_to(v_local, R.shape[:-1]))
+
+
 def _levels(P, L):
     # position and its derivatives stacked: (..., n + 1, 3)
     return np.concatenate([P[..., None, :], L], axis=-2)
@@ -212,15 +218,15 @@ def point_jacobians(cols, fwd, slot, s_body, n):
     nv = cols.nv
     Pb, Rb, Lb, Wb = _slot_arrays(fwd, np.array([slot]))
     Pb, Rb, Lb, Wb = Pb[:, 0], Rb[:, 0], Lb[:, 0], Wb[:, 0]
-    u = _matvec(Rb, s_body)  # (N, 3) offset, world
-    p = _levels(Pb + u, Lb + _vector_derivatives(u, Wb))  # (N, n + 1, 3)
+    u = np.einsum("nij,nj->ni", Rb, s_body)  # (N, 3) offset, world
+    p = _levels(Pb + u, Lb + _fixed_derivatives(Rb, Wb, s_body))  # (N, n + 1, 3)
     on = np.flatnonzero(cols.support(slot))
     J = np.zeros((N, n + 1, 6, nv))
     if on.size:
         _, Rc, _, Wc = _slot_arrays(fwd, cols.carrier[on])
         Po, _, Lo, _ = _slot_arrays(fwd, cols.origin[on])
         d0 = np.einsum("nkij,kj->nki", Rc, cols.e[on])  # (N, C, 3)
-        d = _levels(d0, _vector_derivatives(d0, Wc))  # (N, C, n + 1, 3)
+        d = _levels(d0, _fixed_derivatives(Rc, Wc, cols.e[on]))  # (N, C, n + 1, 3)
         rel = p[:, None] - _levels(Po, Lo)  # (N, C, n + 1, 3): p - o_c
         al, be = cols.alpha[on][:, None], cols.beta[on][:, None]
         for s in range(n + 1):
@@ -306,12 +312,24 @@ def _partials_block(cols, fwd, V, slot, s_body, n, rows):
 
 # --- kernel choice --------------------------------------------------------------------------
 
-_KERNEL = []  # [module or None] once looked up
-
-
 def kernel():
-    """The compiled twin :mod:`mbkin._kernels.sensitivity`, or None (numpy); see :mod:`mbkin._kernels`."""
-    return _numba.load(_KERNEL, "mbkin._kernels.sensitivity")
+    """The compiled twin :mod:`mbkin._kernels.sensitivity`, or None: :func:`mbkin._kernels.compiled` decides."""
+    return _kernels.compiled("sensitivity")
+
+
+def partials_compiled(kern, cols, fwd, V, slot, s_body, n, rows):
+    """The outputs of :func:`partials` from the compiled twin `kern`."""
+    pos, rot, lin, ang = (np.ascontiguousarray(x) for x in fwd)
+    N, nv = s_body.shape[0], cols.nv
+    on_mask = cols.support(slot)
+    on = np.flatnonzero(on_mask).astype(np.int64)
+    lie = np.ascontiguousarray(cols.lie[on_mask[cols.lie[:, 1]]], dtype=np.int64)
+    Vs = np.ascontiguousarray(np.stack(V)) if n else np.zeros((1, N, nv))
+    Jd, G = empty_outputs(N, n, rows, nv)
+    kern.partials_kernel(pos, rot, lin, ang, Vs, int(n), int(slot),
+                         np.ascontiguousarray(s_body, dtype=float), int(rows), on, cols.carrier,
+                         cols.origin, cols.e, cols.alpha, cols.beta, lie, Jd, G)
+    return Jd, G
 
 
 def _compute(robot, fwd, V, slot, s_body, n, rows):
@@ -319,7 +337,7 @@ def _compute(robot, fwd, V, slot, s_body, n, rows):
     kern = kernel()
     if kern is None:
         return partials(cols, fwd, V, slot, s_body, n, rows)
-    return kern.partials(cols, fwd, V, slot, s_body, n, rows)
+    return partials_compiled(kern, cols, fwd, V, slot, s_body, n, rows)
 
 
 def _columns(robot):
@@ -331,14 +349,15 @@ def _columns(robot):
 
 
 def _forward_all(robot, qf, V):
-    # forward pass over every frame slot 1..nslots-1 (bodies first, then intermediate frames)
+    # the forward pass over every frame slot 1..nslots-1 (bodies first, then the intermediate
+    # frames of chained joints)
     ns = robot._nslots
-    kern = _tree.kernel()
+    kern = _kernels.compiled("tree")
     if kern is None:
         return _tree.forward(robot._steps, ns, ns - 1, qf, V)
     if robot._packed is None:
-        robot._packed = kern.pack(robot._steps)
-    return kern.forward(*robot._packed, ns - 1, qf, V)
+        robot._packed = _tree.pack(robot._steps)
+    return _tree.forward_compiled(kern, robot._packed, ns - 1, qf, V)
 
 
 # --- the public objects ---------------------------------------------------------------------
@@ -431,19 +450,20 @@ class MotionDerivatives:
         -------
         BodySensitivity
         """
+        import pinocchio as pin
+
         mo = self.motion
-        j = mo._joint_id(name_or_joint_id)
+        j = mo._joint_id(name_or_joint_id)  # an id: checked; a name: None
         if j is None:
             name = str(name_or_joint_id)
+            model = self.robot.model
             if name in self.robot.bodies:
-                j = self.robot.model.getJointId(name)
+                j = model.getJointId(name)
+            elif any(f.name == name and f.type == pin.FrameType.BODY for f in model.frames):
+                return self.frame(name)
             else:
-                from .model import _body_type, _unknown
-
-                frames = [f.name for f in self.robot.model.frames if f.type == _body_type()]
-                if name in frames:
-                    return self.frame(name)
-                raise _unknown("name_or_joint_id", name, self.robot.bodies + frames)
+                mo.body(name_or_joint_id)  # raises the InputError naming the closest names
+                raise InputError(f"name_or_joint_id: unknown body {name!r}")
         return BodySensitivity(self, j, np.zeros((int(np.prod(self.batch_shape, dtype=int)), 3)))
 
     def __repr__(self):
