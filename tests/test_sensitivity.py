@@ -496,3 +496,22 @@ def test_sensitivity_bench_reports_both_timings():
     for key in ("forward", "derivatives", "point", "frame", "all_partials"):
         assert np.isfinite(out[key]) and out[key] > 0.0
     assert out["ratio"] == pytest.approx(out["all_partials"] / out["forward"])
+
+
+def test_one_dof_robot(kernel):
+    m = pin.Model()
+    j = m.addJoint(0, pin.JointModelRY(), _rand_se3(np.random.default_rng(22)), "only")
+    m.addFrame(pin.Frame("tip", j, pin.SE3(np.eye(3), np.array([0.3, 0.1, -0.2])),
+                         pin.FrameType.OP_FRAME))
+    r = Robot.from_model(m, name="one")
+    X = _pinref.random_state(m, np.random.default_rng(23))
+    S = r.motion_derivatives(*X).point("tip")
+    fd = _fd_partials(r, X, "tip", np.zeros(3), False)
+    for mi, wrt in enumerate(WRT):
+        for k in range(5):
+            if mi <= k:
+                _close(S.partial(k, wrt), fd[mi, k], FD_RTOL, f"d x^({k}) / d {wrt}")
+            else:  # the level does not depend on the input: exact zeros on both sides
+                assert not S.partial(k, wrt).any() and not fd[mi, k].any()
+    rows = _pinref.compare_sensitivities(r, samples=2, seed=1)
+    assert all(row[4] for row in rows), rows

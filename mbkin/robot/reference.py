@@ -302,7 +302,7 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
         X = [q[i]] + [x[i] for x in d]
         pin.computeJointJacobians(m2, d2, X[0])
         pin.updateFramePlacements(m2, d2)
-        J = pin.getFrameJacobian(m2, d2, fid, LWA)[:3]
+        J = np.reshape(pin.getFrameJacobian(m2, d2, fid, LWA), (6, nv))[:3]  # (6,) when nv = 1
         add(labels[0], np.stack([ps.partial(k, WRT[k])[i] for k in range(5)]),
             np.broadcast_to(J, (5, 3, nv)))
         fd = _fd_point_partials(r2, X, frame)
@@ -321,7 +321,7 @@ def compare_sensitivities(robot, samples=20, seed=0, point=None):
         else:
             pin.computeJointJacobiansTimeVariation(m2, d2, X[0], X[1])
             pin.updateFramePlacements(m2, d2)
-            dJ = pin.getFrameJacobianTimeVariation(m2, d2, fid, LWA)[:3]
+            dJ = np.reshape(pin.getFrameJacobianTimeVariation(m2, d2, fid, LWA), (6, nv))[:3]
         add(labels[3], ps.jacobian_derivatives[i, 1], dJ)
         add(labels[4], np.stack([ps.partial(3, w)[i] for w in WRT]), fd[:, 3])
         add(labels[5], np.stack([ps.partial(4, w)[i] for w in WRT]), fd[:, 4])
