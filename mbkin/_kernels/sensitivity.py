@@ -124,15 +124,17 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                     Wf[0, k, c] = ang[i, f, k, c] if f >= 0 else 0.0
             for k in range(n):
                 dL[k + 1, 0, 0], dL[k + 1, 0, 1], dL[k + 1, 0, 2] = leibniz_step(Wf, 0, dL, 0, k, k + 1)
-            for s in range(n + 1):
+            al, be = alpha[col], beta[col]
+            for s in range(n + 1 if be != 0.0 else 0):
                 for c in range(3):
                     oc = 0.0
                     if o >= 0:
                         oc = pos[i, o, c] if s == 0 else lin[i, o, s - 1, c]
                     rel[s, 0, c] = p[s, c] - oc
-            al, be = alpha[col], beta[col]
             for s in range(n + 1):
-                t0, t1, t2 = leibniz_step(dLw, 0, rel, 0, s, s + 1)  # sum_t C(s, t) d^(t) x rel^(s-t)
+                t0 = t1 = t2 = 0.0
+                if be != 0.0:  # sum_t C(s, t) d^(t) x rel^(s-t)
+                    t0, t1, t2 = leibniz_step(dLw, 0, rel, 0, s, s + 1)
                 J[s, 0, col] = al * dL[s, 0, 0] + be * t0
                 J[s, 1, col] = al * dL[s, 0, 1] + be * t1
                 J[s, 2, col] = al * dL[s, 0, 2] + be * t2
