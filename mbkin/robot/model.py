@@ -322,7 +322,7 @@ class Robot:
         The call runs the forward pass (as :meth:`motion`); each ``point``/``body``/``frame``
         then evaluates its partials for all samples at once (compiled, or numpy with
         ``MBKIN_NUMBA=0``), holding ``8 rows nv (n + n (n + 1) / 2)`` bytes per sample
-        (rows 3 or 6, n the order: 3.8 KiB for a Panda point at order 4); evaluate long
+        (rows 3 or 6, n the order: 3.0 KiB for a Panda point at order 4); evaluate long
         trajectories in chunks of samples.
         """
         from . import sensitivity as _sensitivity
