@@ -257,7 +257,8 @@ def _fd_point_partials(robot, X, frame, h=1e-3):
     return np.transpose(fd, (0, 2, 3, 1))
 
 
-def compare_sensitivities(robot, samples=20, seed=0, point=None):
+def compare_sensitivities(robot, samples: int = 20, seed: int = 0,
+                          point=None) -> list[tuple[str, float, float, float, bool]]:
     """Worst errors of ``robot.motion_derivatives`` for one random point, over random states.
 
     The point is fixed in a random joint frame at a random offset (or ``point = (joint id,
