@@ -14,7 +14,7 @@ from mbkin.robot import sensitivity as _sens
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 WRT = ("q", "v", "a", "jerk", "snap")
 PIN_RTOL = 1e-10  # of the reference's largest entry
-FD_RTOL = 2e-8
+FD_RTOL = 1e-9  # Richardson central differences: ~1e-12 seen
 DATA = os.path.join(os.path.dirname(__file__), "data")
 _CACHE = {}
 
@@ -264,7 +264,7 @@ def test_jacobian_derivatives_are_time_derivatives_along_a_path(name, frame, ker
         d2 = (f[2 * h][which] - f[-2 * h][which]) / (4 * h)
         fd = (4 * d1 - d2) / 3  # d/dt [J, J', J'']
         for lvl in range(1, 4):
-            _close(base[which][lvl], fd[lvl - 1], 1e-7, f"J^({lvl}) ({'frame' if which == 0 else 'point'})")
+            _close(base[which][lvl], fd[lvl - 1], 1e-8, f"J^({lvl}) ({'frame' if which == 0 else 'point'})")
 
 
 # --- structure --------------------------------------------------------------------------------
