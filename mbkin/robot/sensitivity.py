@@ -58,7 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import _kernels
 from .._validate import as_array
-from ..errors import InputError
+from ..errors import InputError, UnsupportedJointError
 from ..kinematics import vector_derivatives
 from ..rotation import skew
 from . import tree as _tree
@@ -98,7 +98,7 @@ class Columns:
 
         def put(c, carrier, origin, e, alpha, beta, name):
             if seen[c]:
-                raise _tree.UnsupportedJointError(
+                raise UnsupportedJointError(
                     f"joint {name!r}: v index {c} has two directions", joint=name, joint_type="?")
             seen[c] = True
             self.carrier[c], self.origin[c], self.e[c] = carrier, origin, e
@@ -118,7 +118,7 @@ class Columns:
             if kind is not None:
                 lie.append((kind, st.iv, st.nv))
         if not seen.all():
-            raise _tree.UnsupportedJointError(
+            raise UnsupportedJointError(
                 f"the joint steps do not cover v indexes {np.flatnonzero(~seen).tolist()}",
                 joint="?", joint_type="?")
         self.lie = np.array(lie, dtype=np.int64).reshape(-1, 3)
