@@ -5,6 +5,7 @@ import os
 import numpy as np
 import pinocchio as pin
 import pytest
+from _robots import DATA, HAND_BUILT, _rand_se3, robot
 
 import mbkin
 from mbkin.robot import Robot
@@ -15,42 +16,6 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 WRT = ("q", "v", "a", "jerk", "snap")
 PIN_RTOL = 1e-10  # of the reference's largest entry
 FD_RTOL = 1e-9  # Richardson central differences: ~1e-12 seen
-DATA = os.path.join(os.path.dirname(__file__), "data")
-_CACHE = {}
-
-
-def robot(name):
-    if name not in _CACHE:
-        _CACHE[name] = mbkin.load_robot(name)
-    return _CACHE[name]
-
-
-def _rand_se3(rng):
-    return pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(scale=0.3, size=3))
-
-
-def _composite(rng):
-    c = pin.JointModelComposite()
-    c.addJoint(pin.JointModelRX())
-    c.addJoint(pin.JointModelPY(), _rand_se3(rng))
-    c.addJoint(pin.JointModelSpherical(), _rand_se3(rng))
-    return c
-
-
-_AX = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
-JOINTS = {  # every joint type robot.motion supports beyond the URDF/MJCF files' ones
-    "planar": lambda rng: pin.JointModelPlanar(),
-    "translation": lambda rng: pin.JointModelTranslation(),
-    "universal": lambda rng: pin.JointModelUniversal(np.array([1.0, 0, 0]), np.array([0, 0.6, 0.8])),
-    "helical_x": lambda rng: pin.JointModelHX(0.3),
-    "helical_unaligned": lambda rng: pin.JointModelHelicalUnaligned(_AX, -0.2),
-    "spherical_zyx": lambda rng: pin.JointModelSphericalZYX(),
-    "continuous_unaligned": lambda rng: pin.JointModelRevoluteUnboundedUnaligned(),
-    "continuous_y": lambda rng: pin.JointModelRUBY(),
-    "composite": _composite,
-    "free_mid": lambda rng: pin.JointModelFreeFlyer(),
-    "spherical": lambda rng: pin.JointModelSpherical(),
-}
 
 
 def _close(got, ref, rtol, what):
@@ -206,7 +171,7 @@ def _hand_built_robot(kinds, seed):
     m = pin.Model()
     parent = m.addJoint(0, pin.JointModelRX(), _rand_se3(rng), "a")
     for k, kind in enumerate(kinds):
-        parent = m.addJoint(parent, JOINTS[kind](rng), _rand_se3(rng), f"j{k}_{kind}")
+        parent = m.addJoint(parent, HAND_BUILT[kind](rng), _rand_se3(rng), f"j{k}_{kind}")
         parent = m.addJoint(parent, pin.JointModelRY(), _rand_se3(rng), f"r{k}")
     m.addFrame(pin.Frame("tip", parent, _rand_se3(rng), pin.FrameType.OP_FRAME))
     m.addJoint(1, pin.JointModelPZ(), _rand_se3(rng), "side")
@@ -253,7 +218,7 @@ def test_jacobian_derivatives_are_time_derivatives_along_a_path(name, frame, ker
     h = 1e-3
 
     def jd(t, n):
-        X = (q, v, a, j, s) if t == 0.0 else _pinref._path(r.model, q, v, a, j, s, t)  # (q, v, a, jerk)
+        X = (q, v, a, j, s) if t == 0.0 else _pinref.path(r.model, q, v, a, j, s, t)  # (q, v, a, jerk)
         sens = r.motion_derivatives(*X[:n + 1])
         return sens.frame(frame).jacobian_derivatives, sens.point(frame, [0.1, 0, 0]).jacobian_derivatives
 
