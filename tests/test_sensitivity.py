@@ -480,3 +480,18 @@ def test_one_dof_robot(kernel):
                 assert not S.partial(k, wrt).any() and not fd[mi, k].any()
     rows = _pinref.compare_sensitivities(r, samples=2, seed=1)
     assert all(row[4] for row in rows), rows
+
+
+def test_bench_prints_the_sensitivity_section():
+    import io
+
+    from mbkin import bench
+
+    buf = io.StringIO()
+    res = bench.run(robots=["double_pendulum"], quick=True, sections=("sensitivity",), out=buf)
+    assert res["failed"] == [] and len(res["sensitivity"]) == 1
+    text = buf.getvalue()
+    sec = text[text.index("== 4. sensitivities"):]
+    (row,) = [ln.split() for ln in sec.splitlines() if ln.startswith("double_pendulum")]
+    assert row[1:4] == ["2", "50", "joint2"]
+    assert float(row[-1]) == pytest.approx(float(row[-2]) / float(row[4]), rel=1e-2)

@@ -10,7 +10,10 @@ Lives here, one module per section, all printed by :func:`run`:
   Pinocchio reference);
 - :mod:`.assembly`: section 2, constraint Jacobian, rhs and Newton step of chains
   and trees, against Exudyn when installed;
-- :mod:`.memory`: section 3, peak memory of ``Robot.motion_chunks`` in a child process.
+- :mod:`.memory`: section 3, peak memory of ``Robot.motion_chunks`` in a child process;
+- section 4, the sensitivities: :func:`mbkin.robot.sensitivity.sensitivity_bench` (every
+  partial of one point against the order-4 forward pass), printed by
+  :func:`.report.sensitivity_text`.
 
 May import: the whole of mbkin (core, robot), Pinocchio, and Exudyn (optional,
 inside functions); nothing in mbkin imports this package but the ``bench``
@@ -43,6 +46,7 @@ from .report import (
     header_text,
     machine_info,
     memory_text,
+    sensitivity_text,
     trajectory_text,
     write_bandwidth,
 )
@@ -97,7 +101,7 @@ QUICK: dict[str, Any] = {
 
 def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None = None,
         sizes: Sequence[int] | None = None, repeat: int | None = None, exudyn: bool = True,
-        sections: Sequence[str] = ("trajectory", "assembly", "memory"),
+        sections: Sequence[str] = ("trajectory", "assembly", "memory", "sensitivity"),
         memory_samples: int | None = None, chunk: int | None = None,
         pin_samples: int | None = None, out: IO[str] | None = None,
         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -147,9 +151,22 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
         mem = memory_bench(cfg["memory_robot"], cfg["memory_samples"], cfg["chunk"])
         return mem, memory_text(mem)
 
+    def sensitivity() -> tuple[Any, str]:
+        from ..robot import load_robot
+        from ..robot.sensitivity import sensitivity_bench
+
+        rows = []
+        for name in robots:
+            if progress:
+                progress(f"sensitivity: {name}")
+            rows.append(sensitivity_bench(load_robot(name), cfg["samples"], cfg["repeat"],
+                                          timer=best_time))
+        return rows, sensitivity_text(rows)
+
     results["failed"] = []
     for number, (name, section) in enumerate(
-            (("trajectory", trajectory), ("assembly", assembly), ("memory", memory)), start=1):
+            (("trajectory", trajectory), ("assembly", assembly), ("memory", memory),
+             ("sensitivity", sensitivity)), start=1):
         if name not in sections:
             continue
         emit()

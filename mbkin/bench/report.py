@@ -263,3 +263,21 @@ def memory_text(r: dict[str, Any]) -> str:
     ]
     return "\n".join(lines)
 
+
+def sensitivity_text(results: Sequence[dict[str, Any]]) -> str:
+    """Section 4 as text: :func:`mbkin.robot.sensitivity.sensitivity_bench` results."""
+    head = ["robot", "nv", "T", "point on", "forward o4", "derivatives", "point", "frame",
+            "all partials", "ratio"]
+    rows = [[r["robot"], r["nv"], r["samples"], r["body"], _f(r["forward"], 0),
+             _f(r["derivatives"], 0), _f(r["point"], 0), _f(r["frame"], 0),
+             _f(r["all_partials"], 0), f"{r['ratio']:.2f}"] for r in results]
+    kernel = f" (kernel: {results[0]['kernel']})" if results else ""
+    return "\n".join([
+        "== 4. sensitivities: ns per sample (lower is better) ==",
+        format_table(head, rows),
+        f"forward o4: robot.motion(q, v, a, jerk, snap), every body{kernel}; derivatives:",
+        "robot.motion_derivatives (the forward pass of every frame); point / frame: .point(body,",
+        "[0, 0, 0.1]) / .body(body), J^(0..4) and every partial (3 / 6 rows); all partials:",
+        "derivatives + point + partial(k, wrt) for k = 0..4 and wrt in q, v, a, jerk, snap.",
+        "ratio = all partials / forward o4; target <= 4 (limit 10).",
+    ])

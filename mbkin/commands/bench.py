@@ -2,8 +2,9 @@
 
 Prints the machine and library versions, then one table per section: trajectory
 kinematics (mbkin against Pinocchio, ns per body-sample, for panda, talos and
-ROBOT), constraint assembly (µs per joint, with Exudyn when installed) and memory
-(talos at order 4 over 10^6 samples, in a child process). See :mod:`mbkin.bench`.
+ROBOT), constraint assembly (µs per joint, with Exudyn when installed), memory
+(talos at order 4 over 10^6 samples, in a child process) and the sensitivities
+(every partial of one point against the forward pass). See :mod:`mbkin.bench`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from . import positive_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
-_SECTIONS = ("trajectory", "assembly", "memory")
+_SECTIONS = ("trajectory", "assembly", "memory", "sensitivity")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

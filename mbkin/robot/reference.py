@@ -379,7 +379,7 @@ def compare_sensitivities(robot, samples: int = 20, seed: int = 0,
     fd_acc = bool(needs_fd_jerk(model))
     labels = ["sens J", "sens vel fd" if fd_acc else "sens vel", "sens acc fd" if fd_acc else "sens acc",
               "sens J_dot fd" if fd_acc else "sens J_dot", "sens jerk fd", "sens snap fd"]
-    errs = {lbl: [] for lbl in labels}  # per sample: (worst abs, scale)
+    errs: dict[str, list[tuple[float, float]]] = {lbl: [] for lbl in labels}  # (worst abs, scale)
 
     def add(lbl, got, ref):
         got, ref = np.asarray(got), np.asarray(ref)
