@@ -429,6 +429,12 @@ class MotionDerivatives:
         Returns
         -------
         PointSensitivity
+            ``partial(k, wrt)`` (..., 3, nv) of the point's world r^(k) [m/s^k per unit of wrt].
+
+        Raises
+        ------
+        InputError
+            Unknown frame name, or an offset that does not broadcast to the batch.
         """
         j, p, R = self.motion._frame_parts(frame_name)
         return PointSensitivity(self, j, self._offset(p, R, offset))
@@ -436,19 +442,41 @@ class MotionDerivatives:
     def frame(self, frame_name: str) -> BodySensitivity:
         """Sensitivities of a Pinocchio frame: its origin (linear rows) and its angular rows.
 
+        Parameters
+        ----------
+        frame_name : str
+            A name of ``robot.model.frames`` (as :meth:`RobotMotion.frame`).
+
         Returns
         -------
         BodySensitivity
+            ``partial(k, wrt)`` (..., 6, nv): rows [origin's r^(k); omega^(k-1)], world.
+
+        Raises
+        ------
+        InputError
+            Unknown frame name (the message lists the closest names).
         """
         j, p, _ = self.motion._frame_parts(frame_name)
         return BodySensitivity(self, j, self._offset(p, np.eye(3), np.zeros(3)))
 
     def body(self, name_or_joint_id) -> BodySensitivity:
-        """Sensitivities of a body: a joint name or id (joint frame) or a link name (BODY frame).
+        """Sensitivities of a body: its joint frame (``data.oMi``) or a link's BODY frame.
+
+        Parameters
+        ----------
+        name_or_joint_id : str or int
+            A joint name or id (1 .. njoints - 1), or a link name (as :meth:`RobotMotion.body`).
 
         Returns
         -------
         BodySensitivity
+            ``partial(k, wrt)`` (..., 6, nv): rows [origin's r^(k); omega^(k-1)], world.
+
+        Raises
+        ------
+        InputError
+            Unknown name or id out of range (the message names ``name_or_joint_id``).
         """
         import pinocchio as pin
 
