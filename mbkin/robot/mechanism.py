@@ -1,8 +1,9 @@
 """A Pinocchio robot as a :class:`~mbkin.mechanism.Mechanism` in absolute coordinates.
 
 One body per Pinocchio joint, in ``robot.bodies`` order (``model.names[1:]``),
-whose frame is the joint frame (``data.oMi``); initial poses at
-``pinocchio.neutral``. Each Pinocchio joint becomes its constraint between the
+whose frame is the joint frame (``data.oMi``); initial poses at the robot's
+reference pose ``robot.q0`` for an MJCF file (``qpos0``, where MuJoCo closes the
+equalities) or a robot with loops, else at ``pinocchio.neutral``. Each Pinocchio joint becomes its constraint between the
 parent body (or the ground) and the child body at the joint placement:
 
 ==============================================  ===========================
@@ -18,9 +19,11 @@ FreeFlyer                                       none
 anything else                                   :class:`~mbkin.UnsupportedJointError`
 ==============================================  ===========================
 
-An MJCF ``<connect>`` becomes a spherical joint and a ``<weld>`` a weld joint,
-named after the equality's ``name`` attribute (``"connect<k>"``/``"weld<k>"``
-when unnamed). The mechanism takes any further joint of the library, so a loop
+Every loop of the robot (``robot.loops``: the MJCF ``<connect>`` -> spherical
+and ``<weld>`` -> weld equalities, named after their ``name`` attribute,
+``"connect<k>"``/``"weld<k>"`` when unnamed, with MuJoCo's meaning of the anchor,
+see :mod:`.loops`; then those of ``robot.add_loop``) is a joint too. A joint
+named in ``held`` becomes a weld at the initial poses. The mechanism takes any further joint of the library, so a loop
 of a URDF robot can be closed by hand (see ``examples/close_loop_on_urdf.py``).
 """
 
@@ -28,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import MbkinError, UnsupportedJointError
+from ..errors import UnsupportedJointError
 from ..mechanism import Mechanism
-from ..rotation import _ep_to_rotation, _rotation_to_ep
+from ..rotation import _rotation_to_ep
 
 __all__ = ["build", "JOINT_MAP"]
 
@@ -52,31 +55,53 @@ def _axis(pin, jm, q):
     return np.array(jd.S).reshape(6)
 
 
-def build(robot):
-    """The robot's joints (and MJCF loop closures) as a :class:`Mechanism`.
+def initial_configuration(robot):
+    """The Pinocchio q of the mechanism's initial poses (see the module docstring)."""
+    import pinocchio as pin
+
+    src = (robot.source or "").lower()
+    if src.endswith((".xml", ".mjcf")) or robot._loop_list():
+        return np.array(robot.q0, dtype=float)
+    return pin.neutral(robot.model)
+
+
+def build(robot, held=()):
+    """The robot's joints (and loop closures) as a :class:`Mechanism`.
 
     Parameters
     ----------
     robot : mbkin.Robot
-        Uses ``robot.model`` and, for MJCF files, ``robot.equalities``.
+        Uses ``robot.model`` and its loops (``robot.loops``).
+    held : sequence of str
+        Joint names welded at the initial poses.
 
     Returns
     -------
     Mechanism
         Bodies named as ``robot.bodies``; joints named as the Pinocchio joints
-        (and the MJCF equalities). Its q and x are those of
-        ``robot.motion(...).cartesian()``.
+        (and the loops). Its q and x are those of ``robot.motion(...).cartesian()``.
 
     Raises
     ------
     UnsupportedJointError
         For a Pinocchio joint type or an MJCF equality kind without an mbkin counterpart.
+    InputError
+        A held name that is not a joint.
     """
     import pinocchio as pin
 
+    from . import loops as _loops
+
     model = robot.model
+    held = _held_ids(robot, held)
+    for eq in robot.equalities:
+        if eq.get("kind") not in ("connect", "weld"):
+            name = eq.get("name") or eq.get("kind")
+            raise UnsupportedJointError(
+                f"equality {name!r}: MJCF <{eq.get('kind')}> has no mbkin counterpart (supported: "
+                "connect -> spherical, weld -> weld)", joint=name, joint_type=eq.get("kind"))
     data = model.createData()
-    q = pin.neutral(model)
+    q = initial_configuration(robot)
     pin.forwardKinematics(model, data, q)
     m = Mechanism()
     for i in range(1, model.njoints):
@@ -93,13 +118,17 @@ def build(robot):
                 f"free-flyer)",
                 joint=name, joint_type=kind)
         mk = JOINT_MAP[kind]
-        if mk is None:
-            continue
         parent = int(model.parents[i])
         body_i = "ground" if parent == 0 else parent - 1
         P = model.jointPlacements[i]
         si, Ri = np.array(P.translation), np.array(P.rotation)   # joint frame in the parent frame
         zero = np.zeros(3)
+        if i in held:
+            m.add_weld(body_i, data.oMi[parent].actInv(data.oMi[i].translation), i - 1, zero,
+                       name=name)
+            continue
+        if mk is None:
+            continue
         if mk == "spherical":
             m.add_spherical(body_i, si, i - 1, zero, name=name)
             continue
@@ -109,8 +138,23 @@ def build(robot):
         S = _axis(pin, jm, q)
         a = S[3:] if mk == "revolute" else S[:3]                  # child (joint) frame
         getattr(m, f"add_{mk}")(body_i, si, Ri @ a, i - 1, zero, a, name=name)
-    _add_equalities(pin, robot, model, data, m)
+    for lp in robot._loop_list():
+        _loops.add_to_mechanism(m, lp)
     return m
+
+
+def _held_ids(robot, held):
+    from ..errors import InputError
+
+    if isinstance(held, str):
+        held = (held,)
+    names = list(robot.model.names)
+    out = set()
+    for h in held:
+        if not isinstance(h, str) or h not in names[1:]:
+            raise InputError(f"held: unknown joint {h!r}; joints: {', '.join(names[1:])}")
+        out.add(names.index(h))
+    return out
 
 
 def _add_universal(m, jm, name, body_i, si, Ri, body_j):
@@ -127,54 +171,3 @@ def _add_universal(m, jm, name, body_i, si, Ri, body_j):
             "not perpendicular: mbkin's universal joint needs perpendicular axes",
             joint=name, joint_type="JointModelUniversal")
     m.add_universal(body_i, si, Ri @ (a1 / n1), body_j, np.zeros(3), a2 / n2, name=name)
-
-
-def _joint_of_body(pin, model, body, eq_name):
-    # MJCF body name -> (mbkin body or "ground", placement of the body frame in the joint frame)
-    fid = model.getFrameId(body, pin.FrameType.BODY) if body else model.nframes
-    if fid >= model.nframes or model.frames[fid].type != pin.FrameType.BODY:
-        names = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        raise MbkinError(f"equality {eq_name!r}: body {body!r} is not a body of the model; "
-                         f"known bodies: {', '.join(names)}")
-    f = model.frames[fid]
-    j = int(f.parentJoint)
-    return ("ground" if j == 0 else j - 1), j, f.placement
-
-
-def _add_equalities(pin, robot, model, data, m):
-    counts = {}
-    for eq in getattr(robot, "equalities", ()) or ():
-        kind = eq.get("kind")
-        k = counts.get(kind, 0)
-        counts[kind] = k + 1
-        name = eq.get("name") or f"{kind}{k}"
-        if kind not in ("connect", "weld"):
-            raise UnsupportedJointError(
-                f"equality {name!r}: MJCF <{kind}> has no mbkin counterpart (supported: "
-                "connect -> spherical, weld -> weld)", joint=name, joint_type=kind)
-        b1, j1, F1 = _joint_of_body(pin, model, eq.get("body1"), name)
-        # body2 absent: the world
-        b2, j2, F2 = (_joint_of_body(pin, model, eq["body2"], name) if eq.get("body2")
-                      else ("ground", 0, pin.SE3.Identity()))
-        M1, M2 = data.oMi[j1], data.oMi[j2]
-        anchor = np.array(eq.get("anchor") or [0.0, 0.0, 0.0], dtype=float)
-        if kind == "connect":
-            # anchor in body1's frame; on body2 where it lies at the reference pose
-            s1 = F1.act(anchor)
-            s2 = M2.actInv(M1.act(s1))
-            m.add_spherical(b1, s1, b2, s2, name=name)
-            continue
-        rel = eq.get("relpose")
-        if rel is None or not np.any(np.asarray(rel[3:7], dtype=float)):
-            # anchor in body2's frame; relative pose of the reference configuration
-            s2 = F2.act(anchor)
-            s1 = M1.actInv(M2.act(s2))
-            m.add_weld(b1, s1, b2, s2, name=name)
-        else:
-            # relpose: body2's pose in body1's frame, [x y z qw qx qy qz]
-            ep = np.asarray(rel[3:7], dtype=float)
-            R_rel = _ep_to_rotation(ep / np.linalg.norm(ep))
-            s1 = F1.act(np.asarray(rel[:3], dtype=float) + R_rel @ anchor)
-            s2 = F2.act(anchor)
-            m.add_weld(b1, s1, b2, s2, name=name, frame_i=np.array(F1.rotation) @ R_rel,
-                       frame_j=np.array(F2.rotation))

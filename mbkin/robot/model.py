@@ -129,17 +129,15 @@ def _geometry(pin, model, path, build):
 
 
 def _load_mjcf(path):
-    import pinocchio as pin
+    from . import mjcf
 
     _check_file(path)
-    try:
-        model, constraint_models = pin.buildModelAndConstraintsFromMJCF(path)[:2]
-    except Exception as exc:
-        raise MbkinError(f"Pinocchio cannot parse the MJCF {path!r}: {exc}") from None
-    visual, collision = _geometry(pin, model, path, pin.buildGeomFromMJCF)
-    return Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
-                 source=path, constraint_models=list(constraint_models),
-                 equalities=parse_mjcf_equalities(path))
+    got = mjcf.read(path)  # Pinocchio's reading, corrected to MuJoCo's (see mbkin.robot.mjcf)
+    configurations = got["configurations"]
+    return Robot(got["model"], got["visual"], got["collision"],
+                 name=os.path.splitext(os.path.basename(path))[0], source=path,
+                 q0=configurations.get("qpos0"), constraint_models=got["constraint_models"],
+                 equalities=parse_mjcf_equalities(path), configurations=configurations)
 
 
 def _floats(text):
@@ -182,7 +180,11 @@ class Robot:
         Names of the moving bodies (Pinocchio joints), ``model.names[1:]``; body b
         is Pinocchio joint ``b + 1``.
     q0 : ndarray, shape (nq,)
-        Reference configuration (the loader's, else ``pinocchio.neutral``).
+        Reference configuration: an MJCF file's ``qpos0`` (joint ``ref`` values
+        included), the example-robot-data loader's ``q0``, else ``pinocchio.neutral``.
+    configurations : dict of str to ndarray (nq,)
+        Named configurations: Pinocchio's ``referenceConfigurations`` (an MJCF file's
+        ``"qpos0"`` and its ``<keyframe>`` keys by name, e.g. ``"home"``; an SRDF's).
     constraint_models : list
         Pinocchio constraint models parsed from an MJCF's ``<equality>`` section by
         ``pinocchio.buildModelAndConstraintsFromMJCF`` (empty for URDF and names).
@@ -193,7 +195,7 @@ class Robot:
     """
 
     def __init__(self, model, visual_model=None, collision_model=None, name=None, source=None,
-                 q0=None, constraint_models=(), equalities=()):
+                 q0=None, constraint_models=(), equalities=(), configurations=None):
         import pinocchio as pin
 
         self.model = model
@@ -207,6 +209,11 @@ class Robot:
         self.q0 = np.array(pin.neutral(model) if q0 is None else q0, dtype=float)
         self.constraint_models = list(constraint_models)
         self.equalities = list(equalities)
+        if configurations is None:
+            configurations = {e.key(): np.array(e.data(), dtype=float)
+                              for e in model.referenceConfigurations}
+        self.configurations = dict(configurations)
+        self._loops = None  # the loops, made from the equalities on first use (see .loops)
         self._steps, self._nslots = _tree.compile_model(model)
         self._norm_checks = _norm_checks(self._steps)
         self._packed = None  # the steps for the compiled kernel, made on first use
@@ -240,17 +247,112 @@ class Robot:
         """Size of v, a, jerk, snap (``model.nv``)."""
         return self.model.nv
 
-    def mechanism(self):
+    # --- closed chains (mbkin.robot.loops, mbkin.robot.closure) ---------------------------
+
+    def _loop_list(self):
+        if self._loops is None:
+            from .loops import from_equalities
+
+            supported = [e for e in self.equalities if e.get("kind") in ("connect", "weld")]
+            self._loops = from_equalities(self, supported)
+        return self._loops
+
+    @property
+    def loops(self):
+        """Names of the loop-closing joints: the MJCF ``connect``/``weld`` equalities, then
+        those of :meth:`add_loop`, in that order (list of str; :meth:`loop` gives one)."""
+        return [lp.name for lp in self._loop_list()]
+
+    def loop(self, name):
+        """The :class:`mbkin.robot.loops.Loop` named `name` (points and axes in joint frames)."""
+        for lp in self._loop_list():
+            if lp.name == name:
+                return lp
+        raise InputError(f"name: unknown loop {name!r}; loops: {', '.join(self.loops) or '(none)'}")
+
+    def add_loop(self, kind, frame_i, point_i, frame_j, point_j, axis_i=None, axis_j=None,
+                 name=None, *, length=None):
+        """Close a loop: a joint of mbkin's library between two Pinocchio frames.
+
+        Parameters
+        ----------
+        kind : {"spherical", "revolute", "universal", "weld", "distance"}
+            Rows: 3, 5, 4, 6, 1 (:mod:`mbkin.constraints.joints`).
+        frame_i, frame_j : str
+            Pinocchio frame names (``robot.frame_names()``; ``"universe"``: the world),
+            fixed on two different bodies.
+        point_i, point_j : array-like, shape (3,)
+            The joint point in each frame's own axes, [m]. They should coincide at
+            :attr:`q0` (the loop is closed there; :meth:`closure` closes it elsewhere).
+        axis_i, axis_j : array-like, shape (3,), optional
+            Revolute: the hinge axis, universal: the cross's arms (perpendicular at
+            :attr:`q0`), in each frame's axes; not given for the other kinds.
+        name : str, optional
+            Default ``"<kind><k>"``; unique among :attr:`loops`.
+        length : float, optional
+            Distance loop: the length [m] (default: the distance at :attr:`q0`).
+
+        Returns
+        -------
+        str
+            The loop's name. A weld keeps the relative orientation of the two frames
+            at :attr:`q0`.
+
+        Raises
+        ------
+        InputError
+            Unknown kind or frame (the message lists the closest names), both frames on
+            one body, a missing or zero axis, a duplicate name.
+        """
+        from .loops import make_loop
+
+        loops = self._loop_list()
+        lp = make_loop(self, kind, frame_i, point_i, frame_j, point_j, axis_i, axis_j, name,
+                       length=length, taken={x.name for x in loops})
+        loops.append(lp)
+        return lp.name
+
+    def closure(self, actuated, *, held=()):
+        """The loop-closure equations in joint coordinates, with `actuated` joints as inputs.
+
+        Parameters
+        ----------
+        actuated : sequence of str
+            Names of 1-dof joints (revolute, prismatic, continuous) whose coordinates
+            are inputs; the other coordinates are passive (found by the loops).
+        held : sequence of str, optional
+            Joints of any type (a free base, a ball joint) held at the guess's value:
+            neither input nor passive, with zero derivatives.
+
+        Returns
+        -------
+        mbkin.robot.closure.Closure
+            ``residual``, ``jacobian``, ``solve``, ``complete``.
+        """
+        from .closure import Closure
+
+        return Closure(self, actuated, held)
+
+    def mechanism(self, *, held=()):
         """The robot as a :class:`mbkin.Mechanism` in absolute coordinates (+ MJCF loop closures).
 
         One body per Pinocchio joint, in :attr:`bodies` order, whose frame is the joint
-        frame (``data.oMi``), at the initial poses of ``pin.neutral``. Each joint becomes
+        frame (``data.oMi``), at the initial poses of :attr:`q0` for an MJCF file or a
+        robot with loops (where the loops close), else of ``pin.neutral``. Each joint becomes
         its constraint between the parent body (or ``"ground"``) and the child at the
         joint placement: revolute and continuous → revolute, prismatic → prismatic,
         spherical → spherical, universal → universal, free-flyer → none. An MJCF
         ``<connect>`` becomes a spherical joint and a ``<weld>`` a weld, named after the
-        equality. Close further loops with any ``add_*`` method of the result
+        equality; every loop of :meth:`add_loop` is included too (:attr:`loops`). Close
+        further loops with any ``add_*`` method of the result
         (``examples/close_loop_on_urdf.py``).
+
+        Parameters
+        ----------
+        held : sequence of str, optional
+            Joints held fixed at the initial poses: each becomes a weld (a free base:
+            welded to its parent, so a floating robot's mechanism can be analysed with
+            drivers on its joints only).
 
         Returns
         -------
@@ -264,7 +366,7 @@ class Robot:
         """
         from . import mechanism as _robot_mechanism
 
-        return _robot_mechanism.build(self)
+        return _robot_mechanism.build(self, held=held)
 
     def motion(self, q, v=None, a=None, jerk=None, snap=None):
         r"""Forward kinematics of every body up to the order given.

@@ -1,0 +1,237 @@
+"""MJCF files through Pinocchio, against MuJoCo: body poses, qpos0, keyframes, names, loops.
+
+Pinocchio 4.1's MJCF parser misreads some files (a free-joint body with pos and quat, a
+jointless root body, several root bodies, the connect anchor's frame); mbkin corrects
+or refuses them at load (mbkin.robot.mjcf). Every expected number here is MuJoCo's.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from _mujoco import body_poses, equality_rows, forward, load, random_qpos, to_pin
+
+import mbkin
+from mbkin.models import MODELS_DIR
+from mbkin.robot.mjcf import MissingMeshWarning
+
+LEG = str(MODELS_DIR / "cassie_leg.xml")
+
+# a free root with pos and quat; hinges with ref values and joint pos offsets; a ball joint
+# off its body frame; a connect whose body1 has a joint offset; a keyframe
+FLOATING = """<mujoco model="floating">
+  <worldbody>
+    <body name="pelvis" pos="0.1 0.2 1.0" quat="0.9 0.1 0.3 0.2">
+      <freejoint/>
+      <geom type="sphere" size="0.05"/>
+      <body name="thigh" pos="0.05 0 -0.1" quat="0.8 0.3 0.1 0.4">
+        <joint name="hip" type="hinge" axis="0 1 0" pos="0.02 0.01 0.03" ref="17"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.02"/>
+        <body name="rod" pos="-0.05 0 -0.2">
+          <joint type="ball" pos="0 0.01 0.15"/>
+          <geom type="capsule" fromto="0 0 0.15 0 0 -0.2" size="0.005"/>
+        </body>
+        <body name="shin" pos="0 0 -0.4">
+          <joint name="knee" type="hinge" axis="0 1 0.2" pos="0.0 0.02 0.05" ref="-45"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.02"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <equality>
+    <connect name="c1" body1="rod" body2="shin" anchor="0.01 0.02 -0.2"/>
+    <connect name="c2" body1="shin" body2="pelvis" anchor="0.01 0.02 0.03"/>
+    <weld name="w1" body1="rod" body2="thigh"/>
+  </equality>
+  <keyframe>
+    <key name="home" qpos="0 0 0.9 1 0 0 0 0.4 0.9 0.1 0.1 0.3 -0.5"/>
+  </keyframe>
+</mujoco>
+"""
+
+
+def _write(tmp_path, text, name="m.xml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def _pin_poses(robot, q):
+    model, data = robot.model, robot.model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    out = {}
+    for f in model.frames:
+        if f.type == pin.FrameType.BODY:
+            M = data.oMf[model.getFrameId(f.name, pin.FrameType.BODY)]
+            out[f.name] = (np.array(M.translation), np.array(M.rotation))
+    return out
+
+
+def _assert_poses_match(robot, m, d, qpos, tol=1e-12):
+    forward(m, d, qpos)
+    ref = body_poses(m, d)
+    got = _pin_poses(robot, to_pin(m, qpos))
+    assert set(ref) <= set(got)
+    for name, (r, R) in ref.items():
+        np.testing.assert_allclose(got[name][0], r, atol=tol, err_msg=name)
+        np.testing.assert_allclose(got[name][1], R, atol=tol, err_msg=name)
+
+
+@pytest.mark.parametrize("which", ["floating", "leg"])
+def test_body_poses_match_mujoco_at_qpos0_keyframes_and_random_states(tmp_path, which):
+    path = _write(tmp_path, FLOATING) if which == "floating" else LEG
+    robot = mbkin.load_robot(path)
+    m, d = load(path)
+    rng = np.random.default_rng(3)
+    states = [m.qpos0] + [m.key_qpos[k] for k in range(m.nkey)]
+    states += [random_qpos(m, rng) for _ in range(5)]
+    for qpos in states:
+        _assert_poses_match(robot, m, d, qpos)
+
+
+def test_q0_is_qpos0_with_refs_and_keyframes_by_name(tmp_path):
+    path = _write(tmp_path, FLOATING)
+    robot = mbkin.load_robot(path)
+    m, _ = load(path)
+    np.testing.assert_allclose(robot.q0, to_pin(m, m.qpos0), atol=1e-15)
+    assert robot.q0[7] == pytest.approx(np.radians(17), abs=1e-15)        # the hip's ref
+    assert sorted(robot.configurations) == ["home", "qpos0"]
+    np.testing.assert_allclose(robot.configurations["home"], to_pin(m, m.key_qpos[0]), atol=1e-15)
+
+
+def test_unnamed_joints_take_the_body_names(tmp_path):
+    robot = mbkin.load_robot(_write(tmp_path, FLOATING))
+    assert robot.bodies == ["pelvis", "hip", "rod", "knee"]
+    m = robot.mechanism()
+    assert m.body_index("pelvis") == 0 and m.body_index("rod") == 2
+    mo = robot.motion(robot.q0, np.zeros(robot.nv))
+    np.testing.assert_allclose(mo.body("pelvis").position, [0.1, 0.2, 1.0], atol=1e-15)
+
+
+ORIENTATIONS = {
+    "quat": ('quat="0.9 0.1 0.3 0.2"', ""),
+    "euler": ('euler="10 20 30"', ""),
+    "euler_fixed_axes": ('euler="10 -20 30"', '<compiler eulerseq="ZYX"/>'),
+    "euler_radian": ('euler="0.3 -0.2 1.1"', '<compiler angle="radian" eulerseq="zxz"/>'),
+    "axisangle": ('axisangle="1 2 3 40"', ""),
+    "xyaxes": ('xyaxes="0 1 0 -1 0 0.2"', ""),
+    "zaxis": ('zaxis="0.2 -0.3 1"', ""),
+    "zaxis_down": ('zaxis="0 0 -1"', ""),
+    "none": ("", ""),
+}
+
+
+@pytest.mark.parametrize("spec", sorted(ORIENTATIONS))
+def test_a_jointless_root_body_keeps_its_pos_and_orientation(tmp_path, spec):
+    # Pinocchio 4.1 puts the first body under <worldbody> at the origin when it has no joint
+    attr, compiler = ORIENTATIONS[spec]
+    text = f"""<mujoco>{compiler}
+  <worldbody>
+    <body name="base" pos="0.1 0.2 0.5" {attr}>
+      <geom type="sphere" size="0.05"/>
+      <body name="fixed" pos="0 0.3 0" quat="0.7 0.7 0 0">
+        <geom type="sphere" size="0.02"/>
+        <body name="a" pos="0.05 0 -0.1">
+          <joint name="ja" type="hinge" axis="0 1 0" pos="0 0 0.02"/>
+          <geom type="sphere" size="0.03"/>
+        </body>
+      </body>
+      <body name="b" pos="0 0 -0.2">
+        <joint name="jb" type="slide" axis="1 0 0"/>
+        <geom type="sphere" size="0.03"/>
+      </body>
+    </body>
+  </worldbody>
+  <equality><connect body1="a" body2="base" anchor="0.1 0 0"/></equality>
+</mujoco>"""
+    path = _write(tmp_path, text)
+    robot = mbkin.load_robot(path)
+    m, d = load(path)
+    rng = np.random.default_rng(5)
+    for qpos in [m.qpos0, random_qpos(m, rng), random_qpos(m, rng)]:
+        _assert_poses_match(robot, m, d, qpos)
+    # the connect to the root body closes at qpos0 (its anchor is placed through the root)
+    q_abs, _ = robot.motion(robot.q0, np.zeros(robot.nv)).cartesian()
+    assert np.abs(robot.mechanism().residual(q_abs)).max() < 1e-14
+
+
+def test_a_free_root_with_pos_and_quat_is_not_shifted(tmp_path):
+    # Pinocchio 4.1: joint placement translation p - R p, every position shifted by it
+    path = _write(tmp_path, FLOATING)
+    robot = mbkin.load_robot(path)
+    P = robot.model.jointPlacements[1]
+    np.testing.assert_array_equal(P.homogeneous, np.eye(4))
+    mo = robot.motion(robot.q0, np.zeros(robot.nv))
+    m, d = load(path)
+    forward(m, d, m.qpos0)
+    np.testing.assert_allclose(mo.body("pelvis").position, d.xpos[1], atol=1e-15)
+
+
+def test_several_root_bodies_are_refused_naming_them(tmp_path):
+    # Pinocchio 4.1 reads only the first body under <worldbody> and drops the others
+    text = """<mujoco><worldbody>
+  <body name="one"><joint type="hinge"/><geom type="sphere" size="0.1"/></body>
+  <body name="two" pos="1 0 0"><joint type="hinge"/><geom type="sphere" size="0.1"/></body>
+</worldbody></mujoco>"""
+    with pytest.raises(mbkin.MbkinError, match=r"2 bodies under <worldbody> \('one', 'two'\)"):
+        mbkin.load_robot(_write(tmp_path, text))
+
+
+def test_a_missing_mesh_is_a_warning_naming_the_file(tmp_path):
+    text = """<mujoco><compiler meshdir="meshes"/>
+  <asset><mesh name="m" file="link.stl"/></asset>
+  <worldbody><body name="one"><joint type="hinge"/><geom type="mesh" mesh="m"/>
+  <geom type="sphere" size="0.1"/></body></worldbody></mujoco>"""
+    path = _write(tmp_path, text)
+    with pytest.warns(MissingMeshWarning, match=r"meshes/link\.stl"):
+        robot = mbkin.load_robot(path)
+    assert robot.nv == 1 and len(robot.visual_model.geometryObjects) == 0
+
+
+def test_loops_close_at_qpos0_with_the_anchor_in_the_body_frame(tmp_path):
+    # the anchors on body2 are placed at qpos0 (refs included), read in body1's BODY frame
+    path = _write(tmp_path, FLOATING)
+    robot = mbkin.load_robot(path)
+    assert robot.loops == ["c1", "c2", "w1"]
+    q_abs, _ = robot.motion(robot.q0, np.zeros(robot.nv)).cartesian()
+    mech = robot.mechanism()
+    assert np.abs(mech.residual(q_abs)).max() < 1e-14
+    m, d = load(path)
+    forward(m, d, m.qpos0)
+    for name, (pos, _) in equality_rows(m, d).items():
+        assert np.abs(pos).max() < 1e-14, name
+
+
+@pytest.mark.parametrize("which", ["floating", "leg"])
+def test_connect_and_weld_position_rows_equal_mujoco_efc_pos(tmp_path, which):
+    # away from qpos0 the loops are open: the spherical rows are anchor1 - anchor2 (world),
+    # MuJoCo's connect efc_pos and the first three rows of a weld
+    path = _write(tmp_path, FLOATING) if which == "floating" else LEG
+    robot = mbkin.load_robot(path)
+    mech = robot.mechanism()
+    names = mech.constraint_names()
+    m, d = load(path)
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        qpos = random_qpos(m, rng)
+        forward(m, d, qpos)
+        q_abs, _ = robot.motion(to_pin(m, qpos), np.zeros(robot.nv)).cartesian()
+        res = mech.residual(q_abs)
+        for name, (pos, _) in equality_rows(m, d).items():
+            kind = robot.loop(name).kind
+            rows = [i for i, n in enumerate(names) if n.startswith(f"{name}.{kind}[")][:3]
+            assert np.abs(pos[:3]).max() > 1e-3                     # open: a real test
+            np.testing.assert_allclose(res[rows], pos[:3], atol=1e-12, err_msg=name)
+
+
+def test_equality_kinds_without_a_loop_are_refused_by_mechanism(tmp_path):
+    text = FLOATING.replace('<weld name="w1" body1="rod" body2="thigh"/>',
+                            '<joint name="j1" joint1="hip" joint2="knee"/>')
+    robot = mbkin.load_robot(_write(tmp_path, text))
+    assert robot.loops == ["c1", "c2"]
+    with warnings.catch_warnings(), pytest.raises(mbkin.UnsupportedJointError, match="'j1'"):
+        robot.mechanism()
