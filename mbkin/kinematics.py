@@ -267,7 +267,7 @@ def _angular_to_local(A, w):
     if n >= 4:
         w0 = w[..., 0, :]
         out[3] = out[3] - 2 * _cross(w0, w[..., 2, :]) + _cross(w0, _cross(w0, w[..., 1, :]))
-    return np.einsum("...ji,...kj->...ki", A, np.stack(out, axis=-2)) if n else w.copy()
+    return np.stack(out, axis=-2) @ A if n else w.copy()     # rows (A^T x)^T = x^T A
 
 
 def _angular_to_world(A, wl):

@@ -143,6 +143,9 @@ def make_loop(robot, kind, frame_i, point_i, frame_j, point_j, axis_i=None, axis
         raise InputError(f"name: expected a non-empty str for the loop, got {name!r}")
     if name in taken:
         raise InputError(f"name: loop {name!r} already exists")
+    if name in list(robot.model.names):
+        raise InputError(f"name: {name!r} is a joint of the robot; a loop needs another name "
+                         "(robot.mechanism() names its joints after both)")
     if not isinstance(kind, str) or kind not in KINDS:
         raise InputError(f"loop {name!r}: kind: expected one of {', '.join(KINDS)}, got {kind!r}")
     ji, Fi = _frame(robot, frame_i, "frame_i", name)
