@@ -705,24 +705,49 @@ class Closure:
                 "solved by least squares on all rows (exact for consistent loops)",
                 RedundantConstraintWarning, stacklevel=6)
         if r < npas:
-            model = self.robot.model
-            self._free = []
-            for vec in Vt[r:]:
-                a = np.abs(vec)
-                big = np.flatnonzero(a > 1e-6 * a.max())
-                joints = list(dict.fromkeys(model.names[int(self._vjoint[self._pass_v[c]])] for c in big))
-                text = ", ".join(joints)
-                if len(joints) == 1:
-                    jm = model.joints[model.getJointId(joints[0])]
-                    if jm.nv == 3 and jm.shortname() in ("JointModelSpherical", "JointModelSphericalZYX"):
-                        w = vec[[list(self._pass_v).index(jm.idx_v + k) for k in range(3)]]
-                        w = w / np.linalg.norm(w) * np.sign(w[np.argmax(np.abs(w))])
-                        text += " turning about [" + ", ".join(f"{c:.3g}" for c in w) + "] (its frame)"
-                self._free.append(text)
+            self._free = self._describe_free(np.linalg.svd(Js)[2][r:].T)
             warnings.warn(
                 f"{npas - r} passive coordinate(s) left free by the loops: "
                 f"{'; '.join(self._free)}; they are given no motion (minimum norm; solve keeps "
                 "them at the guess)", FreeMotionWarning, stacklevel=6)
+
+    def _describe_free(self, N):
+        """One text per free motion, from a basis N (n_pass, f) of the passive null space:
+        the motions of one joint alone first (a rod's spin), then what couples several."""
+        model = self.robot.model
+        joint_of = np.array([int(self._vjoint[v]) for v in self._pass_v])
+        out, found = [], []
+        for j in dict.fromkeys(joint_of.tolist()):
+            own = joint_of == j
+            if not np.any(~own):
+                K = np.eye(N.shape[1])
+            else:
+                _, sv, Wt = np.linalg.svd(N[~own])
+                k = int(np.sum(sv > 1e-8))
+                K = Wt[k:].T
+            for c in range(K.shape[1]):
+                vec = (N @ K[:, c])[own]
+                jm = model.joints[j]
+                text = model.names[j]
+                if jm.shortname() in ("JointModelSpherical", "JointModelSphericalZYX") and vec.size == 3:
+                    w = vec / np.linalg.norm(vec)
+                    w = w * (np.sign(w[np.argmax(np.abs(w))]) or 1.0)
+                    text += " turning about [" + ", ".join(f"{x:.3g}" for x in w) + "] (its frame)"
+                out.append(text)
+                found.append(N @ K[:, c])
+        rest = N.shape[1] - len(found)
+        if rest > 0:
+            # the part of the null space the single-joint motions do not span
+            R = N
+            if found:
+                F = np.linalg.qr(np.array(found).T)[0]
+                R = N - F @ (F.T @ N)
+            U = np.linalg.svd(R, full_matrices=False)[0][:, :rest]
+            a = np.abs(U).max(axis=1)
+            joints = dict.fromkeys(model.names[int(joint_of[i])]
+                                   for i in np.flatnonzero(a > 1e-6 * a.max()))
+            out.append(f"{rest} coupled motion(s) of {', '.join(joints)}")
+        return out
 
     def _newton(self, q, tol, max_iter, at=None, P0=None):
         """Newton on all samples (N, nq) at once: (q, (Q, Xg, entries, J), pinv) at the solution.
@@ -917,7 +942,9 @@ def choose_actuated(robot, q=None):
     """
     model = robot.model
     q = np.array(robot.q0 if q is None else q, dtype=float)
-    probe = Closure(robot, [], [])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", (FreeMotionWarning, RedundantConstraintWarning))
+        probe = Closure(robot, [], [])
     if not probe.n_rows:
         return [n for n in list(model.names)[1:] if model.joints[model.getJointId(n)].nv == 1]
     J = probe.jacobian(q)
