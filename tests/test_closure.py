@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -18,9 +19,9 @@ from _mujoco import equality_rows, forward, load, to_pin
 
 import mbkin
 from mbkin.analysis import RedundantConstraintWarning
-from mbkin.models import MODELS_DIR
 from mbkin.robot.closure import FreeMotionWarning, _Integrator
 
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 LEG = str(MODELS_DIR / "cassie_leg.xml")
 DELTA = str(MODELS_DIR / "delta_joint.xml")
 MOTORS = ["hip_roll", "hip_pitch", "knee", "toe_motor"]
@@ -533,3 +534,49 @@ def test_a_singular_configuration_raises_naming_the_rows(tmp_path):
     assert np.abs(cl.residual(q)).max() < 1e-12                          # closed, stretched
     with pytest.raises(mbkin.SingularConfigurationError, match=r"rows involved: pin\.spherical"):
         cl.solve(q)
+
+
+# --- the demonstration motion of `mbkin view --animate` --------------------------------------
+
+@pytest.mark.parametrize("path", [LEG, DELTA, str(MODELS_DIR / "fourbar.xml")])
+def test_demo_motion_is_loop_consistent(path):
+    from mbkin.robot.closure import choose_actuated, demo_motion
+
+    robot = mbkin.load_robot(path)
+    t = np.linspace(0.0, 2.0, 41)
+    q, (v, a, jerk, snap) = demo_motion(robot, t, 2.0)
+    act = choose_actuated(robot)
+    with quiet():
+        cl = robot.closure(act)
+    assert np.abs(cl.residual(q)).max() <= 1e-10
+    assert np.abs(np.einsum("tmv,tv->tm", cl.jacobian(q), v)).max() <= 1e-9
+    iv = [robot.model.joints[robot.model.getJointId(n)].idx_v for n in act]
+    assert np.abs(v[:, iv]).max() > 0.05                                  # it moves
+    dq = np.stack([pin.difference(robot.model, q[i - 1], q[i + 1]) for i in (10, 20, 30)])
+    np.testing.assert_allclose(dq / (t[2] - t[0]), v[[10, 20, 30]], atol=0.05 * np.abs(v).max())
+
+
+def test_cli_view_animates_a_closed_chain(tmp_path, capsys):
+    from mbkin.cli import main
+
+    out = tmp_path / "leg.html"
+    code = main(["view", LEG, "--html", str(out), "--animate", "--frames", "11"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert out.stat().st_size > 10_000
+
+
+def test_example_closed_chain_leg_runs(tmp_path, monkeypatch, capsys):
+    import runpy
+    import sys
+
+    path = MODELS_DIR.parent / "examples" / "closed_chain_leg.py"
+    monkeypatch.setattr(sys, "argv", [str(path), str(tmp_path)])
+    g = runpy.run_path(str(path), run_name="__main__")
+    out = capsys.readouterr().out
+    assert "max loop residual over the motion" in out
+    assert np.abs(g["cl"].residual(g["q"])).max() <= 1e-10
+    assert (tmp_path / "closed_chain_leg.png").stat().st_size > 10_000
+    assert (tmp_path / "closed_chain_leg.html").stat().st_size > 10_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["closed_chain_leg.html",
+                                                          "closed_chain_leg.png"]

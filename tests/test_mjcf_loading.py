@@ -8,6 +8,7 @@ or refuses them at load (mbkin.robot.mjcf). Every expected number here is MuJoCo
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -15,9 +16,9 @@ import pytest
 from _mujoco import body_poses, equality_rows, forward, load, random_qpos, to_pin
 
 import mbkin
-from mbkin.models import MODELS_DIR
 from mbkin.robot.mjcf import MissingMeshWarning
 
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 LEG = str(MODELS_DIR / "cassie_leg.xml")
 
 # a free root with pos and quat; hinges with ref values and joint pos offsets; a ball joint

@@ -464,7 +464,6 @@ def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path):
         (["panda", "--html", tmp_path / "no-such-dir" / "x.html"], "--html: directory"),
         (["panda", "--html", tmp_path / "x.html", "--point", "no_such_frame", 0, 0, 0], "unknown frame"),
         (["panda", "--html", tmp_path / "x.html", "--point", "panda_hand", "a", 0, 0], "--point"),
-        ([FOURBAR.replace(".toml", ".xml"), "--html", tmp_path / "x.html", "--animate"], "loop closure"),
         (["panda", "--html", tmp_path], f"--html: '{tmp_path}' is a directory"),
         (["panda", "--html", tmp_path / "x.html", "--duration", "inf"], "--duration: expected a finite"),
     ]

@@ -217,17 +217,16 @@ def run(args):
                 f"--point: unknown frame {args.point[0]!r}; frames: {', '.join(frames[:12])}"
                 + (", ..." if len(frames) > 12 else "")
             )
-        loops = len(getattr(robot, "constraint_models", ()))
-        if loops:
-            # the demonstration motion moves the open tree: it would tear the loops apart
-            if args.animate or args.point is not None:
-                raise InputError(
-                    f"ROBOT_OR_MODEL: {args.target} has {loops} loop closure(s), which the "
-                    "demonstration motion would open; drop --animate/--point, or view a .toml model"
-                )
+        if robot.loops and not (args.animate or args.point is not None):
             viewer.show_robot(robot, robot.q0, collision=args.collision)
             return
-        q, derivs = demo_trajectory(model, times, args.duration)
+        if robot.loops:
+            # closed chains: the actuated joints on sines, the passive ones closing the loops
+            from ..robot.closure import demo_motion
+
+            q, derivs = demo_motion(robot, times, args.duration)
+        else:
+            q, derivs = demo_trajectory(model, times, args.duration)
         viewer.show_robot(robot, q[0], collision=args.collision)
         points = {}
         if args.point is not None:
