@@ -21,10 +21,12 @@ import tempfile
 import warnings
 
 import numpy as np
+from matplotlib.figure import Figure
 
 import mbkin
 from mbkin.models import MODELS_DIR
 from mbkin.robot.closure import FreeMotionWarning
+from mbkin.viz import Viewer
 
 out_dir = sys.argv[1] if len(sys.argv) > 1 else tempfile.mkdtemp(prefix="mbkin_leg_")
 os.makedirs(out_dir, exist_ok=True)
@@ -78,12 +80,8 @@ tip = robot.motion(q, v, a, jerk, snap).point("toe_tip")
 print("toe tip at t = 1 s [m]:", np.round(tip.position[-1], 4))
 
 # the plot: the passive joints' angle, velocity, ..., snap
-import matplotlib                                                    # noqa: E402
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt                                      # noqa: E402
-
-fig, axes = plt.subplots(5, 1, figsize=(7, 10), sharex=True)
+fig = Figure(figsize=(7, 10))
+axes = fig.subplots(5, 1, sharex=True)
 labels = ["angle [deg]", "velocity [rad/s]", "acceleration [rad/s²]", "jerk [rad/s³]",
           "snap [rad/s⁴]"]
 for ax, lab, k in zip(axes, labels, range(5)):
@@ -103,8 +101,6 @@ os.replace(tmp, png)
 print("wrote", png)
 
 # the view: an offline meshcat page of the motion, with the toe tip's arrows
-from mbkin.viz import Viewer                                         # noqa: E402
-
 html = os.path.join(out_dir, "closed_chain_leg.html")
 with Viewer(serve=False) as viewer, warnings.catch_warnings():
     warnings.simplefilter("ignore", FreeMotionWarning)

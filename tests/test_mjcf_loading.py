@@ -236,3 +236,19 @@ def test_equality_kinds_without_a_loop_are_refused_by_mechanism(tmp_path):
     assert robot.loops == ["c1", "c2"]
     with warnings.catch_warnings(), pytest.raises(mbkin.UnsupportedJointError, match="'j1'"):
         robot.mechanism()
+
+
+def test_a_missing_urdf_mesh_is_a_warning_naming_the_file(tmp_path):
+    text = """<robot name="r"><link name="base"/><link name="l1"><visual><geometry>
+  <mesh filename="meshes/link1.stl"/></geometry></visual></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+  <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+    path = _write(tmp_path, text, "r.urdf")
+    with pytest.warns(MissingMeshWarning, match=r"meshes/link1\.stl"):
+        robot = mbkin.load_robot(path)
+    assert robot.nv == 1
+
+
+def test_constraint_models_are_named_after_their_equalities():
+    robot = mbkin.load_robot(str(MODELS_DIR / "delta_joint.xml"))
+    assert [c.name for c in robot.constraint_models] == robot.loops

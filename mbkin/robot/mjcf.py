@@ -20,7 +20,10 @@ MuJoCo's meaning of the file (tested against ``mujoco``'s ``mj_forward`` at
   ``aJoint_0``): a body's only joint takes the body's name, so that the file's
   body names are the names of :attr:`Robot.bodies`;
 - a mesh file that does not exist is a :class:`MissingMeshWarning` naming it
-  (the geometry is then left empty, the kinematics are unaffected).
+  (the geometry is then left empty, the kinematics are unaffected);
+- the constraint models Pinocchio builds (``robot.constraint_models``) are the
+  ``<connect>`` equalities only (a ``<weld>`` is left out) and unnamed: they are named
+  after their equalities. ``robot.loops`` holds every ``connect`` and ``weld``.
 
 The file's reference pose (``qpos0``, joint ``ref`` values included) and its
 ``<keyframe>`` keys come from Pinocchio's ``referenceConfigurations``.
@@ -195,6 +198,7 @@ def read(path):
                 if getattr(cm, f"{side}_id") == 0:
                     setattr(cm, f"{side}_placement", M_root * getattr(cm, f"{side}_placement"))
     _name_joints(pin, model, path)
+    _name_constraints(pin, model, tree, constraint_models)
     visual, collision = _geometry(pin, model, path, tree, compiler)
     if M_root is not None:
         for gm in (visual, collision):
@@ -261,6 +265,29 @@ def _name_joints(pin, model, path):
             if f.type == pin.FrameType.JOINT and f.name == old:
                 f.name = body
                 model.frames[k] = f
+
+
+def _name_constraints(pin, model, tree, constraint_models):
+    # Pinocchio 4.1 keeps the <connect> equalities only (no <weld>), in file order, unnamed:
+    # name each after its equality when the bodies match (robot.loops has every loop)
+    connects = [el for eq in tree.iter("equality") for el in eq if el.tag == "connect"]
+    if len(connects) != len(constraint_models):
+        return
+    for el, cm in zip(connects, constraint_models):
+        j1 = _body_joint(pin, model, el.get("body1"))
+        j2 = _body_joint(pin, model, el.get("body2")) if el.get("body2") else 0
+        if {j1, j2} != {int(cm.joint1_id), int(cm.joint2_id)}:
+            return
+    for k, (el, cm) in enumerate(zip(connects, constraint_models)):
+        try:
+            cm.name = el.get("name") or f"connect{k}"
+        except (AttributeError, TypeError):
+            return
+
+
+def _body_joint(pin, model, body):
+    fid = model.getFrameId(body, pin.FrameType.BODY) if body else model.nframes
+    return int(model.frames[fid].parentJoint) if fid < model.nframes else -1
 
 
 def _geometry(pin, model, path, tree, compiler):

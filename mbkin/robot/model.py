@@ -114,17 +114,27 @@ def _load_urdf(path):
 
 
 def _geometry(pin, model, path, build):
-    # meshes are optional: a model whose meshes cannot be found still has kinematics
+    # meshes are optional: a model whose meshes cannot be found still has kinematics, and
+    # the user is told which file is missing (mbkin.robot.mjcf.MissingMeshWarning)
+    import warnings
+
+    from .mjcf import MissingMeshWarning
+
     pkg = [os.path.dirname(os.path.abspath(path))]
-    out = []
+    out, failed = [], []
     for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
         try:
             out.append(build(model, path, kind, package_dirs=pkg))
         except Exception:
             try:
                 out.append(build(model, path, kind))
-            except Exception:
+            except Exception as exc:
+                failed.append(str(exc))
                 out.append(pin.GeometryModel())
+    if failed:
+        warnings.warn(f"robot file {path!r}: the geometry cannot be loaded ("
+                      f"{'; '.join(dict.fromkeys(failed))}); the robot loads without it (the "
+                      "kinematics are unaffected)", MissingMeshWarning, stacklevel=4)
     return out[0], out[1]
 
 
