@@ -580,3 +580,18 @@ def test_example_closed_chain_leg_runs(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "closed_chain_leg.html").stat().st_size > 10_000
     assert sorted(p.name for p in tmp_path.iterdir()) == ["closed_chain_leg.html",
                                                           "closed_chain_leg.png"]
+
+
+def test_readme_closed_chain_snippet_runs():
+    import re
+
+    text = (MODELS_DIR.parent / "README.md").read_text()
+    section = text[text.index("### Closed chains in joint coordinates"):]
+    code = re.findall(r"```python\n(.*?)```", section, flags=re.S)[0]
+    ns = {"np": np, "mbkin": mbkin}
+    with quiet():
+        exec(compile(code, "README.md", "exec"), ns)  # noqa: S102 - our own README
+    assert ns["q_leg"].shape == (101, 12) and ns["snap_leg"].shape == (101, 11)
+    assert np.abs(ns["cl"].residual(ns["q_leg"])).max() <= 1e-10
+    iv = ns["leg"].model.joints[ns["leg"].model.getJointId("knee")].idx_v
+    np.testing.assert_allclose(ns["v_leg"][:, iv], ns["da"][0][:, 2], atol=0)

@@ -465,6 +465,15 @@ class Closure:
         return (f"Closure({self.robot.name!r}, {self.n_rows} rows, actuated={list(self.actuated)}, "
                 f"{len(self._pass_v)} passive coordinates)")
 
+    def actuated_values(self, q):
+        """The actuated coordinates of configurations q (..., nq): (..., n_act), in
+        :attr:`actuated` order (a continuous joint's angle from its (cos, sin) pair)."""
+        qf, batch = self._configs(q, "q")
+        out = np.empty((len(qf), len(self.actuated)))
+        for c, (iq, unb) in enumerate(zip(self._act_q, self._act_unbounded)):
+            out[:, c] = np.arctan2(qf[:, iq + 1], qf[:, iq]) if unb else qf[:, iq]
+        return out.reshape(batch + (len(self.actuated),))
+
     def residual(self, q):
         """Every loop's constraint rows at q.
 

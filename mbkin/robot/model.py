@@ -49,7 +49,8 @@ def load_robot(name_or_path):
     ----------
     name_or_path : str or os.PathLike
         ``"panda"``, ``"talos"``, ... (the free-flyer root that the loaders add is
-        kept), or a file path. MJCF equality constraints are kept on the robot
+        kept), the name of an MJCF file of mbkin's model library (``"cassie_leg"``,
+        ``"delta_joint"``: ``models/<name>.xml``), or a file path. MJCF equality constraints are kept on the robot
         (``constraint_models``, ``equalities``).
 
     Returns
@@ -82,6 +83,9 @@ def _load_example(name):
     from example_robot_data.robots_loader import ROBOTS
 
     if name not in ROBOTS:
+        shipped = _shipped_mjcf(name)
+        if shipped is not None:
+            return _load_mjcf(shipped)
         close = difflib.get_close_matches(name, ROBOTS, n=6, cutoff=0.5) or sorted(ROBOTS)[:8]
         raise InputError(f"unknown robot {name!r}: not an example-robot-data name nor a .urdf/.xml "
                          f"path; closest names: {', '.join(close)}")
@@ -93,6 +97,16 @@ def _load_example(name):
     q0 = getattr(wrapper, "q0", None)
     return Robot(wrapper.model, wrapper.visual_model, wrapper.collision_model, name=name,
                  q0=None if q0 is None else np.array(q0, dtype=float))
+
+
+def _shipped_mjcf(name):
+    # a robot of mbkin's model library by name: models/<name>.xml ("cassie_leg", "delta_joint")
+    from ..models import MODELS_DIR
+
+    if os.sep in name or "/" in name:
+        return None
+    p = MODELS_DIR / f"{name}.xml"
+    return str(p) if p.is_file() else None
 
 
 def _check_file(path):
