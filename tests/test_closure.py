@@ -278,14 +278,8 @@ def _fd(f, h):
     return (f[0] - 8 * f[1] + 8 * f[3] - f[4]) / (12 * h)
 
 
-@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
-def test_complete_along_a_polynomial_trajectory(kernel, monkeypatch):
-    from mbkin.constraints import primitives
-    from mbkin.robot import tree as _tree
-
-    if kernel == "numpy":
-        monkeypatch.setattr(_tree, "_KERNEL", [None])
-        monkeypatch.setattr(primitives, "_KERNEL", [None])
+def test_complete_along_a_polynomial_trajectory(kernel):
+    # on both kernels (the conftest fixture): robot.motion and the primitives
     robot, cl = leg_closure()
     act = q_index(robot, MOTORS)
     h = 1e-3

@@ -3,7 +3,7 @@ r"""Closed chains in joint coordinates: the loops of a robot, passive joints fro
 A robot's loops (:mod:`.loops`: MJCF ``connect``/``weld`` equalities and
 ``robot.add_loop``) are joints of mbkin's library between two bodies of the
 Pinocchio tree. Their rows :math:`\Phi(q) = 0` are the primitives of
-:mod:`mbkin.constraints.primitives` built by :func:`mbkin.constraints.joints.build`
+:mod:`mbkin.constraints.primitives` built by :func:`mbkin.constraints.joints.joint_primitives`
 (the rows of :class:`~mbkin.Mechanism`, one implementation of each joint's
 equations), evaluated on the bodies' absolute coordinates from
 ``robot.motion(...).cartesian()``. With :math:`x_b = [\dot r_b, \omega'_b]`
@@ -42,7 +42,7 @@ import numpy as np
 
 from .._validate import as_array
 from ..analysis import RedundantConstraintWarning
-from ..constraints.joints import build as _build_joint
+from ..constraints.joints import joint_primitives as _build_joint
 from ..constraints.primitives import (
     PRIMITIVES,
     BodyState,

@@ -7,7 +7,7 @@ takes them in each body's); they are stored here in the frames of the two
 *Pinocchio joints* the frames are fixed on (joint 0: the world), which are the
 bodies of :meth:`Robot.mechanism`. The same loop is then a ``Mechanism`` joint
 (:func:`add_to_mechanism`) and a set of closure rows (:mod:`.closure`), both
-built by :func:`mbkin.constraints.joints.build`: one implementation of the
+built by :func:`mbkin.constraints.joints.joint_primitives`: one implementation of the
 equations.
 
 MJCF ``<connect>`` and ``<weld>`` equalities are loops (:func:`from_equalities`),
@@ -82,7 +82,7 @@ class Loop:
         return JOINT_ROWS[self.kind]
 
     def params(self):
-        """The validated inputs of :func:`mbkin.constraints.joints.build` (joint frames)."""
+        """The validated inputs of :func:`mbkin.constraints.joints.joint_primitives` (joint frames)."""
         p = {"si": self.point_i, "sj": self.point_j}
         if self.kind in _AXES:
             p["hi"], p["hj"] = self.axis_i, self.axis_j

@@ -3,8 +3,9 @@
 One body per Pinocchio joint, in ``robot.bodies`` order (``model.names[1:]``),
 whose frame is the joint frame (``data.oMi``); initial poses at the robot's
 reference pose ``robot.q0`` for an MJCF file (``qpos0``, where MuJoCo closes the
-equalities) or a robot with loops, else at ``pinocchio.neutral``. Each Pinocchio joint becomes its constraint between the
-parent body (or the ground) and the child body at the joint placement:
+equalities) or a robot with loops, else at ``pinocchio.neutral``. Each Pinocchio
+joint becomes its constraint between the parent body (or the ground) and the child
+body at the joint placement:
 
 ==============================================  ===========================
 Pinocchio joint                                 mbkin joint
@@ -23,8 +24,9 @@ Every loop of the robot (``robot.loops``: the MJCF ``<connect>`` -> spherical
 and ``<weld>`` -> weld equalities, named after their ``name`` attribute,
 ``"connect<k>"``/``"weld<k>"`` when unnamed, with MuJoCo's meaning of the anchor,
 see :mod:`.loops`; then those of ``robot.add_loop``) is a joint too. A joint
-named in ``held`` becomes a weld at the initial poses. The mechanism takes any further joint of the library, so a loop
-of a URDF robot can be closed by hand (see ``examples/close_loop_on_urdf.py``).
+named in ``held`` becomes a weld at the initial poses. The mechanism takes any
+further joint of the library, so a loop of a URDF robot can be closed by hand (see
+``examples/close_loop_on_urdf.py``).
 """
 
 from __future__ import annotations
@@ -34,18 +36,14 @@ import numpy as np
 from ..errors import UnsupportedJointError
 from ..mechanism import Mechanism
 from ..rotation import _rotation_to_ep
+from .joint_types import JOINT_TYPES
 
 __all__ = ["build", "JOINT_MAP"]
 
-_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-             "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
-             "JointModelRevoluteUnboundedUnaligned"}
-_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
-_SPHERICAL = {"JointModelSpherical", "JointModelSphericalZYX"}
-_FREE = {"JointModelFreeFlyer"}
-JOINT_MAP = {**{k: "revolute" for k in _REVOLUTE}, **{k: "prismatic" for k in _PRISMATIC},
-             **{k: "spherical" for k in _SPHERICAL}, "JointModelUniversal": "universal",
-             **{k: None for k in _FREE}}
+# Pinocchio shortname -> Mechanism joint kind (None: no joint, the body floats), from the
+# one table of joint types; a type missing here has no Mechanism counterpart
+JOINT_MAP = {t: (None if jt.mechanism == "free" else jt.mechanism)
+             for t, jt in JOINT_TYPES.items() if jt.mechanism is not None}
 
 
 def _axis(pin, jm, q):
