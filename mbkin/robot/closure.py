@@ -177,11 +177,12 @@ class _Columns:
                                        "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
                                        "JointModelRevoluteUnboundedUnaligned"}
 
-    def __init__(self, robot):
+    def __init__(self, robot, bodies):
         import pinocchio as pin
 
         model = robot.model
         self.robot = robot
+        self.bodies = bodies                                     # the bodies wanted (indices)
         self.fast = all(model.joints[i].shortname() in self._CONSTANT
                         for i in range(1, model.njoints))
         if not self.fast:
@@ -202,28 +203,29 @@ class _Columns:
             for j in model.supports[i][1:]:
                 jm = model.joints[j]
                 self.mask[i - 1, 0, jm.idx_v:jm.idx_v + jm.nv] = 1.0
+        self.mask = self.mask[bodies]
 
     def __call__(self, qf):
-        """Positions r (S, nb, 3), rotations R (S, nb, 3, 3) of the bodies and Xg
+        """Positions r (S, nb, 3), rotations R (S, nb, 3, 3) of the wanted bodies and Xg
         (S nb + 1, 6, nv): their joint Jacobians, sample after sample, with a zero block (the
         ground) last."""
         S, nv = len(qf), self.robot.nv
-        nb = self.robot.model.njoints - 1
+        nb, nball = len(self.bodies), self.robot.model.njoints - 1
         Xg = np.empty((S * nb + 1, 6, nv))
         Xg[-1] = 0.0
         X = Xg[:-1].reshape(S, nb, 6, nv)
         if not self.fast:
-            q_abs, x = self.robot.motion(np.repeat(qf, nv, axis=0),
-                                         np.tile(np.eye(nv), (S, 1))).cartesian()
-            X[:] = x.reshape(S, nv, nb, 6).transpose(0, 2, 3, 1)
+            _, x = self.robot.motion(np.repeat(qf, nv, axis=0),
+                                     np.tile(np.eye(nv), (S, 1))).cartesian()
+            X[:] = x.reshape(S, nv, nball, 6)[:, :, self.bodies].transpose(0, 2, 3, 1)
             bm = self.robot.motion(qf).bodies
-            return bm.position, bm.rotation, Xg
-        bm = self.robot.motion(qf).bodies
-        r, R = bm.position, bm.rotation                                   # (S, nb, 3), (S, nb, 3, 3)
-        RJ = R[:, self.J]                                                 # (S, nv, 3, 3)
+            return bm.position[:, self.bodies], bm.rotation[:, self.bodies], Xg
+        rall, Rall = _forward(self.robot, qf)[:2]                         # every body
+        r, R = rall[:, self.bodies], Rall[:, self.bodies]                 # (S, nb, 3), (S, nb, 3, 3)
+        RJ = Rall[:, self.J]                                              # (S, nv, 3, 3)
         w = (RJ @ self.S[:, 3:, None])[..., 0]                            # world omega_c (S, nv, 3)
         vo = (RJ @ self.S[:, :3, None])[..., 0]                           # at the joint origin
-        rj = r[:, self.J]
+        rj = rall[:, self.J]
         # velocity of the point at the world origin: v_O = v_o - w x r_j
         vO = vo - np.cross(w, rj)
         m = self.mask[:, 0]                                               # (nb, nv)
@@ -248,10 +250,36 @@ class _Rows:
 
     def block(self, S):
         if S not in self._blocks:
-            if len(self._blocks) > 12:
+            if len(self._blocks) > 24:
                 self._blocks.clear()
             self._blocks[S] = self._make(S)
         return self._blocks[S]
+
+    def places(self, S):
+        """Per primitive of block S: flat indices into the dense (S, m, 6 (nb + 1)) Jacobian
+        of its rotational entries (3, R, 2, N) and translational ones (3, R, 2, N), and the
+        constant translational values of point rows (or None)."""
+        key = ("places", S)
+        if key not in self._blocks:
+            nb, m = self.nb, self.m
+            out = []
+            for P in self.block(S)[1]:
+                R = P.rows
+                sample = (P.row // m)                                # (N,)
+                local = np.where(P.B == S * nb, nb, P.B - sample * nb)   # (2, N), ground: nb
+                row = P.rowidx if R > 1 else P.rowidx[None]          # (R, N)
+                base = row[:, None, :] * (6 * (nb + 1)) + 6 * local[None]     # (R, 2, N)
+                c = np.arange(3)[:, None, None, None]
+                irot = (base[None] + 3 + c).ravel()
+                itrans = (base[None] + c).ravel()
+                sign = None
+                if isinstance(P, Point):
+                    # row c of a point block: +e_c on side i, -e_c on side j
+                    eye = np.eye(3)[:, :, None, None] * np.array([1.0, -1.0])[None, None, :, None]
+                    sign = np.broadcast_to(eye, (3, 3, 2, P.n)).ravel()
+                out.append((irot, itrans, sign))
+            self._blocks[key] = out
+        return self._blocks[key]
 
     def _make(self, S):
         nb, m = self.nb, self.m
@@ -304,7 +332,7 @@ class _Entries:
         self.st = _state(r.reshape(-1, 3), R.reshape(-1, 3, 3))
         self._ev = Evaluation(self.st, self.table, 0, self.offsets)
         self.residual = self._scatter([P.residual(self._ev, 0.0) for P in self.prims])  # (S, m)
-        self._mats = None
+        self._dense = None
 
     def _scatter(self, values):
         out = np.empty(self.S * self.rows.m)
@@ -314,37 +342,27 @@ class _Entries:
 
     def apply(self, X):
         """Phi_pi X for body columns X: (S, nb, 6, w), or (S nb + 1, 6, w) with the ground
-        (zeros) last; returns (S, m, w)."""
+        last (ignored); returns (S, m, w)."""
         S, nb = self.S, self.rows.nb
         w = X.shape[-1]
-        if X.ndim == 3:
-            Xg = X
-        else:
-            Xg = np.concatenate([X.reshape(S * nb, 6, w), np.zeros((1, 6, w))])   # + the ground
-        out = np.empty((S * self.rows.m, w))
-        for P, rot, trans, rowT in self._matrices():
-            XB = Xg[P.B.T]                                           # (N, 2, 6, w)
-            val = rot @ XB[:, :, 3:].reshape(P.n, 6, w)              # (N, R, w)
-            if isinstance(P, Point):
-                val += XB[:, 0, :3] - XB[:, 1, :3]
-            elif trans is not None:
-                val += trans @ XB[:, :, :3].reshape(P.n, 6, w)
-            out[rowT] = val[:, 0] if P.rows == 1 else val
-        return out.reshape(S, self.rows.m, w)
+        Xs = X[:S * nb] if X.ndim == 3 else X
+        return self.dense() @ Xs.reshape(S, 6 * nb, w)
 
-    def _matrices(self):
-        # per primitive: the entries as (N, R, 6) matrices [side i xyz, side j xyz], once
-        if self._mats is None:
-            self._mats = []
-            for P in self.prims:
+    def dense(self):
+        """Phi_pi of each sample as a dense (S, m, 6 nb) array (columns [dr_b, dpi'_b] per
+        body), filled once from the primitives' entries."""
+        if self._dense is None:
+            S, nb, m = self.S, self.rows.nb, self.rows.m
+            D = np.zeros(S * m * 6 * (nb + 1))                      # + a ground block, dropped
+            for P, (irot, itrans, sign) in zip(self.prims, self.rows.places(S)):
                 kind, V, trans = P.jacobian(self._ev)
-                rot = rotational(kind, V, self.st.A, P.B)           # (3, R, 2, N)
-                R = P.rows
-                rm = np.ascontiguousarray(rot.transpose(3, 1, 2, 0).reshape(P.n, R, 6))
-                tm = (None if trans is None
-                      else np.ascontiguousarray(trans.transpose(3, 1, 2, 0).reshape(P.n, R, 6)))
-                self._mats.append((P, rm, tm, P.rowidx.T if R > 1 else P.rowidx))
-        return self._mats
+                D[irot] = rotational(kind, V, self.st.A, P.B).ravel()   # (3, R, 2, N)
+                if trans is not None:
+                    D[itrans] = trans.ravel()
+                elif sign is not None:                             # point rows: [I, -I]
+                    D[itrans] = sign
+            self._dense = D.reshape(S, m, 6 * (nb + 1))[:, :, :6 * nb]
+        return self._dense
 
     def rhs(self, Q, x, k):
         """rhs_k (S, m) from absolute coordinates Q (S, nb, 7) and levels x (S, nb, >= k-1, 6)."""
@@ -429,7 +447,12 @@ class Closure:
                     "(supported: connect, weld)", joint=nm, joint_type=eq.get("kind"))
         loops = list(robot._loop_list())
         self.loops = tuple(lp.name for lp in loops)
-        nb = model.njoints - 1
+        # only the bodies the loops join are evaluated: compact indices
+        body = sorted({j - 1 for lp in loops for j in (lp.joint_i, lp.joint_j) if j > 0})
+        compact = {b: k for k, b in enumerate(body)}
+        compact[-1] = -1
+        self._body = np.array(body, dtype=np.intp)
+        nb = len(body)
         from .loops import reference_poses
 
         poses = reference_poses(robot, _rm.initial_configuration(robot))
@@ -437,7 +460,8 @@ class Closure:
         for lp in loops:
             Ai0, Aj0 = (np.array(poses[j].rotation) for j in (lp.joint_i, lp.joint_j))
             for pk, spec in _build_joint(lp.kind, lp.params(), Ai0, Aj0):
-                specs.append((pk, {**spec, "row": row, "bi": lp.joint_i - 1, "bj": lp.joint_j - 1}))
+                specs.append((pk, {**spec, "row": row, "bi": compact[lp.joint_i - 1],
+                                   "bj": compact[lp.joint_j - 1]}))
                 row += PRIMITIVES[pk].rows
             labels += [f"{lp.name}.{lp.kind}[k]".replace("[k]", f"[{k}]") for k in range(lp.rows)]
         self.n_rows = row
@@ -445,7 +469,7 @@ class Closure:
         self._rows = _Rows(specs, nb, row)
         self._nb = nb
         self._integrate = _Integrator(model)
-        self._columns = _Columns(robot)
+        self._columns = _Columns(robot, self._body)
         self._rank = None             # structural rank of the passive columns (found once)
         self._free = []               # descriptions of the free motions
         self._reference_structure()
@@ -606,11 +630,13 @@ class Closure:
         levels = [np.empty((T, nv)) for _ in derivs]
         if T == 0:
             return (q_out.reshape(batch + (nq,)),) + tuple(u.reshape(batch + (nv,)) for u in levels)
-        for lo, hi, q, Q, Jx, ent in self._positions(Qa, q0, tol, max_iter):
+        taylor = []         # the last sample's levels, for the next block's predictor
+        for lo, hi, q, Q, Jx, ent in self._positions(Qa, q0, tol, max_iter, taylor):
             q_out[lo:hi] = q
             us = self._levels(q, Q, Jx, ent, [d[lo:hi] for d in derivs], lo)
             for L, u in zip(levels, us):
                 L[lo:hi] = u
+            taylor[:] = [([d[hi - 1] for d in derivs], [u[-1] for u in us])]
         return (q_out.reshape(batch + (nq,)),) + tuple(u.reshape(batch + (nv,)) for u in levels)
 
     # --- internals -------------------------------------------------------------------------
@@ -637,8 +663,8 @@ class Closure:
         return qf, qa.shape[:-1]
 
     def _absolute(self, qf):
-        bm = self.robot.motion(qf).bodies
-        return bm.position, bm.rotation
+        r, R = _forward(self.robot, qf)[:2]
+        return r[:, self._body], R[:, self._body]
 
     def _jx(self, qf):
         # bodies' absolute coordinates (S, nb, 7) and joint Jacobians (S, nb, 6, nv)
@@ -774,7 +800,7 @@ class Closure:
                 r, R = self._absolute(q)
                 ent = _Entries(self._rows, S, r, R)
                 phi = ent.residual
-                err = np.abs(phi).max(axis=1)
+                err = np.abs(phi).max(axis=1, initial=0.0)
                 worst = float(err.max())
                 if worst <= tol or it == max_iter:
                     break
@@ -825,10 +851,13 @@ class Closure:
         P = self._pinv(J, at)
         return q, ((r, R), Xg, ent, J), P
 
-    def _positions(self, Qa, q0, tol, max_iter):
+    def _positions(self, Qa, q0, tol, max_iter, taylor=()):
         """Solve the samples in order, in blocks predicted from the last solved sample.
 
-        Yields (lo, hi, q, Q, Jx, entries) block by block.
+        Yields (lo, hi, q, Q, Jx, entries) block by block. `taylor` (filled by the caller
+        after each block): ``(actuated levels, joint levels)`` of the block's last sample,
+        for a Taylor predictor in time; else the prediction is first order in the actuated
+        displacement.
         """
         T = len(Qa)
         q = q0[None].copy()
@@ -845,6 +874,8 @@ class Closure:
             dv = np.zeros((n, self.robot.nv))
             dv[:, act_v] = da
             dv[:, self._pass_v] = -(last_P @ (last_J[:, act_v] @ da.T)).T
+            if taylor:
+                _taylor_step(dv, da, *taylor[-1], self._pass_v)
             guess = self._integrate(np.repeat(last_q[None], n, axis=0), dv)
             self._set_actuated(guess, Qa[lo:hi])
             try:
@@ -889,8 +920,10 @@ class Closure:
                 b = -(J[:, :, self._act_v] @ derivs[0][:, :, None])[..., 0]
             else:
                 # levels 1..k of the bodies with the passive top level zero: x (S, nb, k, 6)
-                bm = self.robot.motion(q, *out, u).bodies
-                x = np.concatenate([bm.linear, _angular_to_local(bm.rotation, bm.angular)], axis=-1)
+                _, rot, lin, ang = _forward(self.robot, q, *out, u)
+                lb = self._body
+                x = np.concatenate([lin[:, lb], _angular_to_local(rot[:, lb], ang[:, lb])],
+                                   axis=-1)
                 b = ent.rhs(Q, x, k) - ent.apply(x[:, :, k - 1, :, None])[..., 0]
             up = (P @ b[:, :, None])[..., 0]
             u[:, self._pass_v] = up
@@ -910,6 +943,45 @@ class Closure:
                         residual_norm=float(a.max()), worst=worst)
             out.append(u)
         return out
+
+
+def _forward(robot, q, *levels):
+    """The tree's forward kinematics of checked inputs q (N, nq), levels (N, nv) each:
+    positions (N, nb, 3), rotations (N, nb, 3, 3), linear and angular (N, nb, n, 3), world
+    (``robot.motion`` without its input checks: the closure's arrays are its own)."""
+    return robot._forward(np.ascontiguousarray(q), [np.ascontiguousarray(x) for x in levels])
+
+
+def _taylor_step(dv, da, act_levels, levels, pas):
+    r"""Passive entries of predicted steps dv (n, nv) from the last sample's time derivatives.
+
+    Each sample's time offset :math:`\tau` is fitted to its actuated displacement da (n, n_act),
+    :math:`\sum_k a^{(k)} \tau^k / k! = \delta` (Gauss-Newton from the first-order
+    :math:`\tau`), and its passive step is :math:`\sum_k u^{(k)}_p \tau^k / k!`. Samples whose
+    fit fails (actuated joints at rest, a displacement off the actuated curve) keep the
+    first-order step already in dv.
+    """
+    D = np.array(act_levels)                                           # (K, n_act)
+    U = np.array(levels)[:, pas]                                       # (K, n_pass)
+    d1 = float(D[0] @ D[0])
+    if not d1 > 0.0:
+        return
+    K = len(D)
+    fac = np.array([float(np.prod(np.arange(1, k + 2))) for k in range(K)])   # (k+1)!
+    tau = (da @ D[0]) / d1                                             # (n,)
+    for _ in range(4):
+        pw = tau[:, None] ** np.arange(1, K + 1)                       # tau^(k+1)
+        f = (pw / fac) @ D - da
+        dpw = np.concatenate([np.ones((len(tau), 1)), pw[:, :-1]], axis=1) / \
+            np.concatenate([[1.0], fac[:-1]])
+        g = dpw @ D
+        gg = np.einsum("ij,ij->i", g, g)
+        tau = tau - np.einsum("ij,ij->i", g, f) / np.where(gg > 0, gg, 1.0)
+    pw = tau[:, None] ** np.arange(1, K + 1)
+    fit = np.linalg.norm((pw / fac) @ D - da, axis=1)
+    ok = fit <= 1e-6 * np.maximum(np.linalg.norm(da, axis=1), 1e-300)
+    if np.any(ok):
+        dv[np.ix_(ok, pas)] = (pw[ok] / fac) @ U
 
 
 def _names(x, arg):
