@@ -3,7 +3,9 @@
 Lives here: loading and :class:`Robot` / :class:`RobotMotion` (:mod:`.model`),
 the batched tree recursion to snap (:mod:`.tree`, numpy reference; its compiled
 twin is :mod:`mbkin._kernels.tree`), robot -> :class:`mbkin.Mechanism`
-(:mod:`.mechanism`) and the one Pinocchio reference that ``mbkin verify``,
+(:mod:`.mechanism`), closed chains in joint coordinates (:mod:`.loops`: loop-closing
+joints; :mod:`.closure`: ``robot.closure(actuated)``), the MJCF reading corrected to
+MuJoCo's (:mod:`.mjcf`) and the one Pinocchio reference that ``mbkin verify``,
 ``mbkin point``, the bench and the tests use (:mod:`.reference`).
 May import: the core, :mod:`mbkin._kernels`, Pinocchio and example-robot-data.
 """

@@ -23,7 +23,7 @@ for the usual joint types and checked against it), passive entries only.
 
 Linear algebra, per sample, on the passive columns :math:`\Phi_p`: a truncated SVD at the rank found once at the first solved
 configuration (redundant rows: least squares on all rows, exact when they are
-consistent, :class:`~mbkin.analysis.RedundantConstraintWarning` once; coordinates
+consistent, :class:`~mbkin.errors.RedundantConstraintWarning` once; coordinates
 the loops leave free, as the spin of a rod between a ball joint and a ``connect``:
 minimum norm, i.e. no motion along them, :class:`FreeMotionWarning` once, naming
 them); a configuration where a further singular value collapses is singular
@@ -39,9 +39,9 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validate import as_array
-from ..analysis import RedundantConstraintWarning
 from ..constraints.joints import joint_primitives as _build_joint
 from ..constraints.primitives import (
     PRIMITIVES,
@@ -53,7 +53,12 @@ from ..constraints.primitives import (
     VectorTable,
     rotational,
 )
-from ..errors import AssemblyError, InputError, SingularConfigurationError
+from ..errors import (
+    AssemblyError,
+    InputError,
+    RedundantConstraintWarning,
+    SingularConfigurationError,
+)
 from ..kinematics import _angular_to_local
 
 __all__ = ["Closure", "FreeMotionWarning", "TOLERANCE", "MAX_ITERATIONS", "RANK_RTOL",
@@ -476,12 +481,12 @@ class Closure:
 
     # --- public ----------------------------------------------------------------------------
 
-    def constraint_names(self):
+    def constraint_names(self) -> list[str]:
         """One label per row, ``"<loop>.<kind>[k]"`` (list of str, m)."""
         return list(self._labels)
 
     @property
-    def free_motions(self):
+    def free_motions(self) -> list[str]:
         """Descriptions of the coordinates the loops leave free (found at the first solve)."""
         return list(self._free)
 
@@ -489,7 +494,7 @@ class Closure:
         return (f"Closure({self.robot.name!r}, {self.n_rows} rows, actuated={list(self.actuated)}, "
                 f"{len(self._pass_v)} passive coordinates)")
 
-    def actuated_values(self, q):
+    def actuated_values(self, q: ArrayLike) -> NDArray[np.float64]:
         """The actuated coordinates of configurations q (..., nq): (..., n_act), in
         :attr:`actuated` order (a continuous joint's angle from its (cos, sin) pair)."""
         qf, batch = self._configs(q, "q")
@@ -498,7 +503,7 @@ class Closure:
             out[:, c] = np.arctan2(qf[:, iq + 1], qf[:, iq]) if unb else qf[:, iq]
         return out.reshape(batch + (len(self.actuated),))
 
-    def residual(self, q):
+    def residual(self, q: ArrayLike) -> NDArray[np.float64]:
         """Every loop's constraint rows at q.
 
         Parameters
@@ -515,7 +520,7 @@ class Closure:
         r, R = self._absolute(qf)
         return _Entries(self._rows, len(qf), r, R).residual.reshape(batch + (self.n_rows,))
 
-    def jacobian(self, q):
+    def jacobian(self, q: ArrayLike) -> NDArray[np.float64]:
         """Rates of the residual: ``residual_dot = jacobian(q) @ v`` (v Pinocchio's tangent).
 
         Parameters
@@ -532,7 +537,8 @@ class Closure:
         J = _Entries(self._rows, len(qf), r, R).apply(Xg)
         return J.reshape(batch + (self.n_rows, self.robot.nv))
 
-    def solve(self, q_guess, *, tol=TOLERANCE, max_iter=MAX_ITERATIONS):
+    def solve(self, q_guess: ArrayLike, *, tol: float = TOLERANCE,
+              max_iter: int = MAX_ITERATIONS) -> NDArray[np.float64]:
         """Close the loops: passive coordinates by Newton, actuated and held ones kept.
 
         Parameters
@@ -562,8 +568,10 @@ class Closure:
         q, _, _ = self._newton(qf, tol, max_iter)
         return q.reshape(batch + (self.robot.nq,))
 
-    def complete(self, q_act, v_act, a_act=None, jerk_act=None, snap_act=None, q_guess=None, *,
-                 tol=TOLERANCE, max_iter=MAX_ITERATIONS):
+    def complete(self, q_act: ArrayLike, v_act: ArrayLike, a_act: ArrayLike | None = None,
+                 jerk_act: ArrayLike | None = None, snap_act: ArrayLike | None = None,
+                 q_guess: ArrayLike | None = None, *, tol: float = TOLERANCE,
+                 max_iter: int = MAX_ITERATIONS) -> tuple[NDArray[np.float64], ...]:
         r"""Full q, v, a, jerk, snap along a trajectory of the actuated joints.
 
         Parameters
@@ -630,7 +638,7 @@ class Closure:
         levels = [np.empty((T, nv)) for _ in derivs]
         if T == 0:
             return (q_out.reshape(batch + (nq,)),) + tuple(u.reshape(batch + (nv,)) for u in levels)
-        taylor = []         # the last sample's levels, for the next block's predictor
+        taylor: list = []   # the last sample's levels, for the next block's predictor
         for lo, hi, q, Q, Jx, ent in self._positions(Qa, q0, tol, max_iter, taylor):
             q_out[lo:hi] = q
             us = self._levels(q, Q, Jx, ent, [d[lo:hi] for d in derivs], lo)
@@ -1010,7 +1018,7 @@ def _tolerances(tol, max_iter):
     return t, int(max_iter)
 
 
-def choose_actuated(robot, q=None):
+def choose_actuated(robot, q: ArrayLike | None = None) -> list[str]:
     """1-dof joints that can drive the loops: the others (multi-dof joints first) close them.
 
     Columns of the loop Jacobian at q (default ``robot.q0``) are taken as passive while they
@@ -1030,23 +1038,25 @@ def choose_actuated(robot, q=None):
         return [n for n in list(model.names)[1:] if model.joints[model.getJointId(n)].nv == 1]
     J = probe.jacobian(q)
     target = np.linalg.matrix_rank(J, tol=RANK_RTOL * max(np.abs(J).max(), 1e-300))
-    cols, act = [], []
+    cols: list[int] = []
+    act: list[str] = []
     order = sorted(range(1, model.njoints), key=lambda i: (model.joints[i].nv == 1, -i))
     for i in order:
         jm = model.joints[i]
         new = list(range(jm.idx_v, jm.idx_v + jm.nv))
-        rk = np.linalg.matrix_rank(J[:, cols], tol=1e-9) if cols else 0
+        rk = np.linalg.matrix_rank(J[:, np.array(cols)], tol=1e-9) if cols else 0
         if jm.nv != 1:
             cols += new
             continue
-        if rk < target and np.linalg.matrix_rank(J[:, cols + new], tol=1e-9) > rk:
+        if rk < target and np.linalg.matrix_rank(J[:, np.array(cols + new)], tol=1e-9) > rk:
             cols += new
         else:
             act.append(model.names[i])
     return [n for n in list(model.names)[1:] if n in act]
 
 
-def demo_motion(robot, times, duration, actuated=None, amplitude=0.3):
+def demo_motion(robot, times: ArrayLike, duration: float, actuated=None,
+                amplitude: float = 0.3) -> tuple[NDArray[np.float64], list[NDArray[np.float64]]]:
     r"""A loop-consistent demonstration motion: actuated joints on sines, passive ones closed.
 
     Each actuated joint follows :math:`\theta_i(t) = \theta_{0,i} + A_i \sin(2\pi t / D + \varphi_i)`
@@ -1103,7 +1113,8 @@ def demo_motion(robot, times, duration, actuated=None, amplitude=0.3):
         try:
             with _w.catch_warnings():
                 _w.simplefilter("ignore", (FreeMotionWarning, RedundantConstraintWarning))
-                out = cl.complete(*levels, q_guess=q0)
+                out = cl.complete(levels[0], levels[1], levels[2], levels[3], levels[4],
+                                  q_guess=q0)
             return out[0], list(out[1:])
         except (AssemblyError, SingularConfigurationError):
             amp = 0.5 * amp
@@ -1111,7 +1122,7 @@ def demo_motion(robot, times, duration, actuated=None, amplitude=0.3):
                         f"the actuated joints {act} even at amplitude {np.abs(amp).max():.3g}")
 
 
-def closure_bench(samples=2000, order=4, repeat=3):
+def closure_bench(samples: int = 2000, order: int = 4, repeat: int = 3) -> dict:
     """Time :meth:`Closure.complete` on the shipped Cassie-like leg (``models/cassie_leg.xml``).
 
     The leg's plantar rod is pinned to the toe by a revolute loop (as in

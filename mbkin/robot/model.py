@@ -21,8 +21,10 @@ from __future__ import annotations
 import difflib
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import _kernels
 from .._validate import EP_TOLERANCE, as_array, broadcast_batch
@@ -283,7 +285,7 @@ class Robot:
         return self._loops
 
     @property
-    def loops(self):
+    def loops(self) -> list[str]:
         """Names of the loop-closing joints: the MJCF ``connect``/``weld`` equalities, then
         those of :meth:`add_loop`, in that order (list of str; :meth:`loop` gives one)."""
         return [lp.name for lp in self._loop_list()]
@@ -295,8 +297,10 @@ class Robot:
                 return lp
         raise InputError(f"name: unknown loop {name!r}; loops: {', '.join(self.loops) or '(none)'}")
 
-    def add_loop(self, kind, frame_i, point_i, frame_j, point_j, axis_i=None, axis_j=None,
-                 name=None, *, length=None):
+    def add_loop(self, kind: str, frame_i: str, point_i: ArrayLike, frame_j: str,
+                 point_j: ArrayLike, axis_i: ArrayLike | None = None,
+                 axis_j: ArrayLike | None = None, name: str | None = None, *,
+                 length: float | None = None) -> str:
         """Close a loop: a joint of mbkin's library between two Pinocchio frames.
 
         Parameters
@@ -337,7 +341,7 @@ class Robot:
         loops.append(lp)
         return lp.name
 
-    def closure(self, actuated, *, held=()):
+    def closure(self, actuated: Sequence[str], *, held: Sequence[str] = ()):
         """The loop-closure equations in joint coordinates, with `actuated` joints as inputs.
 
         Parameters
