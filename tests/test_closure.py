@@ -589,3 +589,27 @@ def test_readme_closed_chain_snippet_runs():
     assert np.abs(ns["cl"].residual(ns["q_leg"])).max() <= 1e-10
     iv = ns["leg"].model.joints[ns["leg"].model.getJointId("knee")].idx_v
     np.testing.assert_allclose(ns["v_leg"][:, iv], ns["da"][0][:, 2], atol=0)
+
+
+def test_the_mobility_protocol_members():
+    # what mbkin.mobility reads of a closure (notes of issue 16): driver rows, groups, bodies
+    robot, cl = leg_closure()
+    names, D = cl.driver_rows(robot.q0)
+    assert names == [f"{j}.actuated[0]" for j in MOTORS] and D.shape == (4, robot.nv)
+    iv = [robot.model.joints[robot.model.getJointId(n)].idx_v for n in MOTORS]
+    np.testing.assert_array_equal(D[np.arange(4), iv], 1.0)
+    assert D.sum() == 4.0
+    groups = cl.column_groups()
+    assert groups.shape == (robot.nv,) and len(set(groups.tolist())) == len(robot.bodies)
+    dv = np.random.default_rng(9).normal(size=robot.nv)
+    np.testing.assert_allclose(cl.integrate(robot.q0, dv), pin.integrate(robot.model, robot.q0, dv),
+                               atol=1e-15)
+    bnames, R, r, J = cl.motion_bodies(robot.q0)
+    assert bnames == robot.bodies and J.shape == (len(bnames), 6, robot.nv)
+    # the body Jacobians against the closure's own columns (world angular = R omega_local)
+    rr, RR, Xg = cl._columns(robot.q0[None])
+    k = list(cl._body).index(robot.bodies.index("tarsus"))
+    b = robot.bodies.index("tarsus")
+    X = Xg[:-1].reshape(len(cl._body), 6, robot.nv)[k]
+    np.testing.assert_allclose(X[:3], J[b, :3], atol=1e-14)
+    np.testing.assert_allclose(R[b] @ X[3:], J[b, 3:], atol=1e-14)

@@ -494,6 +494,58 @@ class Closure:
         return (f"Closure({self.robot.name!r}, {self.n_rows} rows, actuated={list(self.actuated)}, "
                 f"{len(self._pass_v)} passive coordinates)")
 
+    # --- what mbkin.mobility reads of a closure (its protocol for non-Mechanism objects) ---
+
+    def q0(self) -> NDArray[np.float64]:
+        """The robot's reference configuration ``robot.q0`` (nq,)."""
+        return np.array(self.robot.q0, dtype=float)
+
+    def integrate(self, q: ArrayLike, dv: ArrayLike) -> NDArray[np.float64]:
+        """``pin.integrate(model, q, dv)`` (batched: q (..., nq), dv (..., nv))."""
+        qf, batch = self._configs(q, "q")
+        d = as_array(dv, "dv", ())
+        if d.shape != batch + (self.robot.nv,):
+            raise InputError(f"dv: expected shape {batch + (self.robot.nv,)}, got {d.shape}")
+        out = self._integrate(qf, d.reshape(-1, self.robot.nv))
+        return out.reshape(batch + (self.robot.nq,))
+
+    def driver_rows(self, q: ArrayLike | None = None) -> tuple[list[str], NDArray[np.float64]]:
+        """The inputs as rows on v: unit rows of the actuated coordinates
+        (``"<joint>.actuated[0]"``) and of the held ones (``"<joint>.held[k]"``), (k, nv)."""
+        nv = self.robot.nv
+        names = [f"{j}.actuated[0]" for j in self.actuated]
+        cols = list(self._act_v)
+        for j in self.held:
+            jm = self.robot.model.joints[self.robot.model.getJointId(j)]
+            names += [f"{j}.held[{k}]" for k in range(jm.nv)]
+            cols += list(range(jm.idx_v, jm.idx_v + jm.nv))
+        D = np.zeros((len(cols), nv))
+        D[np.arange(len(cols)), cols] = 1.0
+        return names, D
+
+    def column_groups(self) -> NDArray[np.int_]:
+        """(nv,) the Pinocchio joint of each velocity coordinate (columns of one joint)."""
+        return np.array(self._vjoint, dtype=int)
+
+    def motion_bodies(self, q: ArrayLike):
+        """(names (nb,), rotations (nb, 3, 3), positions (nb, 3) [m], J (nb, 6, nv)) at one q:
+        every body's joint frame and its LOCAL_WORLD_ALIGNED Jacobian [linear; angular]."""
+        import pinocchio as pin
+
+        qf, batch = self._configs(q, "q")
+        if batch != ():
+            raise InputError(f"q: expected one configuration (nq={self.robot.nq},), got "
+                             f"shape {np.shape(q)}")
+        model = self.robot.model
+        data = model.createData()
+        pin.computeJointJacobians(model, data, qf[0])
+        nb = model.njoints - 1
+        J = np.stack([pin.getJointJacobian(model, data, i, pin.LOCAL_WORLD_ALIGNED)
+                      for i in range(1, nb + 1)]) if nb else np.zeros((0, 6, model.nv))
+        R = np.array([np.array(data.oMi[i].rotation) for i in range(1, nb + 1)]).reshape(nb, 3, 3)
+        r = np.array([np.array(data.oMi[i].translation) for i in range(1, nb + 1)]).reshape(nb, 3)
+        return list(self.robot.bodies), R, r, J
+
     def actuated_values(self, q: ArrayLike) -> NDArray[np.float64]:
         """The actuated coordinates of configurations q (..., nq): (..., n_act), in
         :attr:`actuated` order (a continuous joint's angle from its (cos, sin) pair)."""
