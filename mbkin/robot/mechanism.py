@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import UnsupportedJointError
 from ..mechanism import Mechanism
-from ..rotation import _rotation_to_ep
+from ..rotation import rotation_to_ep_unchecked as _rotation_to_ep
 from .joint_types import JOINT_TYPES
 
 __all__ = ["build", "JOINT_MAP"]
