@@ -80,3 +80,36 @@ def velocity_map(m, robot, q):
             R = pin.Quaternion(np.array(q[iq + 3:iq + 7])).toRotationMatrix()
             T[a:a + 3, a:a + 3] = R
     return T
+
+
+# a free root with pos and quat; hinges with ref values and joint pos offsets; a ball joint
+# off its body frame; a connect whose body1 has a joint offset; a keyframe
+FLOATING = """<mujoco model="floating">
+  <worldbody>
+    <body name="pelvis" pos="0.1 0.2 1.0" quat="0.9 0.1 0.3 0.2">
+      <freejoint/>
+      <geom type="sphere" size="0.05"/>
+      <body name="thigh" pos="0.05 0 -0.1" quat="0.8 0.3 0.1 0.4">
+        <joint name="hip" type="hinge" axis="0 1 0" pos="0.02 0.01 0.03" ref="17"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.02"/>
+        <body name="rod" pos="-0.05 0 -0.2">
+          <joint type="ball" pos="0 0.01 0.15"/>
+          <geom type="capsule" fromto="0 0 0.15 0 0 -0.2" size="0.005"/>
+        </body>
+        <body name="shin" pos="0 0 -0.4">
+          <joint name="knee" type="hinge" axis="0 1 0.2" pos="0.0 0.02 0.05" ref="-45"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.02"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <equality>
+    <connect name="c1" body1="rod" body2="shin" anchor="0.01 0.02 -0.2"/>
+    <connect name="c2" body1="shin" body2="pelvis" anchor="0.01 0.02 0.03"/>
+    <weld name="w1" body1="rod" body2="thigh"/>
+  </equality>
+  <keyframe>
+    <key name="home" qpos="0 0 0.9 1 0 0 0 0.4 0.9 0.1 0.1 0.3 -0.5"/>
+  </keyframe>
+</mujoco>
+"""

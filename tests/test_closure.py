@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from _mujoco import equality_rows, forward, load, to_pin
+from _mujoco import FLOATING, equality_rows, forward, load, to_pin
 
 import mbkin
 from mbkin.analysis import RedundantConstraintWarning
-from mbkin.robot.closure import FreeMotionWarning, _Integrator
+from mbkin.robot.closure import FreeMotionWarning
+from mbkin.robot.integrate import Integrator
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 LEG = str(MODELS_DIR / "cassie_leg.xml")
@@ -76,7 +77,7 @@ def test_batched_integrate_is_pinocchio_integrate():
     q = np.stack([pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
                   for _ in range(20)])
     dv = rng.normal(size=(20, model.nv)) * np.repeat([[1.0], [1e-9], [1e-5]], [8, 6, 6], axis=0)
-    got = _Integrator(model)(q, dv)
+    got = Integrator(model)(q, dv)
     want = np.stack([pin.integrate(model, a, b) for a, b in zip(q, dv)])
     np.testing.assert_allclose(got, want, atol=1e-14)
 
@@ -163,8 +164,6 @@ def test_row_space_is_mujoco_efc_j_with_joint_offsets(tmp_path, which):
     # the leg's achilles ball and knee spring sit off their bodies' origins (joint pos):
     # Pinocchio's reading of the anchors differs there; MuJoCo's rows are the reference
     from _mujoco import velocity_map
-    from test_mjcf_loading import FLOATING
-
     if which == "leg":
         path = LEG
     else:
@@ -534,7 +533,7 @@ def test_a_singular_configuration_raises_naming_the_rows(tmp_path):
 
 @pytest.mark.parametrize("path", [LEG, DELTA, str(MODELS_DIR / "fourbar.xml")])
 def test_demo_motion_is_loop_consistent(path):
-    from mbkin.robot.closure import choose_actuated, demo_motion
+    from mbkin.robot.closure_demo import choose_actuated, demo_motion
 
     robot = mbkin.load_robot(path)
     t = np.linspace(0.0, 2.0, 41)

@@ -222,7 +222,7 @@ def run(args):
             return
         if robot.loops:
             # closed chains: the actuated joints on sines, the passive ones closing the loops
-            from ..robot.closure import demo_motion
+            from ..robot.closure_demo import demo_motion
 
             q, derivs = demo_motion(robot, times, args.duration)
         else:

@@ -109,9 +109,9 @@ def _frame(robot, frame, arg, loop):
         close = difflib.get_close_matches(str(frame), names, n=6, cutoff=0.4)
         hint = f"closest: {', '.join(close)}" if close else f"known: {', '.join(names[:10])}..."
         raise InputError(f"loop {loop!r}: {arg}: unknown frame {frame!r}; {hint}")
-    from .model import _frame_id
+    from .model import frame_id
 
-    f = model.frames[_frame_id(model, frame)]
+    f = model.frames[frame_id(model, frame)]
     return int(f.parentJoint), f.placement
 
 
@@ -246,7 +246,7 @@ def from_equalities(robot, equalities):
                                source="mjcf", poses=poses)
             else:
                 # relpose: body2's pose in body1's frame, [x y z qw qx qy qz]
-                from ..rotation import _ep_to_rotation
+                from ..rotation import ep_to_rotation_unchecked as _ep_to_rotation
 
                 ep = np.asarray(rel[3:7], dtype=float)
                 R_rel = _ep_to_rotation(ep / np.linalg.norm(ep))

@@ -755,6 +755,9 @@ def _frame_id(model, name):
     return min(ids, key=lambda i: rank.get(model.frames[i].type, 5))
 
 
+frame_id = _frame_id   # public within the package (mbkin.robot.loops)
+
+
 def _body_type():
     import pinocchio as pin
 
