@@ -176,11 +176,18 @@ def test_loops_close_at_qpos0_with_the_anchor_in_the_body_frame(tmp_path):
         assert np.abs(pos).max() < 1e-14, name
 
 
-@pytest.mark.parametrize("which", ["floating", "leg"])
+RELPOSE = FLOATING.replace('<weld name="w1" body1="rod" body2="thigh"/>',
+                           '<weld name="w1" body1="rod" body2="thigh" anchor="0.02 -0.01 0.05" '
+                           'relpose="0.1 0.02 -0.3 0.9 0.1 -0.2 0.3"/>')
+
+
+@pytest.mark.parametrize("which", ["floating", "relpose", "leg"])
 def test_connect_and_weld_position_rows_equal_mujoco_efc_pos(tmp_path, which):
     # away from qpos0 the loops are open: the spherical rows are anchor1 - anchor2 (world),
-    # MuJoCo's connect efc_pos and the first three rows of a weld
-    path = _write(tmp_path, FLOATING) if which == "floating" else LEG
+    # MuJoCo's connect efc_pos and the first three rows of a weld (with a relpose: the
+    # anchor of body2 against its image through the relative pose on body1)
+    path = {"floating": lambda: _write(tmp_path, FLOATING), "leg": lambda: LEG,
+            "relpose": lambda: _write(tmp_path, RELPOSE)}[which]()
     robot = mbkin.load_robot(path)
     mech = robot.mechanism()
     names = mech.constraint_names()
@@ -221,3 +228,30 @@ def test_a_missing_urdf_mesh_is_a_warning_naming_the_file(tmp_path):
 def test_constraint_models_are_named_after_their_equalities():
     robot = mbkin.load_robot(str(MODELS_DIR / "delta_joint.xml"))
     assert [c.name for c in robot.constraint_models] == robot.loops
+
+
+def test_weld_relpose_orientation_is_mujoco_s(tmp_path):
+    # body2 (thigh) = body1 (rod) turned by the relpose quaternion: with the rod's ball joint
+    # at its inverse (the rod's body frame is the thigh's but for the ball), MuJoCo's
+    # rotational weld rows vanish, and so do mbkin's three dot-1 rows; elsewhere neither does
+    path = _write(tmp_path, RELPOSE)
+    robot = mbkin.load_robot(path)
+    mech = robot.mechanism()
+    names = mech.constraint_names()
+    rows = [i for i, n in enumerate(names) if n.startswith("w1.weld[")][3:]
+    m, d = load(path)
+    rng = np.random.default_rng(12)
+    rel = np.array([0.9, -0.1, 0.2, -0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3])  # inverse
+    ball = m.jnt_qposadr[2]                                   # the rod's ball joint
+    for turned in (True, False):
+        qpos = random_qpos(m, rng)
+        qpos[ball:ball + 4] = rel if turned else np.array([0.8, 0.3, 0.5, -0.1]) / np.linalg.norm(
+            [0.8, 0.3, 0.5, -0.1])
+        forward(m, d, qpos)
+        mj_rot = equality_rows(m, d)["w1"][0][3:]
+        q_abs, _ = robot.motion(to_pin(m, qpos), np.zeros(robot.nv)).cartesian()
+        ours = mech.residual(q_abs)[rows]
+        if turned:
+            assert np.abs(mj_rot).max() < 1e-12 and np.abs(ours).max() < 1e-12
+        else:
+            assert np.abs(mj_rot).max() > 1e-2 and np.abs(ours).max() > 1e-2

@@ -245,12 +245,14 @@ def from_equalities(robot, equalities):
                 lp = make_loop(robot, "weld", b1, s1, b2, anchor, name=name, taken=taken,
                                source="mjcf", poses=poses)
             else:
-                # relpose: body2's pose in body1's frame, [x y z qw qx qy qz]
+                # relpose [x y z qw qx qy qz] (MuJoCo's eq_data): the point x y z of body1's
+                # frame holds body2's anchor, and body1's frame turned by the quaternion is
+                # body2's (q1 * q_rel = q2)
                 from ..rotation import ep_to_rotation_unchecked as _ep_to_rotation
 
                 ep = np.asarray(rel[3:7], dtype=float)
                 R_rel = _ep_to_rotation(ep / np.linalg.norm(ep))
-                lp = make_loop(robot, "weld", b1, np.asarray(rel[:3], dtype=float) + R_rel @ anchor,
+                lp = make_loop(robot, "weld", b1, np.asarray(rel[:3], dtype=float),
                                b2, anchor, name=name, taken=taken, source="mjcf",
                                frame_rot_i=R_rel, frame_rot_j=np.eye(3), poses=poses)
         taken.add(lp.name)
