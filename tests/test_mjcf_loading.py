@@ -255,3 +255,16 @@ def test_weld_relpose_orientation_is_mujoco_s(tmp_path):
             assert np.abs(mj_rot).max() < 1e-12 and np.abs(ours).max() < 1e-12
         else:
             assert np.abs(mj_rot).max() > 1e-2 and np.abs(ours).max() > 1e-2
+
+
+def test_a_connect_between_sites_is_refused_naming_it(tmp_path):
+    text = FLOATING.replace('<connect name="c2" body1="shin" body2="pelvis" anchor="0.01 0.02 0.03"/>',
+                            '<connect name="c2" site1="s1" site2="s2"/>').replace(
+        '<body name="shin" pos="0 0 -0.4">', '<body name="shin" pos="0 0 -0.4"><site name="s1"/>'
+    ).replace('<freejoint/>', '<freejoint/><site name="s2"/>')
+    robot = mbkin.load_robot(_write(tmp_path, text))
+    assert robot.loops == ["c1", "w1"]
+    with pytest.raises(mbkin.UnsupportedJointError, match=r"equality 'c2'.*between sites"):
+        robot.mechanism()
+    with pytest.raises(mbkin.UnsupportedJointError, match=r"equality 'c2'.*between sites"):
+        robot.closure(["hip"])

@@ -127,14 +127,9 @@ class Closure:
         self._act_q = np.array(self._act_q, dtype=int)
         self._held_v = np.array([v for v in range(model.nv) if names[vj[v]] in self.held], dtype=int)
         # the loops' rows: the library's joint builder, bodies = Pinocchio joints - 1
-        for eq in robot.equalities:
-            if eq.get("kind") not in ("connect", "weld"):
-                from ..errors import UnsupportedJointError
+        from .loops import check_equalities
 
-                nm = eq.get("name") or eq.get("kind")
-                raise UnsupportedJointError(
-                    f"equality {nm!r}: MJCF <{eq.get('kind')}> has no loop counterpart "
-                    "(supported: connect, weld)", joint=nm, joint_type=eq.get("kind"))
+        check_equalities(robot.equalities)
         loops = list(robot._loop_list())
         self.loops = tuple(lp.name for lp in loops)
         # only the bodies the loops join are evaluated: compact indices

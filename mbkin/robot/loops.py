@@ -28,7 +28,8 @@ import numpy as np
 from .._validate import as_array, as_rotation
 from ..errors import InputError, UnsupportedJointError
 
-__all__ = ["Loop", "KINDS", "make_loop", "from_equalities", "add_to_mechanism", "reference_poses"]
+__all__ = ["Loop", "KINDS", "make_loop", "from_equalities", "add_to_mechanism", "reference_poses",
+           "is_loop", "check_equalities"]
 
 KINDS = ("spherical", "revolute", "universal", "weld", "distance")
 _AXES = ("revolute", "universal")
@@ -200,6 +201,29 @@ def make_loop(robot, kind, frame_i, point_i, frame_j, point_j, axis_i=None, axis
     for a in (si, sj):
         a.flags.writeable = False
     return Loop(name, kind, frame_i, frame_j, ji, jj, si, sj, source=source, **kw)
+
+
+def is_loop(eq):
+    """Whether an MJCF equality (a dict of ``parse_mjcf_equalities``) is a loop: a
+    ``connect`` or ``weld`` between bodies (MuJoCo's body semantic)."""
+    return eq.get("kind") in ("connect", "weld") and bool(eq.get("body1"))
+
+
+def check_equalities(equalities):
+    """Raise UnsupportedJointError for the first equality that is not a loop (naming it)."""
+    counts = {}
+    for eq in equalities:
+        kind = eq.get("kind")
+        k = counts.get(kind, 0)
+        counts[kind] = k + 1
+        if is_loop(eq):
+            continue
+        name = eq.get("name") or f"{kind}{k}"
+        why = ("between sites (site1/site2): only the body semantic (body1/body2) is read"
+               if kind in ("connect", "weld") else "has no mbkin counterpart")
+        raise UnsupportedJointError(
+            f"equality {name!r}: MJCF <{kind}> {why} (supported: connect -> spherical, weld -> "
+            "weld, between bodies)", joint=name, joint_type=kind)
 
 
 def from_equalities(robot, equalities):

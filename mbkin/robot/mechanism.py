@@ -92,12 +92,7 @@ def build(robot, held=()):
 
     model = robot.model
     held = _held_ids(robot, held)
-    for eq in robot.equalities:
-        if eq.get("kind") not in ("connect", "weld"):
-            name = eq.get("name") or eq.get("kind")
-            raise UnsupportedJointError(
-                f"equality {name!r}: MJCF <{eq.get('kind')}> has no mbkin counterpart (supported: "
-                "connect -> spherical, weld -> weld)", joint=name, joint_type=eq.get("kind"))
+    _loops.check_equalities(robot.equalities)
     data = model.createData()
     q = initial_configuration(robot)
     pin.forwardKinematics(model, data, q)

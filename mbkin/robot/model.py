@@ -289,10 +289,9 @@ class Robot:
 
     def _loop_list(self):
         if self._loops is None:
-            from .loops import from_equalities
+            from .loops import from_equalities, is_loop
 
-            supported = [e for e in self.equalities if e.get("kind") in ("connect", "weld")]
-            self._loops = from_equalities(self, supported)
+            self._loops = from_equalities(self, [e for e in self.equalities if is_loop(e)])
         return self._loops
 
     @property
