@@ -548,7 +548,6 @@ def test_cli_bad_input_is_one_line_exit_2(capsys, tmp_path):
         (["panda", "--html", tmp_path / "no-such-dir" / "x.html"], "--html: directory"),
         (["panda", "--html", tmp_path / "x.html", "--point", "no_such_frame", 0, 0, 0], "unknown frame"),
         (["panda", "--html", tmp_path / "x.html", "--point", "panda_hand", "a", 0, 0], "--point"),
-        ([FOURBAR.replace(".toml", ".xml"), "--html", tmp_path / "x.html", "--animate"], "loop closure"),
         (["panda", "--html", tmp_path], f"--html: '{tmp_path}' is a directory"),
         (["panda", "--html", tmp_path / "x.html", "--duration", "inf"], "--duration: expected a finite"),
     ]
@@ -873,3 +872,15 @@ def test_save_html_is_atomic_and_leaves_no_temporary_file(tmp_path, monkeypatch)
         assert target.read_text(encoding="utf-8") == "old"
         size = viewer.save_html(target)
     assert size == target.stat().st_size and sorted(os.listdir(tmp_path)) == ["scene.html"]
+
+
+def test_unbounded_floor_is_left_out_of_the_framing():
+    # an MJCF floor is a coal Halfspace: its AABB spans +-1.8e308 m and once overflowed the camera
+    from mbkin.viz._robot import VisualCloud
+
+    robot = mbkin.load_robot("cassie_leg")
+    kinds = {type(g.geometry).__name__ for g in robot.visual_model.geometryObjects}
+    assert "Halfspace" in kinds
+    pts = VisualCloud(robot.model, robot.visual_model).world(robot.q0)
+    assert len(pts) > 100 and np.isfinite(pts).all()
+    assert np.abs(pts).max() < 2.0  # [m] the leg, not the floor

@@ -59,7 +59,8 @@ def load_robot(name_or_path: str | os.PathLike[str]) -> Robot:
     ----------
     name_or_path : str or os.PathLike
         ``"panda"``, ``"talos"``, ... (the free-flyer root that the loaders add is
-        kept), or a file path. MJCF equality constraints are kept on the robot
+        kept), the name of an MJCF file of mbkin's model library (``"cassie_leg"``,
+        ``"delta_joint"``: ``models/<name>.xml``), or a file path. MJCF equality constraints are kept on the robot
         (``constraint_models``, ``equalities``).
 
     Returns
@@ -92,6 +93,9 @@ def _load_example(name):
     from example_robot_data.robots_loader import ROBOTS
 
     if name not in ROBOTS:
+        shipped = _shipped_mjcf(name)
+        if shipped is not None:
+            return _load_mjcf(shipped)
         close = difflib.get_close_matches(name, ROBOTS, n=6, cutoff=0.5) or sorted(ROBOTS)[:8]
         raise InputError(f"unknown robot {name!r}: not an example-robot-data name nor a .urdf/.xml "
                          f"path; closest names: {', '.join(close)}")
@@ -103,6 +107,16 @@ def _load_example(name):
     q0 = getattr(wrapper, "q0", None)
     return Robot(wrapper.model, wrapper.visual_model, wrapper.collision_model, name=name,
                  q0=None if q0 is None else np.array(q0, dtype=float))
+
+
+def _shipped_mjcf(name):
+    # a robot of mbkin's model library by name: models/<name>.xml ("cassie_leg", "delta_joint")
+    from ..models import MODELS_DIR
+
+    if os.sep in name or "/" in name:
+        return None
+    p = MODELS_DIR / f"{name}.xml"
+    return str(p) if p.is_file() else None
 
 
 def _check_file(path):
@@ -124,32 +138,40 @@ def _load_urdf(path):
 
 
 def _geometry(pin, model, path, build):
-    # meshes are optional: a model whose meshes cannot be found still has kinematics
+    # meshes are optional: a model whose meshes cannot be found still has kinematics, and
+    # the user is told which file is missing (mbkin.robot.mjcf.MissingMeshWarning)
+    import warnings
+
+    from .mjcf import MissingMeshWarning
+
     pkg = [os.path.dirname(os.path.abspath(path))]
-    out = []
+    out, failed = [], []
     for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
         try:
             out.append(build(model, path, kind, package_dirs=pkg))
         except Exception:
             try:
                 out.append(build(model, path, kind))
-            except Exception:
+            except Exception as exc:
+                failed.append(str(exc))
                 out.append(pin.GeometryModel())
+    if failed:
+        warnings.warn(f"robot file {path!r}: the geometry cannot be loaded ("
+                      f"{'; '.join(dict.fromkeys(failed))}); the robot loads without it (the "
+                      "kinematics are unaffected)", MissingMeshWarning, stacklevel=4)
     return out[0], out[1]
 
 
 def _load_mjcf(path):
-    import pinocchio as pin
+    from . import mjcf
 
     _check_file(path)
-    try:
-        model, constraint_models = pin.buildModelAndConstraintsFromMJCF(path)[:2]
-    except Exception as exc:
-        raise MbkinError(f"Pinocchio cannot parse the MJCF {path!r}: {exc}") from None
-    visual, collision = _geometry(pin, model, path, pin.buildGeomFromMJCF)
-    return Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
-                 source=path, constraint_models=list(constraint_models),
-                 equalities=parse_mjcf_equalities(path))
+    got = mjcf.read(path)  # Pinocchio's reading, corrected to MuJoCo's (see mbkin.robot.mjcf)
+    configurations = got["configurations"]
+    return Robot(got["model"], got["visual"], got["collision"],
+                 name=os.path.splitext(os.path.basename(path))[0], source=path,
+                 q0=configurations.get("qpos0"), constraint_models=got["constraint_models"],
+                 equalities=parse_mjcf_equalities(path), configurations=configurations)
 
 
 def _floats(text):
@@ -192,7 +214,11 @@ class Robot:
         Names of the moving bodies (Pinocchio joints), ``model.names[1:]``; body b
         is Pinocchio joint ``b + 1``.
     q0 : ndarray, shape (nq,)
-        Reference configuration (the loader's, else ``pinocchio.neutral``).
+        Reference configuration: an MJCF file's ``qpos0`` (joint ``ref`` values
+        included), the example-robot-data loader's ``q0``, else ``pinocchio.neutral``.
+    configurations : dict of str to ndarray (nq,)
+        Named configurations: Pinocchio's ``referenceConfigurations`` (an MJCF file's
+        ``"qpos0"`` and its ``<keyframe>`` keys by name, e.g. ``"home"``; an SRDF's).
     constraint_models : list
         Pinocchio constraint models parsed from an MJCF's ``<equality>`` section by
         ``pinocchio.buildModelAndConstraintsFromMJCF`` (empty for URDF and names).
@@ -205,7 +231,8 @@ class Robot:
     def __init__(self, model: Any, visual_model: Any = None, collision_model: Any = None,
                  name: str | None = None, source: str | None = None, q0: ArrayLike | None = None,
                  constraint_models: Sequence[Any] = (),
-                 equalities: Sequence[dict[str, Any]] = ()) -> None:
+                 equalities: Sequence[dict[str, Any]] = (),
+                 configurations: dict[str, Any] | None = None) -> None:
         import pinocchio as pin
 
         self.model = model
@@ -219,6 +246,11 @@ class Robot:
         self.q0 = np.array(pin.neutral(model) if q0 is None else q0, dtype=float)
         self.constraint_models = list(constraint_models)
         self.equalities = list(equalities)
+        if configurations is None:
+            configurations = {e.key(): np.array(e.data(), dtype=float)
+                              for e in model.referenceConfigurations}
+        self.configurations = dict(configurations)
+        self._loops = None  # the loops, made from the equalities on first use (see .loops)
         self._steps, self._nslots = _tree.compile_model(model)
         self._norm_checks = _norm_checks(self._steps)
         self._packed = None  # the steps for the compiled kernel, made on first use
@@ -253,17 +285,113 @@ class Robot:
         """Size of v, a, jerk, snap (``model.nv``)."""
         return self.model.nv
 
-    def mechanism(self) -> Mechanism:
+    # --- closed chains (mbkin.robot.loops, mbkin.robot.closure) ---------------------------
+
+    def _loop_list(self):
+        if self._loops is None:
+            from .loops import from_equalities, is_loop
+
+            self._loops = from_equalities(self, [e for e in self.equalities if is_loop(e)])
+        return self._loops
+
+    @property
+    def loops(self) -> list[str]:
+        """Names of the loop-closing joints: the MJCF ``connect``/``weld`` equalities, then
+        those of :meth:`add_loop`, in that order (list of str; :meth:`loop` gives one)."""
+        return [lp.name for lp in self._loop_list()]
+
+    def loop(self, name):
+        """The :class:`mbkin.robot.loops.Loop` named `name` (points and axes in joint frames)."""
+        for lp in self._loop_list():
+            if lp.name == name:
+                return lp
+        raise InputError(f"name: unknown loop {name!r}; loops: {', '.join(self.loops) or '(none)'}")
+
+    def add_loop(self, kind: str, frame_i: str, point_i: ArrayLike, frame_j: str,
+                 point_j: ArrayLike, axis_i: ArrayLike | None = None,
+                 axis_j: ArrayLike | None = None, name: str | None = None, *,
+                 length: float | None = None) -> str:
+        """Close a loop: a joint of mbkin's library between two Pinocchio frames.
+
+        Parameters
+        ----------
+        kind : {"spherical", "revolute", "universal", "weld", "distance"}
+            Rows: 3, 5, 4, 6, 1 (:mod:`mbkin.constraints.joints`).
+        frame_i, frame_j : str
+            Pinocchio frame names (``robot.frame_names()``; ``"universe"``: the world),
+            fixed on two different bodies.
+        point_i, point_j : array-like, shape (3,)
+            The joint point in each frame's own axes, [m]. They should coincide at
+            :attr:`q0` (the loop is closed there; :meth:`closure` closes it elsewhere).
+        axis_i, axis_j : array-like, shape (3,), optional
+            Revolute: the hinge axis, universal: the cross's arms (perpendicular at
+            :attr:`q0`), in each frame's axes; not given for the other kinds.
+        name : str, optional
+            Default ``"<kind><k>"``; unique among :attr:`loops`.
+        length : float, optional
+            Distance loop: the length [m] (default: the distance at :attr:`q0`).
+
+        Returns
+        -------
+        str
+            The loop's name. A weld keeps the relative orientation of the two frames
+            at :attr:`q0`.
+
+        Raises
+        ------
+        InputError
+            Unknown kind or frame (the message lists the closest names), both frames on
+            one body, a missing or zero axis, a duplicate name.
+        """
+        from .loops import make_loop
+
+        loops = self._loop_list()
+        lp = make_loop(self, kind, frame_i, point_i, frame_j, point_j, axis_i, axis_j, name,
+                       length=length, taken={x.name for x in loops})
+        loops.append(lp)
+        return lp.name
+
+    def closure(self, actuated: Sequence[str], *, held: Sequence[str] = ()):
+        """The loop-closure equations in joint coordinates, with `actuated` joints as inputs.
+
+        Parameters
+        ----------
+        actuated : sequence of str
+            Names of 1-dof joints (revolute, prismatic, continuous) whose coordinates
+            are inputs; the other coordinates are passive (found by the loops).
+        held : sequence of str, optional
+            Joints of any type (a free base, a ball joint) held at the guess's value:
+            neither input nor passive, with zero derivatives.
+
+        Returns
+        -------
+        mbkin.robot.closure.Closure
+            ``residual``, ``jacobian``, ``solve``, ``complete``.
+        """
+        from .closure import Closure
+
+        return Closure(self, actuated, held)
+
+    def mechanism(self, *, held: Sequence[str] = ()) -> Mechanism:
         """The robot as a :class:`mbkin.Mechanism` in absolute coordinates (+ MJCF loop closures).
 
         One body per Pinocchio joint, in :attr:`bodies` order, whose frame is the joint
-        frame (``data.oMi``), at the initial poses of ``pin.neutral``. Each joint becomes
+        frame (``data.oMi``), at the initial poses of :attr:`q0` for an MJCF file or a
+        robot with loops (where the loops close), else of ``pin.neutral``. Each joint becomes
         its constraint between the parent body (or ``"ground"``) and the child at the
         joint placement: revolute and continuous → revolute, prismatic → prismatic,
         spherical → spherical, universal → universal, free-flyer → none. An MJCF
         ``<connect>`` becomes a spherical joint and a ``<weld>`` a weld, named after the
-        equality. Close further loops with any ``add_*`` method of the result
+        equality; every loop of :meth:`add_loop` is included too (:attr:`loops`). Close
+        further loops with any ``add_*`` method of the result
         (``examples/close_loop_on_urdf.py``).
+
+        Parameters
+        ----------
+        held : sequence of str, optional
+            Joints held fixed at the initial poses: each becomes a weld (a free base:
+            welded to its parent, so a floating robot's mechanism can be analysed with
+            drivers on its joints only).
 
         Returns
         -------
@@ -277,7 +405,7 @@ class Robot:
         """
         from . import mechanism as _robot_mechanism
 
-        return _robot_mechanism.build(self)
+        return _robot_mechanism.build(self, held=held)
 
     def motion(self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None,
                jerk: ArrayLike | None = None, snap: ArrayLike | None = None) -> RobotMotion:
@@ -624,6 +752,9 @@ def _frame_id(model, name):
     rank = {T.BODY: 0, T.OP_FRAME: 1, T.FIXED_JOINT: 2, T.JOINT: 3, T.SENSOR: 4}
     ids = [i for i, f in enumerate(model.frames) if f.name == name]
     return min(ids, key=lambda i: rank.get(model.frames[i].type, 5))
+
+
+frame_id = _frame_id   # public within the package (mbkin.robot.loops)
 
 
 def _body_type():
