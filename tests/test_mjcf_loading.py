@@ -268,3 +268,22 @@ def test_a_connect_between_sites_is_refused_naming_it(tmp_path):
         robot.mechanism()
     with pytest.raises(mbkin.UnsupportedJointError, match=r"equality 'c2'.*between sites"):
         robot.closure(["hip"])
+
+
+@pytest.mark.parametrize("name", ["cassie_leg", "delta_joint", "fourbar", "bennett", "slider_crank"])
+def test_shipped_geometry_placed_as_mujoco_places_it(name):
+    # every geom, the world's own (a floor) and those of a jointless root body included, where
+    # MuJoCo puts it at qpos0 (a root placement applied twice put the cassie pelvis 1.15 m high)
+    import mujoco
+
+    path = str(MODELS_DIR / f"{name}.xml")
+    m = mujoco.MjModel.from_xml_path(path)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    robot = mbkin.load_robot(path)
+    data, gdata = robot.model.createData(), robot.visual_model.createData()
+    pin.forwardKinematics(robot.model, data, robot.q0)
+    pin.updateGeometryPlacements(robot.model, data, robot.visual_model, gdata)
+    ours = np.array([M.translation for M in gdata.oMg])
+    assert ours.shape == (m.ngeom, 3)
+    np.testing.assert_allclose(ours, d.geom_xpos, rtol=0, atol=1e-12)

@@ -883,4 +883,4 @@ def test_unbounded_floor_is_left_out_of_the_framing():
     assert "Halfspace" in kinds
     pts = VisualCloud(robot.model, robot.visual_model).world(robot.q0)
     assert len(pts) > 100 and np.isfinite(pts).all()
-    assert np.abs(pts).max() < 2.0  # [m] the leg, not the floor
+    assert np.abs(pts).max() < 1.5  # [m] the leg (pelvis 1.15 m up), not the floor

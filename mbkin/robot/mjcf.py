@@ -199,12 +199,9 @@ def read(path):
                     setattr(cm, f"{side}_placement", M_root * getattr(cm, f"{side}_placement"))
     _name_joints(pin, model, path)
     _name_constraints(pin, model, tree, constraint_models)
+    # built on the corrected frames, the geometry carries the root placement already (and the
+    # world's own geoms, an MJCF floor, must not take it)
     visual, collision = _geometry(pin, model, path, tree, compiler)
-    if M_root is not None:
-        for gm in (visual, collision):
-            for g in gm.geometryObjects:
-                if g.parentJoint == 0:
-                    g.placement = M_root * g.placement
     configurations = {e.key(): np.array(e.data(), dtype=float)
                       for e in model.referenceConfigurations}
     return {"model": model, "constraint_models": constraint_models, "visual": visual,
