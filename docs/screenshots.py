@@ -31,7 +31,7 @@ VIEWS = [
 # a closed-chain robot in joint coordinates (issue 13's MJCF leg), once it is in models/
 _LEG = os.path.join(HERE, "..", "models", "cassie_leg.xml")
 if os.path.exists(_LEG):
-    VIEWS.append(("view_closed_chain", [_LEG], 0.0))
+    VIEWS.append(("view_closed_chain", [_LEG, "--animate"], 1.0))
 
 
 def browser(width=1280, height=760):
