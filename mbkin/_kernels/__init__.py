@@ -9,6 +9,8 @@ What lives here
 - :mod:`.tree`: the twin of :func:`mbkin.robot.tree.forward` (robot motion);
 - :mod:`.constraints`: the twin of the body state, vector table and rotational
   Jacobian entries of :mod:`mbkin.constraints.primitives`;
+- :mod:`.sensitivity`: the twin of :func:`mbkin.robot.sensitivity.partials` (the
+  partial derivatives of a point's or frame's motion);
 - :mod:`.closed`: the twin of the dense path of :func:`mbkin.analysis.analyze`
   (many time steps per call: Newton, factors, derivative levels).
 
@@ -38,7 +40,7 @@ from types import ModuleType
 __all__ = ["KERNELS", "compiled", "enabled", "use", "active"]
 
 KERNELS = {"tree": "mbkin._kernels.tree", "constraints": "mbkin._kernels.constraints",
-           "closed": "mbkin._kernels.closed"}
+           "sensitivity": "mbkin._kernels.sensitivity", "closed": "mbkin._kernels.closed"}
 _CHOICES = ("auto", "compiled", "numpy")
 
 _cache: dict = {}          # name -> module or None, as found under "auto"

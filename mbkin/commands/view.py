@@ -225,7 +225,6 @@ def _show_robot(viewer, args, offset):
     import numpy as np
 
     from .. import load_robot
-    from ..errors import InputError
     from ..robot.demo import demo_trajectory
     from ..viz import standing
 
@@ -234,21 +233,20 @@ def _show_robot(viewer, args, offset):
     q0 = standing(robot, robot.q0)
     if args.point is not None:
         frame, s_local = _robot_point(args, robot, q0, offset)  # an unknown frame is named first
-    loops = len(getattr(robot, "constraint_models", ()))
-    if loops:
-        # the demonstration motion moves the open tree: it would tear the loops apart
-        if args.animate or args.point is not None:
-            raise InputError(
-                f"ROBOT_OR_MODEL: {args.target} has {loops} loop closure(s), which the "
-                "demonstration motion would open; drop --animate/--point, or view a .toml model"
-            )
+    if robot.loops and not (args.animate or args.point is not None):
         viewer.show_robot(robot, q0, collision=args.collision)
         return
     if args.point is None:
         frame, s_local = _robot_point(args, robot, q0, offset)
     duration = 4.0 if args.duration is None else args.duration
     times = np.linspace(0.0, duration, args.frames)  # [s]
-    q, derivs = demo_trajectory(robot.model, times, duration, q0=q0, move_base=args.move_base)
+    if robot.loops:
+        # closed chains: the actuated joints on sines, the passive ones closing the loops
+        from ..robot.closure_demo import demo_motion
+
+        q, derivs = demo_motion(robot, times, duration)
+    else:
+        q, derivs = demo_trajectory(robot.model, times, duration, q0=q0, move_base=args.move_base)
     viewer.show_robot(robot, q[0], collision=args.collision)
     motion = robot.motion(q, *derivs)
     fm = motion.frame(frame)

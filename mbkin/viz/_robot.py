@@ -33,6 +33,8 @@ def _sphere(radii, n=400):
 def surface_points(geometry) -> NDArray[np.float64]:
     """Points on a coal/hpp-fcl geometry's surface in its own frame, (N, 3) [m], unscaled."""
     kind = type(geometry).__name__
+    if kind in ("Halfspace", "Plane"):
+        return np.zeros((0, 3))  # unbounded (an MJCF floor): nothing to frame or stand on
     if hasattr(geometry, "vertices") and hasattr(geometry, "num_vertices"):
         pts = np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
         if len(pts) > _MAX_POINTS:
