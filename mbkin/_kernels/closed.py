@@ -209,13 +209,13 @@ def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
     Js, dr, dc = JS[s], DR[s], DC[s]
     m, n = Js.shape
     if normal:
-        for i in range(m):
-            w[i] = dr[i] * b[i]
         for j in range(n):
-            v = 0.0
-            for i in range(m):
-                v += Js[i, j] * w[i]
-            out[j] = v
+            out[j] = 0.0
+        for i in range(m):          # out = Js^T (dr b), row by row
+            wi = dr[i] * b[i]
+            if wi != 0.0:
+                for j in range(n):
+                    out[j] += Js[i, j] * wi
     else:
         for i in range(n):
             out[i] = dr[i] * b[i]

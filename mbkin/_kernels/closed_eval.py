@@ -14,6 +14,10 @@ body state and vector table kernels of :mod:`.constraints`, and of
 - ``TF = (coef, sine)``: the time functions, polynomial coefficients and sine terms;
 - ``st = (A, p, n2, S, W, L, x)``: work arrays of the body state, table levels and the
   derivative levels being solved.
+
+As for :mod:`.common`: numba's cache of :func:`mbkin._kernels.closed.run` is keyed on
+``closed.py`` only; after editing this module (or :mod:`.constraints`), delete the
+``__pycache__`` of ``mbkin/_kernels`` so that it recompiles.
 """
 
 from __future__ import annotations
