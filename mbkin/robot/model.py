@@ -415,6 +415,12 @@ class Robot:
         """Names of all Pinocchio frames, in ``model.frames`` order."""
         return [f.name for f in self.model.frames]
 
+    def __reduce__(self):
+        # pickles the kinematics, not the meshes: see mbkin/robot/_pickle.py
+        from ._pickle import reduce_robot
+
+        return reduce_robot(self)
+
     def __repr__(self):
         return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, bodies={len(self.bodies)}, "
                 f"frames={len(self.model.frames)})")
