@@ -27,6 +27,8 @@ schedule, and a chunk should hold 10^4 .. 10^5 samples to amortise it.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .errors import InputError
@@ -72,7 +74,8 @@ def _chunk(robot, frame_name, offset, q, *derivs):
     return out
 
 
-def point_motion(robot, frame_name, offset, q, v, a=None, jerk=None, snap=None):
+def point_motion(robot: Any, frame_name: str, offset: Any, q: Any, v: Any, a: Any = None,
+                 jerk: Any = None, snap: Any = None) -> dict[str, Any]:
     r"""Motion of a point fixed in a robot frame over trajectories held as dask arrays.
 
     Parameters

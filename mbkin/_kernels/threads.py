@@ -107,7 +107,7 @@ def apply() -> int:
     :func:`get_num_threads` threads; returns that count."""
     import numba
 
-    k = min(get_num_threads(), numba.config.NUMBA_NUM_THREADS)
+    k = min(get_num_threads(), numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     if numba.get_num_threads() != k:
         numba.set_num_threads(k)
     return k

@@ -34,8 +34,11 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["FRAMES", "cpp_builds", "cpp_rows", "latency_rows", "thread_rows", "numpy_fourbar",
            "exudyn_fourbar", "freudenstein", "fourbar_rows", "side_by_side", "side_by_side_text"]
@@ -57,7 +60,8 @@ def _ns(seconds, T, nb):
 
 # --- the C++ builds -----------------------------------------------------------------------------
 
-def cpp_builds(variants=("linked", "native"), cache=None, progress=None):
+def cpp_builds(variants: Sequence[str] = ("linked", "native"), cache: Any = None,
+               progress: Callable[[str], None] | None = None) -> tuple[dict[str, Any], dict[str, str]]:
     """Build (or find cached) the anchor programs: ({variant: path}, {variant: reason})."""
     from . import cpp
 
@@ -78,7 +82,8 @@ def cpp_builds(variants=("linked", "native"), cache=None, progress=None):
 
 # --- 1. trajectory against C++ ------------------------------------------------------------------
 
-def cpp_rows(robot_name, samples=(4000,), exes=None, repeat=5, seed=0):
+def cpp_rows(robot_name: str, samples: Sequence[int] = (4000,), exes: dict[str, Any] | None = None,
+             repeat: int = 5, seed: int = 0) -> list[dict[str, Any]]:
     """Rows of table 1 for one robot, one per T in `samples`.
 
     Each row: ``robot``, ``nb``, ``T``, ``o2``, ``o4`` (mbkin ns per body-sample),
@@ -116,7 +121,8 @@ def _cpp_row(robot, robot_name, T, exes, repeat, seed):
 
 # --- 2. latency ---------------------------------------------------------------------------------
 
-def latency_rows(robot_name, sizes=(1, 10, 100), exe=None, repeat=5, seed=0):
+def latency_rows(robot_name: str, sizes: Sequence[int] = (1, 10, 100), exe: Any = None,
+                 repeat: int = 5, seed: int = 0) -> list[dict[str, Any]]:
     """Rows of table 2 for one robot: µs per call at each T in `sizes`.
 
     Each row: ``robot``, ``T``, ``frame``, ``mbkin`` (motion + point snap), ``pin_py``
@@ -158,7 +164,8 @@ def latency_rows(robot_name, sizes=(1, 10, 100), exe=None, repeat=5, seed=0):
 
 # --- 3. threads ---------------------------------------------------------------------------------
 
-def thread_rows(robot_name, samples=100_000, repeat=3, seed=0):
+def thread_rows(robot_name: str, samples: int = 100_000, repeat: int = 3,
+                seed: int = 0) -> dict[str, Any]:
     """Row of table 3 for one robot: mbkin order 4 on 1 thread and on every usable core."""
     from .._kernels import threads
     from ..robot import load_robot
@@ -171,8 +178,8 @@ def thread_rows(robot_name, samples=100_000, repeat=3, seed=0):
     q, v, a, j, s = b.random_trajectory(robot.model, int(samples), rng)
     saved = list(threads._requested)
     hi = threads.max_threads()
-    out = {"robot": robot_name, "nb": nb, "T": int(samples), "threads": hi,
-           "kernel": "numpy" if _tree.kernel() is None else "numba"}
+    out: dict[str, Any] = {"robot": robot_name, "nb": nb, "T": int(samples), "threads": hi,
+                           "kernel": "numpy" if _tree.kernel() is None else "numba"}
     try:
         for key, n in (("one", 1), ("all", hi)):
             threads.set_num_threads(n)
@@ -303,7 +310,8 @@ def _fourbar_system(q, t):
 
 
 
-def numpy_fourbar(q0, times, tol=1e-11, max_iter=25):
+def numpy_fourbar(q0: ArrayLike, times: ArrayLike, tol: float = 1e-11,
+                  max_iter: int = 25) -> tuple[NDArray[np.float64], int]:
     """The plain-numpy floor: dense Newton on the four-bar's equations at each time.
 
     Gauss-Newton on the normal equations (``numpy.linalg.solve`` of J^T J), from the
@@ -323,6 +331,7 @@ def numpy_fourbar(q0, times, tol=1e-11, max_iter=25):
         Newton iterations over all steps.
     """
     q = np.array(q0, dtype=float)
+    times = np.asarray(times, dtype=float)
     out = np.empty((len(times), 21))
     its = 0
     for k, t in enumerate(times):
@@ -357,7 +366,8 @@ def _exudyn_settings(steps, duration):
     return ss
 
 
-def exudyn_fourbar(steps=200, duration=1.0, record=False):
+def exudyn_fourbar(steps: int = 200, duration: float = 1.0,
+                   record: bool = False) -> tuple[Callable[[], bool], Callable[[], Any]]:
     """Exudyn's planar four-bar, crank angle prescribed: ``solve() -> bool`` and its history.
 
     ``solve()`` runs ``exudyn.SolveStatic`` over `steps` load steps covering `duration`
@@ -441,7 +451,7 @@ def _rocker_angle_from_q(q):
     return 2.0 * np.arctan2(q[..., 20], q[..., 17])
 
 
-def freudenstein(times):
+def freudenstein(times: ArrayLike) -> NDArray[np.float64]:
     r"""The rocker's absolute angle [rad] from the crank's by the closed form, (T,).
 
     With crank pin :math:`B = a(\cos\theta_2, \sin\theta_2)` and rocker pin
@@ -459,7 +469,8 @@ def _angle_err(theta, times):
     return float(np.abs(np.remainder(theta - freudenstein(times) + np.pi, 2 * np.pi) - np.pi).max())
 
 
-def fourbar_rows(steps=200, duration=1.0, repeat=3, exudyn=True):
+def fourbar_rows(steps: int = 200, duration: float = 1.0, repeat: int = 3,
+                 exudyn: bool = True) -> list[dict[str, Any]]:
     """Rows of table 4: µs per time step, and the largest error of the rocker angle against
     Freudenstein's closed form over the steps (``dtheta``, [rad])."""
     from ..analysis import analyze
@@ -514,8 +525,10 @@ def fourbar_rows(steps=200, duration=1.0, repeat=3, exudyn=True):
 
 # --- all of it, and the text ----------------------------------------------------------------------
 
-def side_by_side(robots=("panda", "talos"), quick=False, repeat=None, exudyn=True,
-                 variants=None, cache=None, progress=None):
+def side_by_side(robots: Sequence[str] = ("panda", "talos"), quick: bool = False,
+                 repeat: int | None = None, exudyn: bool = True,
+                 variants: Sequence[str] | None = None, cache: Any = None,
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The four tables: a dict with ``cpp`` (table 1), ``latency``, ``threads``, ``fourbar``,
     ``builds`` ({variant: path}) and ``skipped`` ({variant: reason}).
 
@@ -527,8 +540,8 @@ def side_by_side(robots=("panda", "talos"), quick=False, repeat=None, exudyn=Tru
     variants = variants or (("linked",) if quick else ("linked", "native"))
     exes, skipped = cpp_builds(variants, cache=cache, progress=progress)
     lat_exe = exes.get("linked") or next(iter(exes.values()), None)
-    out = {"builds": {k: str(v) for k, v in exes.items()}, "skipped": skipped,
-           "cpp": [], "latency": [], "threads": [], "fourbar": []}
+    out: dict[str, Any] = {"builds": {k: str(v) for k, v in exes.items()}, "skipped": skipped,
+                           "cpp": [], "latency": [], "threads": [], "fourbar": []}
     samples = (4000,) if quick else (4000, 100_000)
     for name in robots:
         if progress:
@@ -550,34 +563,29 @@ def _r(num, den):
     return "—" if num is None or den is None or den <= 0 else f"{num / den:.2f}"
 
 
-def side_by_side_text(res):
+def side_by_side_text(res: dict[str, Any]) -> str:
     """The four tables as text, in the bench's table style."""
     fmt = _bench().format_table
     parts = []
     skipped = res.get("skipped") or {}
-    head = ["robot", "nb", "T", "mbkin o2", "mbkin o4", "C++ v+a", "C++ jerk",
-            "o2/(v+a)", "o4/(v+a)", "o4/jerk"]
     builds = sorted({v for r in res["cpp"] for v in r["va"]})
-    head[5:5] = [f"v+a {v}" for v in builds] if len(builds) > 1 else []
+    head = ["robot", "nb", "T", "mbkin o2", "mbkin o4"]
+    head += [f"C++ v+a {v}" for v in builds] + [f"C++ jerk {v}" for v in builds]
+    head += ["o2/(v+a)", "o4/(v+a)", "o4/jerk"]
     rows = []
     for r in res["cpp"]:
-        per = [_f(r["va"].get(v)) for v in builds] if len(builds) > 1 else []
-        rows.append([r["robot"], r["nb"], r["T"], _f(r["o2"]), _f(r["o4"]), *per,
-                     _f(r["va_best"]), _f(r["jerk_best"]), _r(r["o2"], r["va_best"]),
-                     _r(r["o4"], r["va_best"]), _r(r["o4"], r["jerk_best"])])
-    jerk_by = ", ".join(f"{r['robot']} T={r['T']}: " + ", ".join(
-        f"{v} {_f(x)}" for v, x in sorted(r["jerk"].items())) for r in res["cpp"] if r["jerk"])
+        rows.append([r["robot"], r["nb"], r["T"], _f(r["o2"]), _f(r["o4"]),
+                     *[_f(r["va"].get(v)) for v in builds], *[_f(r["jerk"].get(v)) for v in builds],
+                     _r(r["o2"], r["va_best"]), _r(r["o4"], r["va_best"]),
+                     _r(r["o4"], r["jerk_best"])])
     parts += ["== mbkin vs C++ Pinocchio: ns per body-sample (lower is better) ==", fmt(head, rows),
               "mbkin oK: robot.motion(q, v[, a, jerk, snap]).bodies, one call, every body to order K;",
               "C++ v+a: forwardKinematics(q, v, a) + getVelocity/getClassicalAcceleration of every",
               "joint (LOCAL_WORLD_ALIGNED), stored; C++ jerk: computeForwardKinematicsDerivatives +",
               "getJointAccelerationDerivatives, a_q v + a_v a + a_a jerk per joint; a C++ loop over",
-              "the same samples (mbkin/bench/anchor.cpp); the faster of the builds run: "
-              + (", ".join(builds) or "none") + ".",
-              "linked: the pin wheel's libpinocchio_default at -O3; native: header-only at",
-              "-O3 -march=native. Targets: o4/(v+a) <= 0.75 (goal 0.5)."]
-    if jerk_by and len(builds) > 1:
-        parts.append(f"C++ jerk per build: {jerk_by}.")
+              "the same samples (mbkin/bench/anchor.cpp). linked: the pin wheel's libpinocchio_default",
+              "at -O3; native: header-only at -O3 -march=native. Ratios: mbkin over the faster build",
+              "of the route. Targets: o4/(v+a) <= 0.75 (goal 0.5)."]
     for var, why in skipped.items():
         parts.append(f"C++ anchor ({var}) skipped: {why}")
 

@@ -41,8 +41,10 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["SOURCE", "VARIANTS", "cache_dir", "toolchain", "unavailable", "build", "run"]
 
@@ -61,7 +63,7 @@ _LIBS = {"linked": ["-lpinocchio_default", "-lboost_serialization"],
          "native": ["-lboost_serialization"]}
 
 
-def cache_dir():
+def cache_dir() -> Path:
     """Folder of the cached builds: ``$MBKIN_CACHE_DIR``, else ``$XDG_CACHE_HOME/mbkin``, else
     ``~/.cache/mbkin`` (never the working directory), plus ``anchor/``."""
     root = os.environ.get("MBKIN_CACHE_DIR")
@@ -98,7 +100,7 @@ def _compiler():
     return None
 
 
-def toolchain():
+def toolchain() -> tuple[str, Path, Path] | str:
     """(compiler, pinocchio prefix, eigen include) or a one-line reason (str) why not."""
     cxx = _compiler()
     if cxx is None:
@@ -116,7 +118,7 @@ def toolchain():
     return cxx, prefix, eigen
 
 
-def unavailable():
+def unavailable() -> str | None:
     """None when the anchor can be built here, else the one-line reason."""
     tc = toolchain()
     return tc if isinstance(tc, str) else None
@@ -145,7 +147,8 @@ def _key(variant, cxx, prefix, eigen):
     return h.hexdigest()[:16]
 
 
-def build(variant="linked", cache=None, timeout=600):
+def build(variant: str = "linked", cache: str | os.PathLike[str] | None = None,
+          timeout: float = 600) -> Path:
     """The anchor program of `variant`, built once and cached; returns its path.
 
     Parameters
@@ -190,7 +193,8 @@ def build(variant="linked", cache=None, timeout=600):
     return exe
 
 
-def run(exe, model, q, v, a, jerk, repeat=5, dump=0, timeout=900):
+def run(exe: str | os.PathLike[str], model: Any, q: ArrayLike, v: ArrayLike, a: ArrayLike,
+        jerk: ArrayLike, repeat: int = 5, dump: int = 0, timeout: float = 900) -> dict[str, Any]:
     """Run the anchor program on samples; returns its JSON figures (and the dumped outputs).
 
     Parameters
