@@ -6,12 +6,10 @@ import sys
 
 import numpy as np
 import pytest
-from _fallback import select_kernel
 
 import mbkin
 from mbkin._kernels import threads
 from mbkin.robot import reference as _pinref
-from mbkin.robot import tree as _tree
 
 
 @pytest.fixture(autouse=True)
@@ -79,12 +77,7 @@ def test_apply_sets_numbas_count():
     assert numba.get_num_threads() == min(threads.max_threads(), numba.config.NUMBA_NUM_THREADS)
 
 
-@pytest.fixture(params=["compiled", "numpy"])
-def kernels(request, monkeypatch):
-    return select_kernel(monkeypatch, _tree, "mbkin._kernels.tree", request.param)
-
-
-def test_results_identical_for_one_and_two_threads(kernels):
+def test_results_identical_for_one_and_two_threads(kernel):
     robot = mbkin.load_robot("talos")
     rng = np.random.default_rng(5)
     st = _pinref.random_state(robot.model, rng, batch=(300,))

@@ -167,9 +167,9 @@ def latency_rows(robot_name: str, sizes: Sequence[int] = (1, 10, 100), exe: Any 
 def thread_rows(robot_name: str, samples: int = 100_000, repeat: int = 3,
                 seed: int = 0) -> dict[str, Any]:
     """Row of table 3 for one robot: mbkin order 4 on 1 thread and on every usable core."""
+    from .. import _kernels
     from .._kernels import threads
     from ..robot import load_robot
-    from ..robot import tree as _tree
 
     b = _bench()
     robot = load_robot(robot_name)
@@ -179,7 +179,7 @@ def thread_rows(robot_name: str, samples: int = 100_000, repeat: int = 3,
     saved = list(threads._requested)
     hi = threads.max_threads()
     out: dict[str, Any] = {"robot": robot_name, "nb": nb, "T": int(samples), "threads": hi,
-                           "kernel": "numpy" if _tree.kernel() is None else "numba"}
+                           "kernel": _kernels.active("tree")}
     try:
         for key, n in (("one", 1), ("all", hi)):
             threads.set_num_threads(n)
