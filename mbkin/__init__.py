@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 
 from . import planar
+from ._kernels.threads import set_num_threads
 from .errors import (
     AssemblyError,
     InputError,
@@ -51,7 +52,6 @@ _LAZY = {
     "analyze": "analysis",
     "Solution": "analysis",
     "load_mechanism": "models",
-    "set_num_threads": "_kernels.threads",
 }
 
 __all__ = [
@@ -82,6 +82,8 @@ __all__ = [
     "point_jacobian",
     "vector_jacobian",
     "planar",
+    # speed controls
+    "set_num_threads",
     *_LAZY,
 ]
 

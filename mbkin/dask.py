@@ -121,9 +121,12 @@ def point_motion(robot: Any, frame_name: str, offset: Any, q: Any, v: Any, a: An
         raise InputError(f"robot: expected an mbkin.Robot (mbkin.load_robot), got "
                          f"{type(robot).__name__}")
     if not isinstance(frame_name, str) or not robot.model.existFrame(frame_name):
-        from .robot.model import _unknown
+        import difflib
 
-        raise _unknown("frame_name", frame_name, list(dict.fromkeys(robot.frame_names())))
+        names = list(dict.fromkeys(robot.frame_names()))
+        close = difflib.get_close_matches(str(frame_name), names, n=6, cutoff=0.4)
+        raise InputError(f"frame_name: unknown name {frame_name!r}; closest: "
+                         f"{', '.join(close) or ', '.join(names[:10])}")
     try:
         s = np.asarray(offset, dtype=float)
     except (TypeError, ValueError):

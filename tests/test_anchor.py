@@ -106,54 +106,54 @@ def test_failing_run_raises(anchor_exe, tmp_path):
 # --- the side-by-side tables (mbkin.bench.compare): their numbers are checked, never timed ---
 
 def test_numpy_floor_jacobian_matches_finite_differences():
-    from mbkin.bench import compare
+    from mbkin.bench import closed_loop
 
     rng = np.random.default_rng(2)
     q = mbkin.load_mechanism("fourbar").q0() + 1e-2 * rng.standard_normal(21)
-    _, J = compare._fourbar_system(q, 0.3)
+    _, J = closed_loop._fourbar_system(q, 0.3)
     h, Jn = 1e-6, np.empty_like(J)
     for k in range(21):
         e = np.zeros(21)
         e[k] = h
-        Jn[:, k] = (compare._fourbar_system(q + e, 0.3)[0] - compare._fourbar_system(q - e, 0.3)[0]) / (2 * h)
+        Jn[:, k] = (closed_loop._fourbar_system(q + e, 0.3)[0] - closed_loop._fourbar_system(q - e, 0.3)[0]) / (2 * h)
     assert np.abs(Jn - J).max() < 1e-8
 
 
 def test_numpy_floor_and_mbkin_follow_freudenstein():
     import warnings
 
-    from mbkin.bench import compare
+    from mbkin.bench import closed_loop
 
     m = mbkin.load_mechanism("fourbar")
     times = np.linspace(0.0, 1.0, 21)[1:]
-    q, its = compare.numpy_fourbar(m.q0(), times)
+    q, its = closed_loop.numpy_fourbar(m.q0(), times)
     assert its >= len(times)   # every step moved (the crank turns)
-    assert compare._angle_err(compare._rocker_angle_from_q(q), times) < 1e-12
+    assert closed_loop._angle_err(closed_loop._rocker_angle_from_q(q), times) < 1e-12
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sol = mbkin.analyze(m, times, order=0, progress=False)
-    assert compare._angle_err(compare._rocker_angle_from_q(sol.q), times) < 1e-9
+    assert closed_loop._angle_err(closed_loop._rocker_angle_from_q(sol.q), times) < 1e-9
     # the closed form at t = 0 is the model file's initial rocker angle
-    assert abs(np.degrees(compare.freudenstein([0.0])[0]) - 70.54692194916343) < 1e-12
+    assert abs(np.degrees(closed_loop.freudenstein([0.0])[0]) - 70.54692194916343) < 1e-12
 
 
 def test_exudyn_fourbar_follows_freudenstein_and_writes_nothing(tmp_path, monkeypatch):
     exu = pytest.importorskip("exudyn", reason="Exudyn is in the bench/dev extras")
-    from mbkin.bench import compare
+    from mbkin.bench import closed_loop
 
     monkeypatch.chdir(tmp_path)
     was = exu.config.printToConsole
     exu.config.printToConsole = False
     try:
-        solve, history = compare.exudyn_fourbar(steps=20, duration=1.0, record=True)
+        solve, history = closed_loop.exudyn_fourbar(steps=20, duration=1.0, record=True)
         assert solve()
         t, theta = history()
-        rows = compare.fourbar_rows(steps=10, repeat=1)
+        rows = closed_loop.fourbar_rows(steps=10, repeat=1)
     finally:
         exu.config.printToConsole = was
     sel = t > 0
     assert sel.sum() >= 20 and abs(t.max() - 1.0) < 1e-12
-    assert compare._angle_err(theta[sel], t[sel]) < 1e-10
+    assert closed_loop._angle_err(theta[sel], t[sel]) < 1e-10
     assert list(tmp_path.iterdir()) == []   # no solution/ folder, no sensor file
     by = {r["solver"]: r for r in rows}
     assert set(by) == {"mbkin analyze, order 0", "mbkin analyze, order 4",
@@ -164,14 +164,14 @@ def test_exudyn_fourbar_follows_freudenstein_and_writes_nothing(tmp_path, monkey
 
 
 def test_side_by_side_rows_and_text(anchor_exe):
-    from mbkin.bench import compare
+    from mbkin.bench import closed_loop, compare
 
     exes = {"linked": anchor_exe}
     res = {"builds": {"linked": str(anchor_exe)}, "skipped": {"native": "not built in tests"},
            "cpp": compare.cpp_rows("panda", samples=(30,), exes=exes, repeat=1),
            "latency": compare.latency_rows("panda", sizes=(1, 3), exe=anchor_exe, repeat=1),
            "threads": [compare.thread_rows("panda", 30, repeat=1)],
-           "fourbar": compare.fourbar_rows(steps=5, repeat=1, exudyn=False)}
+           "fourbar": closed_loop.fourbar_rows(steps=5, repeat=1, exudyn=False)}
     (row,) = res["cpp"]
     assert (row["robot"], row["nb"], row["T"], row["va_build"]) == ("panda", 9, 30, "linked")
     assert min(row["o2"], row["o4"], row["va_best"], row["jerk_best"]) > 0
