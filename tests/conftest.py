@@ -19,3 +19,19 @@ def kernel(request):
 
     with _kernels.use(request.param):
         yield request.param
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _mbkin_cache_dir(tmp_path_factory):
+    """mbkin's per-user cache (the C++ anchor of ``mbkin bench``) in a temporary folder.
+
+    Tests never write into the home directory, and the anchor compiles once per session
+    (``tests/test_anchor.py`` and ``mbkin bench --quick`` share the build).
+    """
+    old = os.environ.get("MBKIN_CACHE_DIR")
+    os.environ["MBKIN_CACHE_DIR"] = str(tmp_path_factory.mktemp("mbkin-cache"))
+    yield
+    if old is None:
+        os.environ.pop("MBKIN_CACHE_DIR", None)
+    else:
+        os.environ["MBKIN_CACHE_DIR"] = old

@@ -15,12 +15,13 @@ NO_COMPILER = cpp._compiler() is None
 
 
 @pytest.fixture(scope="session")
-def anchor_exe(tmp_path_factory):
-    """The linked build, compiled once per test session into a temporary cache (~20 s)."""
+def anchor_exe():
+    """The linked build, compiled once per test session (~20 s of CPU) into the session's
+    temporary cache (conftest sets ``MBKIN_CACHE_DIR``; ``mbkin bench --quick`` reuses it)."""
     if NO_COMPILER:
         pytest.skip("no C++ compiler ($CXX, g++, clang++, c++): the anchor cannot be built here")
-    folder = tmp_path_factory.mktemp("anchor-cache")
-    return cpp.build("linked", cache=folder)   # any other missing piece fails, with its reason
+    assert cpp.cache_dir().parent != cpp.Path.home() / ".cache" / "mbkin"   # never the user's
+    return cpp.build("linked")   # any other missing piece fails, with its reason
 
 
 def _scaled_err(got, want):
@@ -59,7 +60,7 @@ def test_build_is_cached_and_atomic(anchor_exe):
     before = anchor_exe.stat().st_mtime_ns
     again = cpp.build("linked", cache=folder)
     assert again == anchor_exe and again.stat().st_mtime_ns == before
-    assert sorted(p.name for p in folder.iterdir()) == [anchor_exe.name]   # no temporary left
+    assert [p.name for p in folder.iterdir() if p.name.startswith(".")] == []   # no temporary left
 
 
 def test_cache_dir_is_per_user_never_cwd(monkeypatch, tmp_path):

@@ -330,7 +330,7 @@ def fourbar_rows(steps: int = 200, duration: float = 1.0, repeat: int = 3,
             sol = analyze(m, times, order=order, progress=False)
             dt = b.best_time(lambda order=order: analyze(m, times, order=order, progress=False),
                              repeat=repeat)
-            rows.append({"solver": f"mbkin analyze, order {order}", "levels":
+            rows.append({"solver": f"mbkin analyze, order {order}", "steps": len(times), "levels":
                          "position" if order == 0 else "position .. snap",
                          "us": dt / len(times) * 1e6,
                          "dtheta": _angle_err(_rocker_angle_from_q(sol.q), times)})

@@ -183,34 +183,38 @@ def thread_rows(robot_name: str, samples: int = 100_000, repeat: int = 3,
 # --- all of it, and the text ----------------------------------------------------------------------
 
 def side_by_side(robots: Sequence[str] = ("panda", "talos"), quick: bool = False,
-                 repeat: int | None = None, exudyn: bool = True,
-                 variants: Sequence[str] | None = None, cache: Any = None,
+                 samples: Sequence[int] | None = None, repeat: int | None = None,
+                 exudyn: bool = True, variants: Sequence[str] | None = None,
+                 fourbar_steps: int | None = None, cache: Any = None,
                  progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The four tables: a dict with ``cpp`` (table 1), ``latency``, ``threads``, ``fourbar``,
     ``builds`` ({variant: path}) and ``skipped`` ({variant: reason}).
 
-    `quick`: T = 4000 only, the linked build only, fewer repeats, threads at T = 4000;
-    else T = 4000 and 10^5, both builds (the native one compiles for about a minute the
-    first time; both are cached).
+    Defaults: T = 4000 and 10^5 (threads at the largest T), both builds (the native one
+    compiles for about a minute the first time; both are cached), the four-bar over its
+    200 steps, best of 5. `quick`: T = 4000, the linked build only, 20 four-bar steps,
+    best of 2. `samples`, `repeat`, `variants`, `fourbar_steps` override either.
     """
     rep = repeat or (2 if quick else 5)
     variants = variants or (("linked",) if quick else ("linked", "native"))
+    samples = tuple(int(t) for t in samples) if samples else \
+        ((4000,) if quick else (4000, 100_000))
+    steps = int(fourbar_steps or (20 if quick else 200))
     exes, skipped = cpp_builds(variants, cache=cache, progress=progress)
     lat_exe = exes.get("linked") or next(iter(exes.values()), None)
     out: dict[str, Any] = {"builds": {k: str(v) for k, v in exes.items()}, "skipped": skipped,
                            "cpp": [], "latency": [], "threads": [], "fourbar": []}
-    samples = (4000,) if quick else (4000, 100_000)
     for name in robots:
         if progress:
             progress(f"side by side: {name}")
         out["cpp"] += cpp_rows(name, samples, exes, repeat=rep)
         out["latency"] += latency_rows(name, exe=lat_exe, repeat=rep)
-        out["threads"].append(thread_rows(name, 4000 if quick else 100_000, repeat=max(2, rep // 2)))
+        out["threads"].append(thread_rows(name, max(samples), repeat=max(2, rep // 2)))
     if progress:
         progress("side by side: four-bar")
     from .closed_loop import fourbar_rows
 
-    out["fourbar"] = fourbar_rows(repeat=rep, exudyn=exudyn)
+    out["fourbar"] = fourbar_rows(steps=steps, repeat=rep, exudyn=exudyn)
     return out
 
 
@@ -272,7 +276,8 @@ def side_by_side_text(res: dict[str, Any]) -> str:
             for r in res["fourbar"]]
     ref = next((r["us"] for r in res["fourbar"] if r["solver"].startswith("Exudyn")), None)
     o4 = next((r["us"] for r in res["fourbar"] if r["solver"].endswith("order 4")), None)
-    parts += ["", "== closed loop: the four-bar (fourbar.toml), µs per time step, 200 steps ==",
+    steps = res["fourbar"][0].get("steps", "?") if res["fourbar"] else "?"
+    parts += ["", f"== closed loop: the four-bar (fourbar.toml), µs per time step, {steps} steps ==",
               fmt(["solver", "levels", "µs/step", "max |θ4 - closed form| [rad]", "note"], rows),
               "mbkin: mbkin.analyze(load_mechanism('fourbar'), times, order); floor: dense Newton",
               "in plain numpy on the same spatial equations (21 coordinates, 24 rows, normal",
