@@ -20,6 +20,7 @@ its console output is silenced for the run.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 from collections.abc import Callable
@@ -290,6 +291,24 @@ def exudyn_fourbar(steps: int = 200, duration: float = 1.0,
     return solve, history
 
 
+@contextlib.contextmanager
+def _quiet(exu):
+    # Exudyn's console output off for the block (exu.config from 1.13, SetWriteToConsole before)
+    cfg = getattr(exu, "config", None)
+    if cfg is not None:
+        was = cfg.printToConsole
+        cfg.printToConsole = False
+    else:  # pragma: no cover - Exudyn < 1.13
+        exu.SetWriteToConsole(False)
+    try:
+        yield
+    finally:
+        if cfg is not None:
+            cfg.printToConsole = was
+        else:  # pragma: no cover
+            exu.SetWriteToConsole(True)
+
+
 def _rocker_angle_from_q(q):
     # the rocker turns about z: ep = [cos(t/2), 0, 0, sin(t/2)]
     return 2.0 * np.arctan2(q[..., 20], q[..., 17])
@@ -347,9 +366,7 @@ def fourbar_rows(steps: int = 200, duration: float = 1.0, repeat: int = 3,
         rows.append({"solver": "Exudyn SolveStatic (planar)", "levels": "position", "us": None,
                      "dtheta": None, "note": "not installed (pip install 'mbkin[bench]')"})
         return rows
-    was = exu.config.printToConsole
-    exu.config.printToConsole = False
-    try:
+    with _quiet(exu):
         check, history = exudyn_fourbar(steps, duration, record=True)
         ok = check()
         err = None
@@ -359,8 +376,6 @@ def fourbar_rows(steps: int = 200, duration: float = 1.0, repeat: int = 3,
             err = _angle_err(th_s[sel], t_s[sel])
         solve, _ = exudyn_fourbar(steps, duration)
         dt = b.best_time(solve, repeat=repeat)
-    finally:
-        exu.config.printToConsole = was
     rows.append({"solver": "Exudyn SolveStatic (planar)", "levels": "position",
                  "us": dt / len(times) * 1e6 if ok else None, "dtheta": err,
                  "note": None if ok else "did not converge"})

@@ -176,6 +176,8 @@ def thread_rows(robot_name: str, samples: int = 100_000, repeat: int = 3,
                                        repeat=repeat), int(samples), nb)
     finally:
         threads._requested[:] = saved
+        if out["kernel"] == "compiled":
+            threads.apply()   # numba's count of this thread back to the caller's setting
     out["speedup"] = out["one"] / out["all"] if out["all"] > 0 else None
     return out
 
