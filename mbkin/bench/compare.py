@@ -228,8 +228,10 @@ def _r(num, den):
     return "—" if num is None or den is None or den <= 0 else f"{num / den:.2f}"
 
 
-def side_by_side_text(res: dict[str, Any]) -> str:
-    """The four tables as text, in the bench's table style."""
+def side_by_side_text(res: dict[str, Any], number: int | None = None) -> str:
+    """The four tables as text, in the bench's table style; `number`: the bench section's
+    number, printed as ``== N.1`` .. ``== N.4`` before the titles."""
+    tag = (lambda k: f"{number}.{k} ") if number else (lambda k: "")
     fmt = _bench().format_table
     parts = []
     skipped = res.get("skipped") or {}
@@ -243,7 +245,8 @@ def side_by_side_text(res: dict[str, Any]) -> str:
                      *[_f(r["va"].get(v)) for v in builds], *[_f(r["jerk"].get(v)) for v in builds],
                      _r(r["o2"], r["va_best"]), _r(r["o4"], r["va_best"]),
                      _r(r["o4"], r["jerk_best"])])
-    parts += ["== mbkin vs C++ Pinocchio: ns per body-sample (lower is better) ==", fmt(head, rows),
+    parts += [f"== {tag(1)}mbkin vs C++ Pinocchio: ns per body-sample (lower is better) ==",
+              fmt(head, rows),
               "mbkin oK: robot.motion(q, v[, a, jerk, snap]).bodies, one call, every body to order K;",
               "C++ v+a: forwardKinematics(q, v, a) + getVelocity/getClassicalAcceleration of every",
               "joint (LOCAL_WORLD_ALIGNED), stored; C++ jerk: computeForwardKinematicsDerivatives +",
@@ -257,7 +260,7 @@ def side_by_side_text(res: dict[str, Any]) -> str:
     rows = [[r["robot"], r["T"], r["frame"], _f(r["mbkin"], 2), _f(r["pin_py"], 2),
              _f(r["cpp"], 3), _r(r["mbkin"], r["pin_py"]), _r(r["mbkin"], r["cpp"])]
             for r in res["latency"]]
-    parts += ["", "== latency: µs per call (lower is better) ==",
+    parts += ["", f"== {tag(2)}latency: µs per call (lower is better) ==",
               fmt(["robot", "T", "frame", "mbkin", "pin Python", "C++ v+a", "mbkin/pin Python",
                    "mbkin/C++"], rows),
               "mbkin: robot.motion(q, v, a, jerk, snap).point(frame, offset).snap on T samples (T = 1:",
@@ -267,7 +270,7 @@ def side_by_side_text(res: dict[str, Any]) -> str:
 
     rows = [[r["robot"], r["nb"], r["T"], r["kernel"], r["threads"], _f(r["one"]), _f(r["all"]),
              _f(r["speedup"], 2)] for r in res["threads"]]
-    parts += ["", "== threads: mbkin order 4, ns per body-sample ==",
+    parts += ["", f"== {tag(3)}threads: mbkin order 4, ns per body-sample ==",
               fmt(["robot", "nb", "T", "kernel", "threads", "1 thread", "all threads", "speed-up"],
                   rows),
               "mbkin.set_num_threads(1) vs every usable core (threads column); results are the same",
@@ -279,7 +282,8 @@ def side_by_side_text(res: dict[str, Any]) -> str:
     ref = next((r["us"] for r in res["fourbar"] if r["solver"].startswith("Exudyn")), None)
     o4 = next((r["us"] for r in res["fourbar"] if r["solver"].endswith("order 4")), None)
     steps = res["fourbar"][0].get("steps", "?") if res["fourbar"] else "?"
-    parts += ["", f"== closed loop: the four-bar (fourbar.toml), µs per time step, {steps} steps ==",
+    parts += ["", f"== {tag(4)}closed loop: the four-bar (fourbar.toml), µs per time step, "
+              f"{steps} steps ==",
               fmt(["solver", "levels", "µs/step", "max |θ4 - closed form| [rad]", "note"], rows),
               "mbkin: mbkin.analyze(load_mechanism('fourbar'), times, order); floor: dense Newton",
               "in plain numpy on the same spatial equations (21 coordinates, 24 rows, normal",

@@ -3,19 +3,23 @@
 Prints the machine and library versions, then one table per section: trajectory
 kinematics (mbkin against Pinocchio, ns per body-sample, for panda, talos and
 ROBOT), constraint assembly (µs per joint, with Exudyn when installed) and memory
-(talos at order 4 over 10^6 samples, in a child process). See :mod:`mbkin.bench`.
+(talos at order 4 over 10^6 samples, in a child process), then mbkin side by side with
+C++ Pinocchio (built when a C++ compiler is present), latency, threads and the four-bar
+against Exudyn. See :mod:`mbkin.bench`.
 """
 
 from __future__ import annotations
+
+import argparse
 
 from . import positive_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
-_SECTIONS = ("trajectory", "assembly", "memory")
+_SECTIONS = ("trajectory", "assembly", "memory", "compare")
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", nargs="?", default=None,
                         help="a robot to add to panda and talos (example-robot-data name or "
                              ".urdf / .xml path)")
@@ -31,14 +35,15 @@ def add_arguments(parser):
     parser.add_argument("--chunk", type=positive_int, metavar="C",
                         help="samples per robot.motion call in the memory section (default 50000)")
     parser.add_argument("--pin-samples", type=positive_int, metavar="P",
-                        help="time the per-sample Pinocchio routes on the first P samples only")
+                        help="time the per-sample Pinocchio routes on the first P samples only "
+                             "(default: 1000; --quick: all T)")
     parser.add_argument("--only", choices=_SECTIONS, nargs="+", metavar="SECTION",
                         help=f"run only these sections ({', '.join(_SECTIONS)})")
     parser.add_argument("--no-exudyn", action="store_true", help="skip the Exudyn columns")
     parser.add_argument("--verbose", action="store_true", help="print progress to stderr")
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     import sys
 
     from .. import bench
