@@ -132,7 +132,7 @@ def test_numpy_floor_and_mbkin_follow_freudenstein():
     assert closed_loop._angle_err(closed_loop._rocker_angle_from_q(q), times) < 1e-12
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sol = mbkin.analyze(m, times, order=0, progress=False)
+        sol = mbkin.analyze(m, times, order=0)
     assert closed_loop._angle_err(closed_loop._rocker_angle_from_q(sol.q), times) < 1e-9
     # the closed form at t = 0 is the model file's initial rocker angle
     assert abs(np.degrees(closed_loop.freudenstein([0.0])[0]) - 70.54692194916343) < 1e-12

@@ -112,6 +112,23 @@ def test_quick_memory_table(quick_output):
     assert total == pytest.approx(2000 * 33 * bench.BYTES_PER_BODY_SAMPLE / 2**30, abs=0.006)
 
 
+def test_quick_compare_section(quick_output):
+    # section 4: the C++ anchor (or the one line saying why not), latency, threads, four-bar
+    _, out = quick_output
+    sec = out[out.index("== 4.1 "):]   # the last section, four tables
+    for title in ("4.1 mbkin vs C++ Pinocchio", "4.2 latency", "4.3 threads", "4.4 closed loop"):
+        assert f"== {title}" in sec
+    from mbkin.bench import cpp
+
+    if cpp.unavailable() is None:
+        table = sec[:sec.index("== 4.2 ")]
+        rows = _rows(table, ("panda", "talos"))
+        va = [float(r[5]) for r in rows]   # robot nb T o2 o4 | C++ v+a, C++ jerk | 3 ratios
+        assert len(va) == 2 and all(x > 0 and math.isfinite(x) for x in va)
+    else:
+        assert f"C++ anchor (linked) skipped: {cpp.unavailable()}" in sec
+
+
 def test_mechanisms_match_exudyn_systems():
     # the two sides of the assembly table hold the same bodies and joints:
     # Exudyn's algebraic equations = mbkin's constraint rows + one EP norm row per body

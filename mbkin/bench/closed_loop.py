@@ -346,8 +346,8 @@ def fourbar_rows(steps: int = 200, duration: float = 1.0, repeat: int = 3,
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")   # the four-bar's redundant rows (warned once)
         for order in (0, 4):
-            sol = analyze(m, times, order=order, progress=False)
-            dt = b.best_time(lambda order=order: analyze(m, times, order=order, progress=False),
+            sol = analyze(m, times, order=order)
+            dt = b.best_time(lambda order=order: analyze(m, times, order=order),
                              repeat=repeat)
             rows.append({"solver": f"mbkin analyze, order {order}", "steps": len(times), "levels":
                          "position" if order == 0 else "position .. snap",
