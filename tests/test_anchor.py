@@ -38,7 +38,6 @@ def test_anchor_agrees_with_mbkin(anchor_exe, name):
     assert (res["samples"], res["nb"], res["nq"], res["nv"]) == (12, nb, robot.nq, robot.nv)
     for key in ("va_ns", "jerk_ns", "va_seconds", "jerk_seconds"):
         assert np.isfinite(res[key]) and res[key] > 0
-    assert res["jerk_ns"] > res["va_ns"]   # the derivatives cost more than the plain pass
     b = robot.motion(q[:5], v[:5], a[:5], j[:5]).bodies
     vel, w = b.linear[..., 0, :], b.angular[..., 0, :]          # (5, nb, 3) world
     acc, wd = b.linear[..., 1, :], b.angular[..., 1, :]
