@@ -186,3 +186,18 @@ def test_side_by_side_rows_and_text(anchor_exe):
     assert "C++ anchor (native) skipped: not built in tests" in text
     line = next(ln for ln in text.splitlines() if ln.startswith("panda") and " 30 " in ln)
     assert f"{row['o4'] / row['va_best']:.2f}" in line.split()
+
+
+def test_the_source_ships_in_the_wheel():
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    root = cpp.Path(__file__).resolve().parent.parent
+    cfg = tomllib.loads((root / "pyproject.toml").read_text())
+    assert "anchor.cpp" in cfg["tool"]["setuptools"]["package-data"]["mbkin.bench"]
+    assert cpp.SOURCE.is_file() and cpp.SOURCE.parent == root / "mbkin" / "bench"
+    extras = cfg["project"]["optional-dependencies"]
+    assert any(d.startswith("cmeel-eigen") for d in extras["bench"])   # the Eigen headers
+    assert any(d.startswith("dask[array]") for d in extras["dask"])
