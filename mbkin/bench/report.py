@@ -277,7 +277,7 @@ def sensitivity_text(results: Sequence[dict[str, Any]]) -> str:
              _f(r["all_partials"], 0), f"{r['ratio']:.2f}"] for r in results]
     kernel = f" (kernel: {results[0]['kernel']})" if results else ""
     return "\n".join([
-        "== 4. sensitivities: ns per sample (lower is better) ==",
+        "== 5. sensitivities: ns per sample (lower is better) ==",
         format_table(head, rows),
         f"forward o4: robot.motion(q, v, a, jerk, snap), every body{kernel}; derivatives:",
         "robot.motion_derivatives (the forward pass of every frame); point / frame: .point(body,",

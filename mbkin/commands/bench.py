@@ -3,8 +3,10 @@
 Prints the machine and library versions, then one table per section: trajectory
 kinematics (mbkin against Pinocchio, ns per body-sample, for panda, talos and
 ROBOT), constraint assembly (µs per joint, with Exudyn when installed), memory
-(talos at order 4 over 10^6 samples, in a child process) and the sensitivities
-(every partial of one point against the forward pass). See :mod:`mbkin.bench`.
+(talos at order 4 over 10^6 samples, in a child process), mbkin side by side with
+C++ Pinocchio (built when a C++ compiler is present), latency, threads and the four-bar
+against Exudyn, and the sensitivities (every partial of one point against the forward
+pass). See :mod:`mbkin.bench`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from . import positive_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
-_SECTIONS = ("trajectory", "assembly", "memory", "sensitivity")
+_SECTIONS = ("trajectory", "assembly", "memory", "compare", "sensitivity")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
