@@ -22,6 +22,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from . import planar
+from ._kernels.threads import set_num_threads
 from .errors import (
     AssemblyError,
     InputError,
@@ -102,6 +103,8 @@ __all__ = [
     "point_jacobian",
     "vector_jacobian",
     "planar",
+    # speed controls
+    "set_num_threads",
     # loaded on first use
     "Mechanism",
     "Joint",

@@ -11,7 +11,10 @@ Lives here, one module per section, all printed by :func:`run`:
 - :mod:`.assembly`: section 2, constraint Jacobian, rhs and Newton step of chains
   and trees, against Exudyn when installed;
 - :mod:`.memory`: section 3, peak memory of ``Robot.motion_chunks`` in a child process;
-- section 4, the sensitivities: :func:`mbkin.robot.sensitivity.sensitivity_bench` (every
+- :mod:`.compare`: section 4, side by side with C++ Pinocchio (:mod:`.cpp` builds the
+  anchor program against the pin wheel), latency, threads, and the four-bar against
+  Exudyn and a plain-numpy floor (:mod:`.closed_loop`).
+- section 5, the sensitivities: :func:`mbkin.robot.sensitivity.sensitivity_bench` (every
   partial of one point against the order-4 forward pass), printed by
   :func:`.report.sensitivity_text`.
 
@@ -101,7 +104,8 @@ QUICK: dict[str, Any] = {
 
 def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None = None,
         sizes: Sequence[int] | None = None, repeat: int | None = None, exudyn: bool = True,
-        sections: Sequence[str] = ("trajectory", "assembly", "memory", "sensitivity"),
+        sections: Sequence[str] = ("trajectory", "assembly", "memory", "compare",
+                                   "sensitivity"),
         memory_samples: int | None = None, chunk: int | None = None,
         pin_samples: int | None = None, out: IO[str] | None = None,
         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -151,6 +155,13 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
         mem = memory_bench(cfg["memory_robot"], cfg["memory_samples"], cfg["chunk"])
         return mem, memory_text(mem)
 
+    def compare() -> tuple[Any, str]:
+        from .compare import side_by_side, side_by_side_text
+
+        res = side_by_side(robots, quick=quick, samples=(cfg["samples"],) if quick or samples
+                           else None, repeat=repeat, exudyn=exudyn, progress=progress)
+        return res, side_by_side_text(res, number=4)
+
     def sensitivity() -> tuple[Any, str]:
         from ..robot import load_robot
         from ..robot.sensitivity import sensitivity_bench
@@ -166,7 +177,7 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
     results["failed"] = []
     for number, (name, section) in enumerate(
             (("trajectory", trajectory), ("assembly", assembly), ("memory", memory),
-             ("sensitivity", sensitivity)), start=1):
+             ("compare", compare), ("sensitivity", sensitivity)), start=1):
         if name not in sections:
             continue
         emit()
