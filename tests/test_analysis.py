@@ -150,6 +150,26 @@ def test_fourbar_against_loop_closure_to_snap(kernel):
     assert sol.residual.max() <= TOLERANCE
 
 
+def test_fourbar_angles_meet_the_closed_form_to_1e13_at_the_default_tolerance(kernel):
+    # Newton stops at max |Phi| <= 1e-11, then polishes: the angles are ~1e-14 off the
+    # circle intersection (Freudenstein), not ~1e-10 (the accuracy of the stopping test)
+    m = load_mechanism("fourbar")
+    times = np.linspace(0.0, 1.0, 201)
+    for order in (0, 4):
+        sol = _analyze_quiet(m, times, order=order)
+        th = np.array([fourbar_reference(t, K=1)[0][:, 0] for t in times])   # (T, 3)
+        for li, name in enumerate(("crank", "coupler", "rocker")):
+            A = sol.body(name).rotation
+            got = np.arctan2(A[:, 1, 0], A[:, 0, 0])
+            err = np.abs(np.angle(np.exp(1j * (got - th[:, li]))))
+            assert err.max() <= 1e-13 * max(1.0, np.abs(th[:, li]).max()), (name, err.max())
+        assert sol.residual.max() <= 1e-13
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RedundantConstraintWarning)
+        q = assemble(m, t=0.37)
+    assert np.abs(m.residual(q, 0.37)).max() <= 1e-13
+
+
 def test_slider_crank_against_loop_closure_to_snap(kernel):
     m = load_mechanism("slider_crank")
     times = np.linspace(0.0, 1.0, 41)
@@ -559,3 +579,57 @@ def test_redundant_constraint_warning_lives_in_errors():
     assert issubclass(RedundantConstraintWarning, UserWarning)
     with pytest.warns(errors.RedundantConstraintWarning, match="redundant constraint row"):
         assemble(load_mechanism("fourbar"))
+
+
+# --- the compiled dense path against the reference path ----------------------------------
+
+def _python_steps(monkeypatch):
+    # counts the time steps solved by the reference (Python) path
+    from mbkin import analysis
+
+    calls = []
+    orig = analysis._Solver.derivatives
+
+    def counted(self, *a, **k):
+        calls.append(1)
+        return orig(self, *a, **k)
+
+    monkeypatch.setattr(analysis._Solver, "derivatives", counted)
+    return calls
+
+
+@pytest.mark.parametrize("name", mbkin.models.available_models())
+def test_compiled_dense_path_equals_the_reference_path(name, monkeypatch):
+    from mbkin import _kernels
+
+    m = load_mechanism(name)
+    times = np.linspace(0.0, 0.5, 26)
+    calls = _python_steps(monkeypatch)
+    with _kernels.use("compiled"):
+        fast = _analyze_quiet(m, times)
+    assert calls == []                      # every step on the compiled path
+    with _kernels.use("numpy"):
+        ref = _analyze_quiet(m, times)
+    assert len(calls) == len(times)         # every step on the reference path
+    _close(fast.q, ref.q, 1e-13)
+    for k in range(4):
+        _close(fast.x[:, :, k], ref.x[:, :, k], 1e-11)
+    np.testing.assert_array_equal(fast.iterations, ref.iterations)
+    assert fast.redundant == ref.redundant
+    assert fast.residual.max() <= 1e-13 and ref.residual.max() <= 1e-13
+
+
+def test_a_python_driver_takes_the_reference_path_with_the_same_numbers(monkeypatch):
+    times = np.linspace(0.0, 0.5, 11)
+    poly = analyze(_proper_fourbar(), times)
+    m = _proper_fourbar(drive=False)
+
+    def crank(t, k):   # the polynomial [0, 2 pi] as a Python function: 2 pi t and derivatives
+        return (TWO_PI * t, TWO_PI)[k] if k < 2 else 0.0
+
+    m.add_driver("A", crank)
+    calls = _python_steps(monkeypatch)
+    sol = analyze(m, times)
+    assert len(calls) == len(times)
+    _close(sol.q, poly.q, 1e-13)
+    _close(sol.x, poly.x, 1e-11)
