@@ -27,6 +27,7 @@ reference path, which raises the error with its full message (or carries on).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -39,7 +40,7 @@ from .closed_eval import state as _state
 
 __all__ = ["run"]
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_JIT: dict[str, Any] = dict(cache=True, nogil=True, error_model="numpy")
 
 
 # --- dense LU with partial pivoting, solves, condition estimate ----------------------------

@@ -23,6 +23,7 @@ As for :mod:`.common`: numba's cache of :func:`mbkin._kernels.closed.run` is key
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -34,7 +35,7 @@ __all__ = ["residual", "jacobian", "rhs", "integrate", "state"]
 
 POINT, DOT1, DOT2, DISTANCE, ANGLE = 0, 1, 2, 3, 4
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_JIT: dict[str, Any] = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(inline="always")
