@@ -23,7 +23,7 @@ from ..errors import MbkinError
 
 __all__ = ["MeshcatServer"]
 
-_START_TIMEOUT = 20.0  # [s]
+_START_TIMEOUT = 60.0  # [s] (a loaded machine can take 20 s to import meshcat and tornado)
 
 
 class MeshcatServer:
