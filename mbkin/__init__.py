@@ -51,6 +51,8 @@ _LAZY = {
     "analyze": "analysis",
     "Solution": "analysis",
     "load_mechanism": "models",
+    "mobility": "mobility",
+    "MobilityReport": "mobility",
 }
 
 __all__ = [

@@ -1,0 +1,508 @@
+r"""Mobility of a mechanism: Grübler–Kutzbach count, numerical degrees of freedom, redundant rows,
+free motions and singularity at a configuration (:func:`mobility`).
+
+With :math:`J_j` the Jacobian of the joint rows and :math:`J_a = [J_j; J_d]` that of the
+joint and driver rows (n columns: :math:`[\dot r_b, \omega'_b]` per body for a
+:class:`~mbkin.Mechanism`, the tangent velocity for a closure in joint coordinates):
+
+- Grübler–Kutzbach count :math:`n - m_j` (6 per body minus the rows of each joint);
+- degrees of freedom :math:`n - \operatorname{rank} J_j(q)`, undriven ones
+  :math:`n - \operatorname{rank} J_a(q)`;
+- redundant rows: the rows left without a pivot by the rank-revealing LU of
+  :math:`J_a` (:class:`mbkin._rank.RankFactor`; driver rows are preferred as pivots):
+  a minimal set whose removal leaves the rank unchanged;
+- free motions: a local basis of :math:`\ker J_a` (the undriven motions), then, for each
+  independent driver, the motion it drives (the basic solution of
+  :math:`J_a x = e_d`), each told body by body as a rotation about an axis (world and
+  body frame) through a point, a translation, or a screw;
+- singular: :math:`J_a(q)` has a lower rank than at a nearby configuration
+  :math:`q'` of the joints' constraint manifold (a random step of 10^-3 along
+  :math:`\ker J_j(q)`, closed again by Newton's method). A change point (a
+  parallelogram with its links aligned) or a dead centre of the driven joint loses
+  rank there only; a mechanism that merely lacks drivers, or is redundant by design
+  (a planar loop of revolutes), has the same rank at q and q'. The rows involved are
+  the dependencies of q that do not hold at q'.
+
+The rank decisions are those of :class:`~mbkin._rank.RankFactor` (equilibrated rows and
+columns, pivots below :data:`~mbkin._rank.RANK_TOL` are zero), so the counts hold at a
+configuration that satisfies the constraints to about that tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ._rank import RANK_TOL, RankFactor
+from .errors import InputError
+
+__all__ = ["mobility", "MobilityReport"]
+
+PERTURBATION = 1e-3      # relative step along ker J_j for the singularity test
+CLOSE_TOL = 1e-12        # Newton closes the perturbed configuration to this (x the size)
+DESCRIBED = 24           # free motions described in full (the others are counted)
+_SHOWN_BODIES = 3
+_SHOWN_ROWS = 12
+
+
+@dataclass
+class MobilityReport:
+    """What :func:`mobility` found (see the module docstring).
+
+    Attributes
+    ----------
+    gruebler : int
+        Grübler–Kutzbach count: coordinates minus joint rows (drivers excluded).
+    dof : int
+        Numerical degrees of freedom at q (joints only).
+    undriven : int
+        Degrees of freedom left with the drivers.
+    redundant : list of str
+        Names of a minimal set of rows whose removal leaves the rank unchanged.
+    free_motions : list of str
+        The undriven motions first, then one per independent driver (the motion it drives);
+        ``dof`` entries (at most :data:`DESCRIBED` described, the rest summed up in one line).
+    singular : bool
+        The driven system loses rank at q (a change point, a dead centre).
+    singular_rows, singular_bodies : list of str
+        Rows and bodies involved in the rank loss (empty when not singular).
+    n_coordinates, n_joint_rows, n_driver_rows, rank_joints, rank_driven : int
+    residual : float
+        max |Phi| of all rows at q (0 when the object has no residual).
+    q : ndarray
+        The configuration analysed.
+    """
+
+    gruebler: int
+    dof: int
+    undriven: int
+    redundant: list
+    free_motions: list
+    singular: bool
+    singular_rows: list = field(default_factory=list)
+    singular_bodies: list = field(default_factory=list)
+    n_coordinates: int = 0
+    n_joint_rows: int = 0
+    n_driver_rows: int = 0
+    rank_joints: int = 0
+    rank_driven: int = 0
+    residual: float = 0.0
+    q: np.ndarray = field(default=None, repr=False)
+    title: str = ""
+    note: str = ""
+
+    @property
+    def fully_driven(self):
+        """True when no degree of freedom is left undriven and q is not singular."""
+        return self.undriven == 0 and not self.singular
+
+    def __str__(self):
+        n, mj, md = self.n_coordinates, self.n_joint_rows, self.n_driver_rows
+        lines = [f"mobility of {self.title}" if self.title else "mobility",
+                 f"  coordinates          {n}",
+                 f"  equations            {mj} joint + {md} driver"
+                 + (f"  (max |Phi| at q = {self.residual:.2g})" if self.residual is not None else ""),
+                 f"  Grübler–Kutzbach     {self.gruebler} = {n} - {mj}",
+                 f"  degrees of freedom   {self.dof} (joint rows of rank {self.rank_joints})",
+                 f"  undriven             {self.undriven} (all rows of rank {self.rank_driven})",
+                 f"  redundant rows       {len(self.redundant)}"
+                 + (f": {_names(self.redundant)}" if self.redundant else "")]
+        if self.free_motions:
+            lines.append(f"  free motions ({self.dof}):")
+            lines += [f"    {k + 1}. {t}" for k, t in enumerate(self.free_motions)]
+        if self.singular:
+            lines.append("  singular             yes: the driven system loses rank at q")
+            if self.singular_rows:
+                lines.append(f"    rows involved: {_names(self.singular_rows)}")
+            if self.singular_bodies:
+                lines.append(f"    bodies involved: {', '.join(self.singular_bodies)}")
+        else:
+            lines.append("  singular             no")
+        if self.note:
+            lines.append(f"  note: {self.note}")
+        verdict = ("fully driven, not singular" if self.fully_driven else
+                   ", ".join(filter(None, [f"{self.undriven} undriven degree(s) of freedom"
+                                           if self.undriven else "",
+                                           "singular at q" if self.singular else ""])))
+        lines.append(f"  verdict: {verdict}")
+        return "\n".join(lines)
+
+
+def _names(names, limit=_SHOWN_ROWS):
+    names = list(names)
+    more = len(names) - limit
+    return ", ".join(names[:limit]) + (f", ... ({more} more)" if more > 0 else "")
+
+
+# --- the constrained system, whatever it is --------------------------------------------
+
+class _System:
+    """Uniform view of a Mechanism or of an object following the closure protocol."""
+
+    def __init__(self, obj):
+        self.obj = obj
+        self.is_mechanism = all(hasattr(obj, a) for a in ("add_body", "joints", "body_names",
+                                                          "n_bodies", "integrate"))
+        if not (hasattr(obj, "jacobian") and hasattr(obj, "constraint_names")):
+            raise InputError(f"m: expected a mbkin.Mechanism or an object with jacobian(q) and "
+                             f"constraint_names() (e.g. robot.closure(...)), got "
+                             f"{type(obj).__name__}")
+        names = list(obj.constraint_names())
+        if self.is_mechanism:
+            driver_rows = sorted(j.driver_row for j in obj.joints.values()
+                                 if j.driver_row is not None)
+            self.n = 6 * obj.n_bodies
+            self.names = names
+            is_driver = np.zeros(len(names), dtype=bool)
+            is_driver[driver_rows] = True
+            self.joint_rows = np.flatnonzero(~is_driver)
+            self.driver_rows = np.flatnonzero(is_driver)
+            nb = obj.n_bodies
+            self.groups = np.repeat(np.arange(nb), 6)
+            self.units = np.repeat(np.arange(2 * nb), 3)
+            self.title = repr(obj)
+            # row -> bodies
+            self.row_bodies = {}
+            for j in obj.joints.values():
+                bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
+                for r in j.rows:
+                    self.row_bodies[r] = bodies
+                if j.driver_row is not None:
+                    self.row_bodies[j.driver_row] = bodies
+        else:
+            self.names = list(names)
+            self.joint_rows = np.arange(len(names))
+            self._dnames = []
+            if hasattr(obj, "driver_rows"):
+                self.driver_rows = None  # filled per q (the protocol gives them with q)
+            else:
+                self.driver_rows = np.zeros(0, np.intp)
+            self.n = None
+            self.groups = (np.asarray(obj.column_groups()) if hasattr(obj, "column_groups")
+                           else None)
+            self.units = None
+            self.title = type(obj).__name__
+            self.row_bodies = {}
+
+    # rows: all rows (joints then drivers for a closure)
+    def default_q(self):
+        if hasattr(self.obj, "q0"):
+            return np.asarray(self.obj.q0(), dtype=float)
+        raise InputError(f"q: expected a configuration; {type(self.obj).__name__} has no q0()")
+
+    def jacobian(self, q):
+        """(all rows J (m, n) csr, names)"""
+        if self.is_mechanism:
+            return sp.csr_matrix(self.obj.jacobian(q, "pi")), self.names
+        J = self.obj.jacobian(q)
+        J = sp.csr_matrix(J, dtype=float)
+        names = list(self.names)
+        if hasattr(self.obj, "driver_rows"):
+            dnames, D = self.obj.driver_rows(q)
+            D = sp.csr_matrix(D, dtype=float)
+            J = sp.vstack([J, D], format="csr")
+            names += list(dnames)
+            self.driver_rows = np.arange(len(self.names), len(self.names) + D.shape[0])
+        self.n = J.shape[1]
+        self.all_names = names
+        return J, names
+
+    def residual(self, q, t, rows=None):
+        if self.is_mechanism:
+            r = self.obj.residual(q, t)
+        elif hasattr(self.obj, "residual"):
+            r = np.asarray(self.obj.residual(q), dtype=float)
+        else:
+            return None
+        return r if rows is None else r[rows]
+
+    def integrate(self, q, dx):
+        if self.is_mechanism or hasattr(self.obj, "integrate"):
+            return self.obj.integrate(q, dx)
+        return q + dx
+
+    def check_q(self, q):
+        if self.is_mechanism:
+            return self.obj._q(q).copy()
+        a = np.asarray(q, dtype=float)
+        if a.ndim != 1 or not np.all(np.isfinite(a)):
+            raise InputError(f"q: expected a finite 1-D configuration, got shape {a.shape}")
+        return a.copy()
+
+    # bodies: names, rotations (nb,3,3), positions (nb,3), twists of a direction x
+    def bodies(self, q):
+        if self.is_mechanism:
+            from .rotation import _ep_to_rotation
+
+            Q = q.reshape(-1, 7)
+            return list(self.obj.body_names), _ep_to_rotation(Q[:, 3:]), Q[:, :3].copy()
+        if hasattr(self.obj, "motion_bodies"):
+            names, R, r, Jb = self.obj.motion_bodies(q)
+            self._Jb = np.asarray(Jb, dtype=float)
+            return list(names), np.asarray(R, float), np.asarray(r, float)
+        return None
+
+    def twists(self, x, R):
+        """(nb, 3) linear velocity of each body origin (world), (nb, 3) angular (world)."""
+        if self.is_mechanism:
+            X = x.reshape(-1, 6)
+            return X[:, :3], np.einsum("bij,bj->bi", R, X[:, 3:])
+        T = np.einsum("bkv,v->bk", self._Jb, x)
+        return T[:, :3], T[:, 3:]
+
+    def joint_points(self, q, R, r):
+        """{body name: [(joint name, world point)]}"""
+        if self.is_mechanism:
+            idx = {b: k for k, b in enumerate(self.obj.body_names)}
+            out = {}
+            for j in self.obj.joints.values():
+                for b, s in ((j.body_i, j.point_i), (j.body_j, j.point_j)):
+                    if b in idx:
+                        k = idx[b]
+                        out.setdefault(b, []).append((j.name, r[k] + R[k] @ s))
+            return out
+        if hasattr(self.obj, "joint_points"):
+            return {b: [(n, np.asarray(p, float)) for n, p in v]
+                    for b, v in self.obj.joint_points(q).items()}
+        return {}
+
+    def size(self, q, R=None, r=None):
+        """A characteristic length of the mechanism [m]: its extent (bodies and joint points)."""
+        if R is None:
+            return 1.0
+        pts = [r] + [np.array([p for _, p in v]) for v in self.joint_points(q, R, r).values()]
+        P = np.concatenate([p.reshape(-1, 3) for p in pts if p.size])
+        ext = float(np.max(np.ptp(P, axis=0))) if P.shape[0] > 1 else 0.0
+        return ext if ext > 1e-9 else 1.0
+
+
+def _factor(system, J, rows, prefer_drivers=True):
+    prio = None
+    if prefer_drivers and system.driver_rows is not None and system.driver_rows.size:
+        prio = np.zeros(len(rows))
+        prio[np.isin(rows, system.driver_rows)] = 1.0
+    return RankFactor(J[rows], groups=system.groups, units=system.units, priority=prio)
+
+
+# --- describing a motion -----------------------------------------------------------------
+
+def _vec(u):
+    return "(" + ", ".join(f"{c:.3g}" if abs(c) >= 5e-4 else "0" for c in u) + ")"
+
+
+def _unit(u):
+    k = int(np.argmax(np.abs(u)))
+    return u / np.linalg.norm(u) * (1.0 if u[k] >= 0 else -1.0)
+
+
+def _describe_body(v, w, R, r, L, points):
+    """Text of one body's motion: linear velocity v of its origin, angular velocity w (world)."""
+    nw = float(np.linalg.norm(w))
+    nv = float(np.linalg.norm(v))
+    if nw * L > 1e-9 * (nv + nw * L):
+        u = _unit(w)
+        p = r + np.cross(w, v) / nw ** 2                # the axis' point nearest the origin
+        pitch = float(w @ v) / nw ** 2
+        through = [name for name, s in points
+                   if np.linalg.norm(np.cross(s - p, u)) <= 1e-6 * L]
+        local = _unit(R.T @ u)
+        if len(through) >= 2:
+            where = f"its own axis {_vec(u)} [body {_vec(local)}], the line through " \
+                    f"{' and '.join(through[:2])}"
+        else:
+            where = f"{_vec(u)} [body {_vec(local)}] through {_vec(p)} m" + (
+                f" (joint {through[0]})" if through else "")
+        if abs(pitch) <= 1e-6 * L:
+            return f"rotation about {where}"
+        return f"screw about {where}, pitch {pitch:.3g} m/rad"
+    if nv == 0.0:
+        return "still"
+    u = _unit(v)
+    return f"translation along {_vec(u)} [body {_vec(_unit(R.T @ u))}]"
+
+
+def _describe(system, x, bodies, q, L, points):
+    """Text of a motion direction x (n,)."""
+    if bodies is None:
+        labels = (list(system.obj.velocity_names()) if hasattr(system.obj, "velocity_names")
+                  else [f"v[{i}]" for i in range(x.size)])
+        xs = x / np.abs(x).max()
+        big = np.flatnonzero(np.abs(xs) > 1e-6)
+        big = big[np.argsort(-np.abs(xs[big]))]
+        text = ", ".join(f"{labels[i]} {xs[i]:+.3g}" for i in big[:6])
+        return text + (f", ... ({big.size - 6} more)" if big.size > 6 else "")
+    names, R, r = bodies
+    v, w = system.twists(x, R)
+    mag = np.linalg.norm(v, axis=1) + L * np.linalg.norm(w, axis=1)
+    top = float(mag.max()) if mag.size else 0.0
+    if top == 0.0:
+        return "no body moves"
+    v, w, mag = v / top, w / top, mag / top
+    moving = np.flatnonzero(mag > 1e-6)
+    moving = moving[np.argsort(-mag[moving], kind="stable")]
+    parts = [f"{names[b]}: {_describe_body(v[b], w[b], R[b], r[b], L, points.get(names[b], []))}"
+             for b in moving[:_SHOWN_BODIES]]
+    if moving.size == 1:
+        return parts[0]
+    more = moving.size - _SHOWN_BODIES
+    return (f"{moving.size} bodies move together: " + "; ".join(parts)
+            + (f"; and {more} more" if more > 0 else ""))
+
+
+# --- the analysis --------------------------------------------------------------------------
+
+def _close(system, q, t, rows, L, max_iter=6):
+    """Newton (basic steps) from q onto residual[rows] = 0; None when it does not converge."""
+    tol = CLOSE_TOL * max(1.0, L)
+    for _ in range(max_iter):
+        r = system.residual(q, t, rows)
+        if r is None:
+            return None
+        if float(np.max(np.abs(r), initial=0.0)) <= tol:
+            return q
+        J, _ = system.jacobian(q)
+        F = _factor(system, J, rows, prefer_drivers=False)
+        dx, _ = F.solve(-r)
+        if not np.all(np.isfinite(dx)):
+            return None
+        q = system.integrate(q, dx)
+    r = system.residual(q, t, rows)
+    return q if float(np.max(np.abs(r), initial=0.0)) <= tol else None
+
+
+def mobility(m, q=None, t=0.0):
+    """Mobility report of a mechanism at a configuration.
+
+    Parameters
+    ----------
+    m : Mechanism, or an object with ``jacobian(q)`` and ``constraint_names()``
+        (e.g. ``robot.closure(...)``; the optional members it may offer are listed in
+        the notes of issue 16: ``residual``, ``q0``, ``integrate``, ``driver_rows``,
+        ``motion_bodies``, ``joint_points``, ``column_groups``).
+    q : array-like, shape (7 nb,), optional
+        Configuration; default the initial poses ``m.q0()``, closed first by Newton's
+        method on all rows (joints and drivers at `t`) when they do not satisfy them.
+    t : float
+        Time of the drivers, [s].
+
+    Returns
+    -------
+    MobilityReport
+        ``str(report)`` is the text ``mbkin check`` prints.
+    """
+    system = _System(m)
+    t = float(t) if isinstance(t, (int, float, np.integer, np.floating)) \
+        and not isinstance(t, bool) else None
+    if t is None or not np.isfinite(t):
+        raise InputError("t: expected a finite float time [s]")
+    note = ""
+    if q is None:
+        q = system.check_q(system.default_q())
+        r = system.residual(q, t)
+        if r is not None and r.size and float(np.max(np.abs(r))) > 1e-10:
+            J, _ = system.jacobian(q)
+            closed = _close(system, q, t, np.arange(J.shape[0]), 1.0, max_iter=25)
+            if closed is not None:
+                q = closed
+                note = "the initial poses were closed by Newton's method before the analysis"
+    else:
+        q = system.check_q(q)
+
+    J, names = system.jacobian(q)
+    n = J.shape[1]
+    jr = system.joint_rows
+    dr = system.driver_rows
+    allrows = np.arange(J.shape[0])
+    Fj = _factor(system, J, jr)
+    Fa = _factor(system, J, allrows)
+    dof = n - Fj.rank
+    undriven = n - Fa.rank
+    res = system.residual(q, t)
+    residual = float(np.max(np.abs(res), initial=0.0)) if res is not None else None
+
+    bodies = system.bodies(q)
+    L = system.size(q, *(bodies[1:] if bodies else (None, None)))
+    points = system.joint_points(q, bodies[1], bodies[2]) if bodies else {}
+
+    # singularity: the rank of the driven system at a nearby configuration of the joints
+    singular, srows, sbodies = False, [], []
+    if undriven > 0 and dof > 0:
+        rng = np.random.default_rng(0)
+        x = Fj.null_vectors(coefficients=rng.standard_normal(Fj.free_cols.size))[:, 0]
+        scale = _motion_size(system, x, bodies, L)
+        q2 = None
+        if scale > 0 and system.residual(q, t) is not None:
+            q2 = _close(system, system.integrate(q, PERTURBATION * x / scale), t, jr, L)
+        if q2 is not None:
+            J2, _ = system.jacobian(q2)
+            Fa2 = _factor(system, J2, allrows)
+            singular = Fa2.rank > Fa.rank
+            if singular:
+                srows, sbodies = _involved(system, Fa, J2, names, allrows)
+        else:
+            singular = Fa.rank - Fj.rank < len(dr)
+            if not note:
+                note = "the singularity test could not leave q along the joints' motions"
+
+    # the undriven motions, then one per independent driver
+    texts = []
+    nfree = Fa.free_cols.size
+    shown = min(nfree, DESCRIBED)
+    if shown:
+        X = Fa.null_vectors(np.arange(shown))
+        texts += ["undriven: " + _describe(system, X[:, k], bodies, q, L, points)
+                  for k in range(shown)]
+    piv_drivers = [int(i) for i in Fa.pivot_rows if i in set(dr.tolist())]
+    for i in piv_drivers[:max(0, DESCRIBED - shown)]:
+        e = np.zeros(J.shape[0])
+        e[i] = 1.0
+        x, _ = Fa.solve(e)
+        texts.append(f"driven by {names[i]}: " + _describe(system, x, bodies, q, L, points))
+    left = dof - len(texts)
+    if left > 0:
+        texts.append(f"... and {left} more free motion(s), not described")
+
+    return MobilityReport(
+        gruebler=int(n - jr.size), dof=int(dof), undriven=int(undriven),
+        redundant=[names[i] for i in Fa.dependent_rows], free_motions=texts,
+        singular=bool(singular), singular_rows=srows, singular_bodies=sbodies,
+        n_coordinates=int(n), n_joint_rows=int(jr.size), n_driver_rows=int(len(dr)),
+        rank_joints=int(Fj.rank), rank_driven=int(Fa.rank), residual=residual, q=q,
+        title=system.title, note=note)
+
+
+def _motion_size(system, x, bodies, L):
+    if bodies is None:
+        return float(np.abs(x).max()) if x.size else 0.0
+    v, w = system.twists(x, bodies[1])
+    return float(max(np.abs(v).max() / L, np.abs(w).max())) if v.size else 0.0
+
+
+def _involved(system, Fa, J2, names, rows, limit=400):
+    """Rows (and their bodies) of the dependencies at q that do not hold at q2."""
+    dep = Fa.dependent_rows
+    if dep.size == 0:
+        return [], []
+    # drivers first: a dependent driver is always part of the rank loss
+    drivers = set(system.driver_rows.tolist())
+    dep = np.array(sorted(dep.tolist(), key=lambda i: (i not in drivers, i)), dtype=np.intp)
+    dep = dep[:limit]
+    W = Fa.left_null_vectors(dep)                               # (m, k)
+    Jr = J2[rows]
+    err = np.abs(Jr.T @ W).max(axis=0) / (np.abs(W).max(axis=0) * max(abs(Jr).max(), 1e-300))
+    extra = np.flatnonzero(err > 1e3 * RANK_TOL)
+    involved = {}
+    for k in extra:
+        w = np.abs(W[:, k])
+        for i in np.flatnonzero(w > 1e-6 * w.max()):
+            involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
+    order = sorted(involved, key=lambda i: -involved[i])
+    srows = [names[rows[i]] for i in order]
+    sbodies = []
+    for i in order:
+        for b in system.row_bodies.get(int(rows[i]), []):
+            if b not in sbodies:
+                sbodies.append(b)
+    return srows, sbodies
