@@ -13,7 +13,7 @@ import sys
 
 from .errors import MbkinError
 
-SUBCOMMANDS = ("verify", "point", "view", "analyze", "bench")
+SUBCOMMANDS = ("verify", "point", "view", "analyze", "check", "bench")
 
 
 def build_parser():

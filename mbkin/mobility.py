@@ -305,10 +305,12 @@ def _describe_body(v, w, R, r, L, points):
         u = _unit(w)
         p = r + np.cross(w, v) / nw ** 2                # the axis' point nearest the origin
         pitch = float(w @ v) / nw ** 2
-        through = [name for name, s in points
-                   if np.linalg.norm(np.cross(s - p, u)) <= 1e-6 * L]
+        on = [(name, s) for name, s in points if np.linalg.norm(np.cross(s - p, u)) <= 1e-6 * L]
+        through = [name for name, _ in on]
+        distinct = [s for k, (_, s) in enumerate(on)
+                    if all(np.linalg.norm(s - s2) > 1e-6 * L for _, s2 in on[:k])]
         local = _unit(R.T @ u)
-        if len(through) >= 2:
+        if len(distinct) >= 2:
             where = f"its own axis {_vec(u)} [body {_vec(local)}], the line through " \
                     f"{' and '.join(through[:2])}"
         else:

@@ -1,0 +1,230 @@
+r"""Mobility at scale: :func:`mbkin.mobility` on planar chains of four-bars, with Exudyn's dense count.
+
+The chain (:func:`fourbar_chain`): a row of n four-bar loops in the plane z = 0, all
+revolute joints about z, each loop's rocker the crank of the next. Bodies: the first
+crank and, per loop, a coupler and a rocker (2 n + 1 bodies, 6 (2 n + 1) coordinates);
+joints: the first crank's pivot and, per loop, crank–coupler, coupler–rocker and
+rocker–ground (3 n + 1 revolutes, 5 rows each), plus a driver on the first pivot.
+Spatially every loop keeps its axes parallel three times over, so
+
+- Grübler–Kutzbach: 6 (2 n + 1) - 5 (3 n + 1) = 1 - 3 n;
+- degrees of freedom 1 (the chain moves as one), 0 undriven;
+- 3 n redundant rows, exactly.
+
+Each loop has links crank 0.2, coupler 0.35, rocker 0.2, ground 0.3 [m], every loop in
+the same pose, at the crank angle where the loop's velocity ratio is -1 (so the
+chain's motion has equal amplitude in every loop instead of growing geometrically).
+
+Exudyn (optional): the same bodies as ``NodeRigidBodyEP`` + ``ObjectRigidBody`` with
+``ObjectJointRevoluteZ`` joints, and ``mbs.ComputeSystemDegreeOfFreedom()`` (a dense
+matrix rank of the constraint Jacobian; run only up to ``exudyn_limit`` coordinates).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["fourbar_chain", "exudyn_fourbar_chain", "mobility_bench", "mobility_text",
+           "CHAIN_LINKS"]
+
+CHAIN_LINKS = (0.2, 0.35, 0.2, 0.3)   # crank, coupler, rocker, ground [m]
+
+
+def _rocker_angle(phi, a, b, c, g):
+    """Rocker angle psi (world, about z) of the loop with crank angle phi, and the pins P, Q."""
+    P = np.array([a * np.cos(phi), a * np.sin(phi)])
+    d = np.array([g, 0.0]) - P
+    L = float(np.hypot(*d))
+    base = np.arctan2(-d[1], -d[0])
+    psi = base + np.arccos((c * c + L * L - b * b) / (2 * c * L))
+    return psi, P, np.array([g, 0.0]) + c * np.array([np.cos(psi), np.sin(psi)])
+
+
+def _pose(links=CHAIN_LINKS):
+    """Crank angle (rad) where d psi / d phi = -1, by bisection on [0.8, 1.2]."""
+    a, b, c, g = links
+
+    def ratio(phi, h=1e-6):
+        return (_rocker_angle(phi + h, *links)[0] - _rocker_angle(phi - h, *links)[0]) / (2 * h) + 1
+
+    lo, hi = 0.8, 1.2
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if np.sign(ratio(mid)) == np.sign(ratio(lo)):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _layout(n_loops, links=CHAIN_LINKS):
+    """Poses of the chain: (phi0, delta, [(coupler position, coupler angle)] ...)."""
+    a, b, c, g = links
+    phi0 = _pose(links)
+    psi0, P, Q = _rocker_angle(phi0, *links)
+    coupler = float(np.arctan2(Q[1] - P[1], Q[0] - P[0]))
+    return phi0, phi0 - psi0, P, coupler
+
+
+def fourbar_chain(n_loops, driver=True, links=CHAIN_LINKS):
+    """The planar chain of `n_loops` four-bars as a :class:`mbkin.Mechanism` (module docstring).
+
+    Bodies ``r0`` (first crank), ``c<k>`` (couplers), ``r<k+1>`` (rockers); joints ``G<k>``
+    (to the ground), ``B<k>`` (crank pins), ``C<k>`` (rocker pins); driver on ``G0``.
+    """
+    from ..mechanism import Mechanism
+
+    a, b, c, g = links
+    phi0, delta, P, coupler = _layout(n_loops, links)
+    ez = (0.0, 0.0, 1.0)
+
+    def ep(th):
+        return (np.cos(th / 2), 0.0, 0.0, np.sin(th / 2))
+
+    pin = (c * np.cos(-delta), c * np.sin(-delta), 0.0)   # rocker pin in the rocker frame
+    m = Mechanism()
+    m.add_body("r0", ep=ep(phi0))
+    m.add_revolute("ground", (0, 0, 0), ez, "r0", (0, 0, 0), ez, name="G0")
+    for k in range(n_loops):
+        x0 = k * g
+        m.add_body(f"c{k}", position=(x0 + P[0], P[1], 0.0), ep=ep(coupler))
+        m.add_body(f"r{k + 1}", position=(x0 + g, 0.0, 0.0), ep=ep(phi0))
+        m.add_revolute(f"r{k}", (a, 0, 0), ez, f"c{k}", (0, 0, 0), ez, name=f"B{k}")
+        m.add_revolute(f"c{k}", (b, 0, 0), ez, f"r{k + 1}", pin, ez, name=f"C{k}")
+        m.add_revolute("ground", (x0 + g, 0, 0), ez, f"r{k + 1}", (0, 0, 0), ez, name=f"G{k + 1}")
+    if driver:
+        m.add_driver("G0", [0.0, 1.0])
+    return m
+
+
+def exudyn_fourbar_chain(n_loops, links=CHAIN_LINKS):
+    """The same chain in Exudyn (no driver): (SystemContainer, MainSystem), assembled."""
+    import exudyn as exu
+    from exudyn.itemInterface import (
+        MarkerBodyRigid,
+        NodeRigidBodyEP,
+        ObjectGround,
+        ObjectJointRevoluteZ,
+        ObjectRigidBody,
+    )
+
+    from ..rotation import _ep_to_rotation
+
+    a, b, c, g = links
+    phi0, delta, P, coupler = _layout(n_loops, links)
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    ground = mbs.AddObject(ObjectGround())
+
+    def body(pos, th):
+        e = [np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)]
+        node = mbs.AddNode(NodeRigidBodyEP(referenceCoordinates=[*pos, *e]))
+        return mbs.AddObject(ObjectRigidBody(mass=1.0, inertia=[1.0, 1.0, 1.0, 0.0, 0.0, 0.0],
+                                             nodeNumber=node))
+
+    def joint(bi, si, bj, sj, Ai, Aj):
+        mi = mbs.AddMarker(MarkerBodyRigid(bodyNumber=bi, localPosition=list(si)))
+        mj = mbs.AddMarker(MarkerBodyRigid(bodyNumber=bj, localPosition=list(sj)))
+        # joint frames: world-aligned at the initial poses (z is the hinge axis)
+        mbs.AddObject(ObjectJointRevoluteZ(markerNumbers=[mi, mj],
+                                           rotationMarker0=Ai.T.tolist(),
+                                           rotationMarker1=Aj.T.tolist()))
+
+    def rot(th):
+        return _ep_to_rotation(np.array([np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)]))
+
+    I3 = np.eye(3)
+    pin = (c * np.cos(-delta), c * np.sin(-delta), 0.0)
+    prev = body((0.0, 0.0, 0.0), phi0)
+    joint(ground, (0, 0, 0), prev, (0, 0, 0), I3, rot(phi0))
+    for k in range(n_loops):
+        x0 = k * g
+        cb = body((x0 + P[0], P[1], 0.0), coupler)
+        rb = body((x0 + g, 0.0, 0.0), phi0)
+        joint(prev, (a, 0, 0), cb, (0, 0, 0), rot(phi0), rot(coupler))
+        joint(cb, (b, 0, 0), rb, pin, rot(coupler), rot(phi0))
+        joint(ground, (x0 + g, 0, 0), rb, (0, 0, 0), I3, rot(phi0))
+        prev = rb
+    mbs.Assemble()
+    return SC, mbs
+
+
+def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, progress=None):
+    """Time :func:`mbkin.mobility` on chains of four-bars (and Exudyn's dense count).
+
+    Parameters
+    ----------
+    loops : sequence of int
+        Loops per chain; 6 (2 n + 1) coordinates (the defaults: 10^3, 10^4, 10^5).
+    exudyn : bool
+        Also time ``ComputeSystemDegreeOfFreedom`` (when installed) ...
+    exudyn_limit : int
+        ... on the chains of at most this many coordinates (it is dense).
+
+    Returns
+    -------
+    list of dict
+        Per chain: loops, coordinates, rows, seconds and µs per joint of the report,
+        its dof / undriven / redundant counts against the expected (1, 0, 3 n), and
+        Exudyn's seconds, dof and redundant count (None where it did not run).
+    """
+    from ..mobility import mobility
+
+    warm = fourbar_chain(2)
+    mobility(warm, warm.q0())                 # imports and first calls outside the timings
+    rows = []
+    for n in loops:
+        n = int(n)
+        if progress:
+            progress(f"mobility: chain of {n} four-bars")
+        m = fourbar_chain(n)
+        t0 = time.perf_counter()
+        rep = mobility(m, m.q0())
+        dt = time.perf_counter() - t0
+        joints = 3 * n + 1
+        row = {"loops": n, "coordinates": 6 * m.n_bodies, "rows": m.n_constraints,
+               "seconds": dt, "us_per_joint": dt / joints * 1e6,
+               "dof": rep.dof, "undriven": rep.undriven, "redundant": len(rep.redundant),
+               "expected_redundant": 3 * n,
+               "ok": rep.dof == 1 and rep.undriven == 0 and len(rep.redundant) == 3 * n,
+               "exudyn_seconds": None, "exudyn_dof": None, "exudyn_redundant": None}
+        if exudyn and 6 * m.n_bodies <= exudyn_limit:
+            try:
+                import exudyn as exu  # noqa: F401
+            except ImportError:
+                pass
+            else:
+                SC, mbs = exudyn_fourbar_chain(n)
+                exu.SetWriteToConsole(False)      # its advice on dense solvers, per call
+                try:
+                    t0 = time.perf_counter()
+                    out = mbs.ComputeSystemDegreeOfFreedom()
+                    row["exudyn_seconds"] = time.perf_counter() - t0
+                finally:
+                    exu.SetWriteToConsole(True)
+                row["exudyn_dof"] = int(out["degreeOfFreedom"])
+                row["exudyn_redundant"] = int(out["redundantConstraints"])
+        rows.append(row)
+    return rows
+
+
+def mobility_text(rows):
+    """The table of :func:`mobility_bench` (one line per chain)."""
+    from . import format_table
+
+    def f(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    body = [[str(r["loops"]), str(r["coordinates"]), str(r["rows"]), f(r["seconds"], ".3g"),
+             f(r["us_per_joint"], ".1f"),
+             f"{r['dof']}/{r['undriven']}/{r['redundant']}" + ("" if r["ok"] else " WRONG"),
+             f(r["exudyn_seconds"], ".3g"),
+             "-" if r["exudyn_dof"] is None else f"{r['exudyn_dof']}/-/{r['exudyn_redundant']}"]
+            for r in rows]
+    head = ["loops", "coords", "rows", "mbkin [s]", "µs/joint", "dof/undriven/redundant",
+            "exudyn [s]", "exudyn dof/-/redundant"]
+    return ("mobility of planar chains of four-bars (1 dof, 3 redundant rows per loop); "
+            "mbkin.mobility vs Exudyn ComputeSystemDegreeOfFreedom (dense)\n"
+            + format_table(head, body))
