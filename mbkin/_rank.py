@@ -8,10 +8,12 @@ of a body, or the coordinates of a joint), :class:`RankFactor` computes
 by eliminating the groups one after the other (a multifrontal LU: each group's front
 holds every remaining row that touches it, dense, over the union of their columns)
 in a minimum-degree order of the group graph, with **threshold complete pivoting
-inside each front**: the pivot is the largest entry of the group's columns among the
-front's rows, or, among the entries within a factor :data:`PIVOT_THRESHOLD` of it,
-the one of the row of highest priority (drivers before joint rows, then the earlier
-row). A group column whose largest remaining entry is below :data:`RANK_TOL` gets no
+inside each front**: among the front's rows of the highest priority left (joint rows
+before drivers, strictly), the entries of the group's columns within a factor
+:data:`PIVOT_THRESHOLD` of the largest are candidates, and the pivot is the
+candidate whose row has the fewest entries outside the group (Markowitz: the least
+fill, which also lets a loop's dependent rows vanish as soon as the loop's bodies are
+eliminated instead of travelling on), then the largest. A group column whose largest remaining entry is below :data:`RANK_TOL` gets no
 pivot: in exact arithmetic it lies in the span of the columns eliminated before it,
 so it is a **free column** and carries one null vector. A row whose every remaining
 entry falls below :data:`RANK_TOL` is a **dependent row**: it lies in the span of the
@@ -43,7 +45,6 @@ cost is linear in the size (see ``mbkin bench``).
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
@@ -51,7 +52,7 @@ import scipy.sparse.linalg as spla
 __all__ = ["RankFactor", "RANK_TOL", "PIVOT_THRESHOLD", "equilibrate"]
 
 RANK_TOL = 1e-9          # entries of the equilibrated matrix below this are zero (dependent)
-PIVOT_THRESHOLD = 0.1    # a pivot may be chosen for its row's priority down to 0.1 x the largest
+PIVOT_THRESHOLD = 0.1    # a pivot may be chosen for its low fill down to 0.1 x the largest entry
 
 
 def equilibrate(J, units=None):
@@ -121,7 +122,8 @@ class RankFactor:
     units : array-like of int, shape (n,), optional
         Column scaling units (see :func:`equilibrate`); default one per column.
     priority : array-like of int, shape (m,), optional
-        Pivot preference of each row (higher first, e.g. drivers = 1); default 0.
+        Pivot preference of each row (higher first, strictly: a row of lower priority
+        pivots only where no row of higher priority can); default 0.
     tol : float
         :data:`RANK_TOL`.
 
@@ -209,16 +211,22 @@ class RankFactor:
                 k += brows.size
             # threshold complete pivoting on the group's block F[:, :w]
             A = F[:, :w].copy()
-            pr = prio[rowids] * 4.0
+            pr = prio[rowids]
+            # Markowitz cost of a pivot row: its entries outside the group (the fill it makes)
+            cost = np.count_nonzero(F[:, w:], axis=1).astype(float)
             P, PC = [], []
             live_r = np.ones(nr, dtype=bool)
             live_c = np.ones(w, dtype=bool)
             a = np.abs(A)
             for _ in range(min(w, nr)):
-                amax = a.max()
-                if not amax > self.tol:
+                rmax = a.max(axis=1)
+                ok = rmax > self.tol
+                if not ok.any():
                     break
-                key = np.where(a >= PIVOT_THRESHOLD * amax, pr[:, None] + a / amax, -1.0)
+                top = pr[ok].max()                        # highest priority first, strictly
+                a[pr < top] = 0.0
+                amax = a.max()
+                key = np.where(a >= PIVOT_THRESHOLD * amax, a / amax - 4.0 * cost[:, None], -np.inf)
                 i, j = divmod(int(key.argmax()), w)
                 P.append(i)
                 PC.append(j)
@@ -270,11 +278,10 @@ class RankFactor:
             pending.setdefault(parent, []).append((rowids[NP[big]], rest, S))
 
         self.fronts = fronts
-        cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0, np.intp))
-        self.pivot_rows = cat(pivot_rows).astype(np.intp)
-        self.pivot_cols = cat(pivot_cols).astype(np.intp)
-        self.free_cols = cat(free_cols).astype(np.intp)
-        self.dependent_rows = np.sort(cat(dead)).astype(np.intp)
+        self.pivot_rows = _cat(pivot_rows).astype(np.intp)
+        self.pivot_cols = _cat(pivot_cols).astype(np.intp)
+        self.free_cols = _cat(free_cols).astype(np.intp)
+        self.dependent_rows = np.sort(_cat(dead)).astype(np.intp)
         self.rank = int(self.pivot_rows.size)
         self.min_pivot = min_pivot
         self._L = None
@@ -357,6 +364,10 @@ class RankFactor:
                                         unit_diagonal=True)
             W[self.pivot_rows] -= np.asarray(y).reshape(self.rank, rows.size)
         return W * self.dr[:, None]
+
+
+def _cat(xs):
+    return np.concatenate(xs) if xs else np.zeros(0, np.intp)
 
 
 def _ranges(starts, stops):

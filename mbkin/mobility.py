@@ -9,7 +9,8 @@ joint and driver rows (n columns: :math:`[\dot r_b, \omega'_b]` per body for a
 - degrees of freedom :math:`n - \operatorname{rank} J_j(q)`, undriven ones
   :math:`n - \operatorname{rank} J_a(q)`;
 - redundant rows: the rows left without a pivot by the rank-revealing LU of
-  :math:`J_a` (:class:`mbkin._rank.RankFactor`; driver rows are preferred as pivots):
+  :math:`J_a` (:class:`mbkin._rank.RankFactor`; joint rows pivot before driver rows,
+  so a driver is named only when it is dependent on the joints, i.e. cannot act):
   a minimal set whose removal leaves the rank unchanged;
 - free motions: a local basis of :math:`\ker J_a` (the undriven motions), then, for each
   independent driver, the motion it drives (the basic solution of
@@ -278,11 +279,12 @@ class _System:
         return ext if ext > 1e-9 else 1.0
 
 
-def _factor(system, J, rows, prefer_drivers=True):
+def _factor(system, J, rows):
+    # joint rows pivot first: a driver is then dependent exactly when it cannot act
     prio = None
-    if prefer_drivers and system.driver_rows is not None and system.driver_rows.size:
-        prio = np.zeros(len(rows))
-        prio[np.isin(rows, system.driver_rows)] = 1.0
+    if system.driver_rows is not None and system.driver_rows.size:
+        prio = np.ones(len(rows))
+        prio[np.isin(rows, system.driver_rows)] = 0.0
     return RankFactor(J[rows], groups=system.groups, units=system.units, priority=prio)
 
 
@@ -365,7 +367,7 @@ def _close(system, q, t, rows, L, max_iter=6):
         if float(np.max(np.abs(r), initial=0.0)) <= tol:
             return q
         J, _ = system.jacobian(q)
-        F = _factor(system, J, rows, prefer_drivers=False)
+        F = _factor(system, J, rows)
         dx, _ = F.solve(-r)
         if not np.all(np.isfinite(dx)):
             return None
@@ -456,7 +458,8 @@ def mobility(m, q=None, t=0.0):
         X = Fa.null_vectors(np.arange(shown))
         texts += ["undriven: " + _describe(system, X[:, k], bodies, q, L, points)
                   for k in range(shown)]
-    piv_drivers = [int(i) for i in Fa.pivot_rows if i in set(dr.tolist())]
+    drivers = set(dr.tolist())
+    piv_drivers = [int(i) for i in Fa.pivot_rows if int(i) in drivers][:max(0, Fa.rank - Fj.rank)]
     for i in piv_drivers[:max(0, DESCRIBED - shown)]:
         e = np.zeros(J.shape[0])
         e[i] = 1.0
@@ -498,7 +501,7 @@ def _involved(system, Fa, J2, names, rows, limit=400):
     involved = {}
     for k in extra:
         w = np.abs(W[:, k])
-        for i in np.flatnonzero(w > 1e-6 * w.max()):
+        for i in np.flatnonzero(w > 1e-4 * w.max()):
             involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
     order = sorted(involved, key=lambda i: -involved[i])
     srows = [names[rows[i]] for i in order]
