@@ -11,11 +11,14 @@ Names: W = ω̃ (world), L = ω̃' (body frame); d, dd, ddd mark time derivative
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_array, as_rotation, broadcast_batch
 from .errors import InputError
-from .rotation import _skew
+from .rotation import skew_unchecked as _skew
 
 __all__ = [
     "BodyMotion",
@@ -57,7 +60,7 @@ def _tmatvec(A, v):
 
 # --- the seed's matrices -------------------------------------------------------------------
 
-def beta(omega, omega_dot):
+def beta(omega: ArrayLike, omega_dot: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's world β: :math:`\ddot A = \beta A`.
 
     .. math:: \beta = \dot{\tilde\omega} + \tilde\omega\tilde\omega
@@ -75,7 +78,7 @@ def beta(omega, omega_dot):
     return Wd + Wm @ Wm
 
 
-def H(omega, omega_dot):
+def H(omega: ArrayLike, omega_dot: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's world H (not angular momentum): :math:`\dddot A = (\ddot{\tilde\omega} + H) A`.
 
     .. math:: H = 2\dot{\tilde\omega}\tilde\omega + \tilde\omega\dot{\tilde\omega} + \tilde\omega^3
@@ -93,7 +96,7 @@ def H(omega, omega_dot):
     return _H(Wm, Wd)
 
 
-def W(omega, omega_dot, omega_ddot):
+def W(omega: ArrayLike, omega_dot: ArrayLike, omega_ddot: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's world W of the snap: :math:`A'''' = (\dddot{\tilde\omega} + W) A`.
 
     .. math:: W = 3\ddot{\tilde\omega}\tilde\omega + 3\dot{\tilde\omega}^2 + \tilde\omega\ddot{\tilde\omega}
@@ -115,7 +118,7 @@ def W(omega, omega_dot, omega_ddot):
     return _Wsnap(Wm, Wd, Wdd)
 
 
-def beta_local(omega_local, omega_dot_local):
+def beta_local(omega_local: ArrayLike, omega_dot_local: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's body-frame β': :math:`\ddot A = A \beta'`, :math:`\beta' = \dot L + L L`.
 
     Parameters
@@ -132,7 +135,7 @@ def beta_local(omega_local, omega_dot_local):
     return Ld + L @ L
 
 
-def H_local(omega_local, omega_dot_local):
+def H_local(omega_local: ArrayLike, omega_dot_local: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's body-frame H': :math:`\dddot A = A(\ddot L + H')`.
 
     .. math:: H' = 2 L \dot L + \dot L L + L^3
@@ -146,7 +149,8 @@ def H_local(omega_local, omega_dot_local):
     return _H_local(L, Ld)
 
 
-def W_local(omega_local, omega_dot_local, omega_ddot_local):
+def W_local(omega_local: ArrayLike, omega_dot_local: ArrayLike,
+            omega_ddot_local: ArrayLike) -> NDArray[np.float64]:
     r"""The seed's body-frame W' of the snap: :math:`A'''' = A(\dddot L + W')`.
 
     .. math:: W' = \ddot L L + 3 \dot L^2 + 3 L \ddot L + \dot L L^2 + 2 L \dot L L + 3 L^2 \dot L + L^4
@@ -223,7 +227,7 @@ def _check_order(arr, name):
     return n
 
 
-def rotation_derivatives(rotation, angular, local=False):
+def rotation_derivatives(rotation: ArrayLike, angular: ArrayLike, local: bool = False) -> NDArray[np.float64]:
     r"""Time derivatives of a rotation matrix by the seed's formulas.
 
     World forms (``local=False``; ``angular = [w, w', w'', w''']``):
@@ -283,7 +287,7 @@ def _angular_to_world(A, wl):
     return np.einsum("...ij,...kj->...ki", A, np.stack(out, axis=-2)) if n else wl.copy()
 
 
-def angular_to_local(rotation, angular):
+def angular_to_local(rotation: ArrayLike, angular: ArrayLike) -> NDArray[np.float64]:
     r"""World angular derivatives ``[w, w', w'', w''']`` to body-frame ``[w', ẇ', ẅ', w⃛']``.
 
     .. math:: \omega' = A^T\omega,\; \dot\omega' = A^T\dot\omega,\;
@@ -306,7 +310,7 @@ def angular_to_local(rotation, angular):
     return _angular_to_local(A, w)
 
 
-def angular_to_world(rotation, angular_local):
+def angular_to_world(rotation: ArrayLike, angular_local: ArrayLike) -> NDArray[np.float64]:
     r"""Body-frame angular derivatives to world ones (inverse of :func:`angular_to_local`).
 
     .. math:: \ddot\omega = A(\ddot\omega' + L\dot\omega'),\;
@@ -328,7 +332,10 @@ def angular_to_world(rotation, angular_local):
     return _angular_to_world(A, w)
 
 
-_BINOMIAL = ((1.0,), (1.0, 1.0), (1.0, 2.0, 1.0), (1.0, 3.0, 3.0, 1.0))
+# the one binomial table of mbkin: _BINOMIAL[k][j] = C(k, j), k = 0..4 (the derivative orders
+# to snap); the tree recursion, the constraint primitives and the compiled kernels
+# (mbkin._kernels.common.BINOM) all read it
+_BINOMIAL = ((1.0,), (1.0, 1.0), (1.0, 2.0, 1.0), (1.0, 3.0, 3.0, 1.0), (1.0, 4.0, 6.0, 4.0, 1.0))
 
 
 _BLOCK = 2048  # instances per block of _leibniz: its work arrays stay in the L2 cache
@@ -337,9 +344,10 @@ _BLOCK = 2048  # instances per block of _leibniz: its work arrays stay in the L2
 def _leibniz(u, w, n, out=None):
     r"""Levels :math:`[u, \dot u, \dots, u^{(n)}]` of a body-fixed vector, component first.
 
-    The one kernel of the Leibniz recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j}
+    The Leibniz recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j}
     \omega^{(j)} \times u^{(k-j)}` (the time derivatives of :math:`\dot u = \omega \times u`),
-    used by :func:`_vector_derivatives` and the constraint kernels.
+    level by level through :func:`_leibniz_step` (the one numpy Leibniz step); used by
+    :func:`_vector_derivatives` and the constraint primitives.
 
     Parameters
     ----------
@@ -374,35 +382,77 @@ def _leibniz(u, w, n, out=None):
 
 
 def _leibniz_block(u, w, n, L):
-    batch = L.shape[2:]
     nw = min(w.shape[0], n)
     L[0, :3] = u
     if n == 0:
         return
-    L[0, 3:] = L[0, :2]
-    W = np.empty((nw, 5) + batch)
+    _cyclic(L[0])
+    W = np.empty((nw, 5) + L.shape[2:])
     W[:, :3] = w[:nw]
-    W[:, 3:] = W[:, :2]
-    ones = (1,) * (1 + len(batch))
-    t = np.empty((nw, 3) + batch)
-    s = np.empty((nw, 3) + batch)
+    _cyclic(W, 1)
+    work = (np.empty((3,) + L.shape[2:]), np.empty((3,) + L.shape[2:]))
     for k in range(n):
         terms = min(k + 1, nw)                     # w^(j), j < terms, are nonzero
         if terms == 0:
             L[k + 1] = 0.0
             continue
-        U = L[k::-1][:terms]                       # u^(k - j), j = 0 .. terms - 1
-        tk, sk = t[:terms], s[:terms]
-        np.multiply(W[:terms, 1:4], U[:, 2:5], out=tk)
-        np.multiply(W[:terms, 2:5], U[:, 1:4], out=sk)
-        tk -= sk                                   # w^(j) x u^(k - j)
-        if k >= 2:
-            tk *= np.array(_BINOMIAL[k][:terms]).reshape((terms,) + ones)
-        if terms == 1:
-            L[k + 1, :3] = tk[0]
-        else:
-            np.sum(tk, axis=0, out=L[k + 1, :3])
-        L[k + 1, 3:] = L[k + 1, :2]
+        _leibniz_step(W, L, k, terms, work)
+        _cyclic(L[k + 1])
+
+
+def _cyclic(x, axis=0):
+    # complete the cyclic extension [x, y, z] -> [x, y, z, x, y] of the vectors on `axis` of x
+    if axis == 0:
+        x[3:] = x[:2]
+    else:
+        x[:, 3:] = x[:, :2]
+    return x
+
+
+def _leibniz_step(W, L, k, terms=None, work=None):
+    r"""Level k+1 of body-fixed vectors, :math:`\sum_{j<terms} \binom{k}{j}\, \omega^{(j)} \times u^{(k-j)}`.
+
+    The one numpy Leibniz step of mbkin: :func:`_leibniz` and the robot tree
+    recursion (:mod:`mbkin.robot.tree`) build every level with it; the compiled twin
+    is :func:`mbkin._kernels.common.leibniz_step`. Vectors are stored cyclically
+    extended, ``[x, y, z, x, y]`` on axis 1 (complete them with :func:`_cyclic`), so
+    that a cross product is two products of shifted slices.
+
+    Parameters
+    ----------
+    W : ndarray, shape (>= terms, 5, ...)
+        :math:`\omega^{(j)}`, extended; batch axes broadcast with L's (e.g.
+        (n, 5, 1, N) against rows (n + 1, 5, R, N)).
+    L : ndarray, shape (>= k + 2, 5, ...)
+        Levels :math:`u^{(0..k)}`, extended (read); level k+1 is written to
+        ``L[k + 1, :3]`` (its extension is left to the caller, who may first add a
+        source term).
+    k : int
+        The level differentiated, 0..4.
+    terms : int, optional
+        Number of terms (default k + 1); fewer when the higher levels of ω are zero.
+    work : (ndarray, ndarray), optional
+        Two scratch arrays of the shape of ``L[k + 1, :3]`` (allocated if None).
+    """
+    terms = k + 1 if terms is None else terms
+    out = L[k + 1, :3]
+    shape = out.shape
+    if work is None:
+        t, s = np.empty(shape), np.empty(shape)
+    else:
+        t, s = work
+    row = _BINOMIAL[k]
+    for j in range(terms):                         # C(k, j) w^(j) x u^(k - j), in j order
+        Wj, Uj = W[j], L[k - j]
+        np.multiply(Wj[1:4], Uj[2:5], out=t if j else out)
+        np.multiply(Wj[2:5], Uj[1:4], out=s)
+        if j == 0:
+            out -= s
+            continue
+        t -= s
+        if row[j] != 1.0:
+            t *= row[j]
+        out += t
 
 
 def _vector_derivatives(u, w):
@@ -414,7 +464,7 @@ def _vector_derivatives(u, w):
     return np.ascontiguousarray(np.moveaxis(L[1:], (0, 1), (-2, -1)))
 
 
-def vector_derivatives(rotation, angular, v_local):
+def vector_derivatives(rotation: ArrayLike, angular: ArrayLike, v_local: ArrayLike) -> NDArray[np.float64]:
     r"""Time derivatives of a vector fixed in a body, :math:`(A v')^{(k)} = A^{(k)} v'`.
 
     Computed by the recursion :math:`u^{(k+1)} = \sum_j \binom{k}{j} \omega^{(j)} \times u^{(k-j)}`
@@ -468,7 +518,7 @@ class BodyMotion:
 
     __slots__ = ("position", "rotation", "linear", "angular")
 
-    def __init__(self, position, rotation, linear, angular):
+    def __init__(self, position: ArrayLike, rotation: ArrayLike, linear: ArrayLike, angular: ArrayLike) -> None:
         r = as_array(position, "position", (3,))
         A = as_rotation(rotation, "rotation")
         lin = as_array(linear, "linear", (None, 3))
@@ -489,7 +539,8 @@ class BodyMotion:
         return self
 
     @classmethod
-    def from_local(cls, position, rotation, linear, angular_local):
+    def from_local(cls, position: ArrayLike, rotation: ArrayLike, linear: ArrayLike,
+                   angular_local: ArrayLike) -> BodyMotion:
         """Build from body-frame angular derivatives ``[w', ẇ', ẅ', w⃛']`` (see :func:`angular_to_world`).
 
         `position`, `rotation` and `linear` are as in the constructor (world frame).
@@ -501,38 +552,38 @@ class BodyMotion:
         return cls(position, rotation, linear, _angular_to_world(A2, wl))
 
     @property
-    def order(self):
+    def order(self) -> int:
         """Number of time derivatives carried: 1 velocity … 4 snap."""
         return self.linear.shape[-2]
 
     @property
-    def batch_shape(self):
+    def batch_shape(self) -> tuple[int, ...]:
         """The leading (sample) dimensions."""
         return self.position.shape[:-1]
 
-    def angular_local(self):
+    def angular_local(self) -> NDArray[np.float64]:
         """Body-frame angular derivatives ``[w', ẇ', ẅ', w⃛'][:n]``, shape (..., n, 3)."""
         return _angular_to_local(self.rotation, self.angular)
 
-    def rotation_derivatives(self, local=False):
+    def rotation_derivatives(self, local: bool = False) -> NDArray[np.float64]:
         """``[A_dot, A_ddot, ...][:n]``, (..., n, 3, 3), by the seed's world or body-frame forms."""
         if local:
             return _rotation_derivatives_local(self.rotation, self.angular_local())
         return _rotation_derivatives_world(self.rotation, self.angular)
 
-    def ep(self):
+    def ep(self) -> NDArray[np.float64]:
         """Euler parameters of the rotation, (..., 4), ``e0 >= 0``."""
-        from .rotation import _rotation_to_ep
+        from .rotation import rotation_to_ep_unchecked
 
-        return _rotation_to_ep(self.rotation)
+        return rotation_to_ep_unchecked(self.rotation)
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: Any) -> BodyMotion:
         """Index the batch dimensions: ``body[3]`` is the motion at sample 3."""
         index = _batch_index(index, self.batch_shape)
         return BodyMotion._trusted(self.position[index], self.rotation[index],
                                    self.linear[index], self.angular[index])
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"BodyMotion(batch_shape={self.batch_shape}, order={self.order})"
 
 
@@ -549,12 +600,12 @@ class PointMotion:
 
     __slots__ = ("position", "derivatives")
 
-    def __init__(self, position, derivatives):
+    def __init__(self, position: NDArray[np.float64], derivatives: NDArray[np.float64]) -> None:
         self.position = position
         self.derivatives = derivatives
 
     @property
-    def order(self):
+    def order(self) -> int:
         """Number of time derivatives carried: 1 velocity … 4 snap."""
         return self.derivatives.shape[-2]
 
@@ -566,35 +617,35 @@ class PointMotion:
         return self.derivatives[..., k - 1, :]
 
     @property
-    def velocity(self):
+    def velocity(self) -> NDArray[np.float64]:
         """(..., 3) [m/s]."""
         return self._level(1)
 
     @property
-    def acceleration(self):
+    def acceleration(self) -> NDArray[np.float64]:
         """(..., 3) [m/s²]."""
         return self._level(2)
 
     @property
-    def jerk(self):
+    def jerk(self) -> NDArray[np.float64]:
         """(..., 3) [m/s³]."""
         return self._level(3)
 
     @property
-    def snap(self):
+    def snap(self) -> NDArray[np.float64]:
         """(..., 3) [m/s⁴]."""
         return self._level(4)
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: Any) -> PointMotion:
         """Index the batch dimensions: ``pm[3]`` is the point's motion at sample 3."""
         index = _batch_index(index, self.position.shape[:-1])
         return PointMotion(self.position[index], self.derivatives[index])
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"PointMotion(batch_shape={self.position.shape[:-1]}, order={self.order})"
 
 
-def point_motion(body, s_local):
+def point_motion(body: BodyMotion, s_local: ArrayLike) -> PointMotion:
     r"""Position and time derivatives of a point fixed in a body.
 
     .. math:: r^{P(k)} = r^{(k)} + A^{(k)} s'^P
@@ -619,3 +670,17 @@ def point_motion(body, s_local):
                                               ("s_local", s, 1)])
     u = _matvec(A, s)  # s^P = A s', world
     return PointMotion(r + u, lin + _vector_derivatives(u, ang))
+
+
+# --- unchecked kernels, public within the package --------------------------------------------
+# The maths above without input checks, for callers inside mbkin whose arrays are already
+# validated (robot motion, constraint primitives, kernels' twins). Not exported from mbkin;
+# these are the names other modules import (not the underscored ones).
+BINOMIAL = _BINOMIAL                                # rows k = 0.. of the binomial coefficients
+leibniz_levels = _leibniz                           # levels of a body-fixed vector, component first
+leibniz_step = _leibniz_step                        # one level, cyclic layout (robot tree recursion)
+cyclic_extend = _cyclic                             # [x, y, z] -> [x, y, z, x, y] for leibniz_step
+matvec_unchecked = _matvec                          # A (..., 3, 3) @ v (..., 3)
+angular_to_local_unchecked = _angular_to_local      # see angular_to_local
+angular_to_world_unchecked = _angular_to_world      # see angular_to_world
+vector_derivatives_unchecked = _vector_derivatives  # see vector_derivatives

@@ -126,7 +126,7 @@ def _planar_angle(A):
 
 # --- closed forms ----------------------------------------------------------------------
 
-def test_fourbar_against_loop_closure_to_snap():
+def test_fourbar_against_loop_closure_to_snap(kernel):
     m = load_mechanism("fourbar")
     times = np.linspace(0.0, 1.0, 41)
     sol = _analyze_quiet(m, times)
@@ -150,7 +150,7 @@ def test_fourbar_against_loop_closure_to_snap():
     assert sol.residual.max() <= TOLERANCE
 
 
-def test_slider_crank_against_loop_closure_to_snap():
+def test_slider_crank_against_loop_closure_to_snap(kernel):
     m = load_mechanism("slider_crank")
     times = np.linspace(0.0, 1.0, 41)
     sol = _analyze_quiet(m, times)
@@ -184,7 +184,7 @@ def test_reference_jets_match_finite_differences():
 
 # --- assembly -------------------------------------------------------------------------
 
-def test_assemble_from_a_perturbed_guess_finds_the_closed_form():
+def test_assemble_from_a_perturbed_guess_finds_the_closed_form(kernel):
     rng = np.random.default_rng(5)
     m = load_mechanism("fourbar")
     q0 = m.q0()
@@ -251,7 +251,7 @@ def _revolute_fourbar(a=A4, b=B4, c=C4, d=D4, drive=True, th2=TH2_0, branch=1.0)
     return m
 
 
-def test_redundant_fourbar_moves_like_the_properly_constrained_one():
+def test_redundant_fourbar_moves_like_the_properly_constrained_one(kernel):
     times = np.linspace(0.0, 1.0, 61)
     with pytest.warns(RedundantConstraintWarning) as rec:
         red = analyze(load_mechanism("fourbar"), times)
@@ -379,7 +379,7 @@ def test_a_turning_point_dead_centre_raises_singular_in_assemble_and_analyze(red
         assert ei.value.constraints
 
 
-def test_just_before_a_turning_point_the_crank_speed_matches_the_closed_form():
+def test_just_before_a_turning_point_the_crank_speed_matches_the_closed_form(kernel):
     # the same slider-crank up to 99.9 % of t*: no error, and the crank speed from
     # implicit differentiation of (x - a cos th)^2 + (e - a sin th)^2 = b^2
     m, xs, v, t_dead = _slider_driven_crank()
@@ -454,12 +454,39 @@ def test_example_runs(capsys):
     assert phi <= TOLERANCE
 
 
-def test_progress_bar_when_asked(capsys):
+def test_progress_callback_gets_each_step_and_the_core_prints_nothing(capsys):
     m = load_mechanism("rssr")
-    analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=True)
-    assert "mbkin analyze" in capsys.readouterr().err
-    analyze(m, np.linspace(0.0, 0.1, 5), order=1)   # not a terminal: no bar
-    assert "mbkin analyze" not in capsys.readouterr().err
+    calls = []
+    sol = analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=lambda d, n: calls.append((d, n)))
+    assert calls == [(1, 5), (2, 5), (3, 5), (4, 5), (5, 5)]
+    ref = analyze(m, np.linspace(0.0, 0.1, 5), order=1, progress=False)
+    np.testing.assert_array_equal(sol.x, ref.x)
+    out = capsys.readouterr()
+    assert out.err == "" and out.out == ""
+    with pytest.raises(mbkin.InputError, match=r"progress: expected a callable"):
+        analyze(m, [0.0, 0.1], progress=True)
+
+
+_NO_TQDM = """
+import sys, warnings
+sys.modules["tqdm"] = None            # import tqdm -> ImportError
+import numpy as np
+import mbkin
+warnings.simplefilter("ignore")
+sol = mbkin.analyze(mbkin.load_mechanism("fourbar"), np.linspace(0.0, 0.2, 3), progress=False)
+print(float(sol.residual.max()), "tqdm" in sys.modules and sys.modules["tqdm"] is not None)
+"""
+
+
+def test_analyze_runs_without_tqdm():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _NO_TQDM], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    residual, loaded = r.stdout.split()
+    assert float(residual) <= TOLERANCE and loaded == "False"
 
 
 def test_q_guess_is_checked_up_front_and_its_euler_parameters_normalised():
@@ -508,3 +535,27 @@ def test_taylor_predictor_lands_within_one_newton_iteration(name):
     sol = mbkin.analyze(mbkin.load_mechanism(name), np.linspace(0.0, 1.0, 51))
     assert np.mean(sol.iterations[1:]) <= 1.2
     assert sol.residual.max() <= 1e-11
+
+
+def test_named_points_come_from_the_public_model_attribute():
+    # load_mechanism sets Mechanism.model; a mechanism built in code has none
+    m, model = load_mechanism("slider_crank", return_model=True)
+    assert m.model is model and "piston_pin" in model.points
+    assert Mechanism().model is None
+    sol = _analyze_quiet(m, np.linspace(0.0, 0.2, 3), order=2)
+    body, s = sol.points()["piston_pin"]
+    assert body == model.points["piston_pin"].body
+    np.testing.assert_array_equal(s, model.points["piston_pin"].s_local)
+    m.model = None                                     # detached: no named points any more
+    assert sol.points() == {}
+    with pytest.raises(mbkin.InputError, match="not a named point"):
+        sol.point("piston_pin")
+
+
+def test_redundant_constraint_warning_lives_in_errors():
+    from mbkin import errors
+
+    assert RedundantConstraintWarning is errors.RedundantConstraintWarning
+    assert issubclass(RedundantConstraintWarning, UserWarning)
+    with pytest.warns(errors.RedundantConstraintWarning, match="redundant constraint row"):
+        assemble(load_mechanism("fourbar"))
