@@ -7,7 +7,8 @@ of a body, or the coordinates of a joint), :class:`RankFactor` computes
 
 by eliminating the groups one after the other (a multifrontal LU: each group's front
 holds every remaining row that touches it, dense, over the union of their columns)
-in a minimum-degree order of the group graph, with **threshold complete pivoting
+in their given order (up to :data:`NATURAL_ORDER` groups) or a minimum-degree order
+of the group graph, with **threshold complete pivoting
 inside each front**: among the front's rows of the highest priority left (joint rows
 before drivers, strictly), the entries of the group's columns within a factor
 :data:`PIVOT_THRESHOLD` of the largest are candidates, and the pivot is the
@@ -52,6 +53,7 @@ import scipy.sparse.linalg as spla
 __all__ = ["RankFactor", "RANK_TOL", "PIVOT_THRESHOLD", "equilibrate"]
 
 RANK_TOL = 1e-9          # entries of the equilibrated matrix below this are zero (dependent)
+NATURAL_ORDER = 256      # up to this many groups, eliminate in their given order
 PIVOT_THRESHOLD = 0.1    # a pivot may be chosen for its low fill down to 0.1 x the largest entry
 
 
@@ -82,14 +84,16 @@ def equilibrate(J, units=None):
 
 
 def _order(J, groups, ng):
-    """Elimination order of the groups (positions), minimum degree of the group graph."""
+    """Elimination order of the groups: as given up to :data:`NATURAL_ORDER` groups (so that,
+    rows of equal fill going first by index, the last rows of a loop are the dependent
+    ones), else the minimum degree order of the group graph."""
     m = J.shape[0]
     B = sp.csr_matrix((np.ones(J.nnz), groups[J.indices], J.indptr.copy()), shape=(m, ng))
     B.sum_duplicates()
     B.data[:] = 1.0
-    G = (B.T @ B).tocsc()
-    if ng <= 2:
+    if ng <= NATURAL_ORDER:
         return np.arange(ng)
+    G = (B.T @ B).tocsc()
     # SuperLU's multiple minimum degree on the pattern of G + G^T, on a diagonally
     # dominant matrix of that pattern (so the numerical factorisation cannot fail)
     A = G.copy()
@@ -214,6 +218,8 @@ class RankFactor:
             pr = prio[rowids]
             # Markowitz cost of a pivot row: its entries outside the group (the fill it makes)
             cost = np.count_nonzero(F[:, w:], axis=1).astype(float)
+            rank_r = np.empty(nr)                         # (fill, row index), lexicographic
+            rank_r[np.lexsort((rowids, cost))] = np.arange(nr)
             P, PC = [], []
             live_r = np.ones(nr, dtype=bool)
             live_c = np.ones(w, dtype=bool)
@@ -226,7 +232,9 @@ class RankFactor:
                 top = pr[ok].max()                        # highest priority first, strictly
                 a[pr < top] = 0.0
                 amax = a.max()
-                key = np.where(a >= PIVOT_THRESHOLD * amax, a / amax - 4.0 * cost[:, None], -np.inf)
+                # candidates: least fill, then the earliest row, then the largest entry
+                key = np.where(a >= PIVOT_THRESHOLD * amax, a / amax - 2.0 * rank_r[:, None],
+                               -np.inf)
                 i, j = divmod(int(key.argmax()), w)
                 P.append(i)
                 PC.append(j)

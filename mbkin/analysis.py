@@ -89,7 +89,7 @@ DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ..
 DROP_RATIO = 1e-4        # ... by more than this factor in one time step
 LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a singular root)
 LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along one direction
-DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
+DENSE_LIMIT = 3000       # largest 6 nb for the dense minimum-norm Newton step
 _NAMES_SHOWN = 12
 
 
@@ -170,28 +170,28 @@ def _column_scales(indices, data, n):
     return 1.0 / np.where(cmax > 0, cmax, 1.0)
 
 
-def _equilibrated_dense(J):
-    A = J.toarray() if sp.issparse(J) else np.array(J, dtype=float)
-    rmax = np.abs(A).max(axis=1) if A.size else np.zeros(A.shape[0])
-    A = A / np.where(rmax > 0, rmax, 1.0)[:, None]
-    rows, cols = np.nonzero(A)
-    return A * _column_scales(cols, A[rows, cols], A.shape[1])[None, :]
-
-
-def _rank_revealing(J):
-    """Column-pivoted QR of the equilibrated J^T: (rank, dependent rows, sorted)."""
-    m, n = J.shape
-    if n > DENSE_LIMIT:
-        raise MbkinError(f"the constraint Jacobian ({m} x {n}) has more rows than columns, and "
-                         f"finding its redundant rows takes a dense rank-revealing factorisation: "
-                         f"mechanisms with redundant constraints are supported up to 6 nb = "
-                         f"{DENSE_LIMIT} coordinates")
-    if m == 0:
+def _rank_revealing(J, m=None):
+    """Rank-revealing sparse LU of J (:class:`mbkin._rank.RankFactor`, joint rows pivoting
+    before driver rows, as :func:`mbkin.mobility` does): (rank, dependent rows, sorted)."""
+    if J.shape[0] == 0:
         return 0, np.zeros(0, int)
-    R, P = sla.qr(_equilibrated_dense(J).T, mode="r", pivoting=True)
-    d = np.abs(np.diag(R))
-    rank = int(np.sum(d > RANK_RTOL * d[0])) if d.size and d[0] > 0 else 0
-    return rank, np.sort(P[rank:])
+    from .mobility import _rank_factor
+
+    F = _rank_factor(m, J)
+    return F.rank, F.dependent_rows
+
+
+def _free_motions_text(m):
+    """'; free motions at the initial poses: ...' from :func:`mbkin.mobility` ('' if it fails)."""
+    try:
+        from .mobility import mobility
+
+        rep = mobility(m)
+    except Exception:  # the message must not hide the error it explains
+        return ""
+    free = [f[len("undriven: "):] for f in rep.free_motions if f.startswith("undriven: ")]
+    return (f"; free motions at the initial poses ({rep.undriven}): "
+            + "; ".join(free[:6]) + (" ..." if len(free) > 6 else "")) if free else ""
 
 
 class _Solver:
@@ -213,7 +213,7 @@ class _Solver:
                 f"the mechanism is not fully driven: {self.nrows} constraint equations (joints "
                 f"and drivers) for {self.n} coordinates (6 x {m.n_bodies} bodies), so at least "
                 f"{self.n - self.nrows} degree(s) of freedom remain; add drivers (Mechanism."
-                "add_driver) until the mechanism cannot move")
+                "add_driver) until the mechanism cannot move" + _free_motions_text(m))
 
     # -- linear algebra -------------------------------------------------------------------
 
@@ -234,13 +234,14 @@ class _Solver:
             if np.all(np.isfinite(dx)):
                 return dx
         # exactly singular (a loop that cannot close, a singular point): minimum-norm step
-        if self.n > DENSE_LIMIT:
-            raise MbkinError(f"Newton step: the Jacobian is singular and the mechanism too large "
-                             f"({self.n} coordinates > {DENSE_LIMIT}) for a dense least-squares step")
+        if self.n > DENSE_LIMIT:  # a basic step (0 on the free columns), any size
+            from .mobility import _rank_factor
+
+            return _rank_factor(self.m, J).solve(-phi)[0]
         dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
         return dx
 
-    def factor_checked(self, J, t, prev_rcond=None, linear=False):
+    def factor_checked(self, J, t, prev_rcond=None, linear=False, q=None):
         """Factor J at an assembled configuration; detect redundancy once; raise when singular.
 
         Singular: the estimated reciprocal condition is below the limit; or Newton
@@ -254,9 +255,9 @@ class _Solver:
         if not self.structured:
             self.structured = True
             if m > n:
-                rank, drop = _rank_revealing(J)
+                rank, drop = _rank_revealing(J, self.m)
                 if rank < n:
-                    raise self._singular(J, t, rank)
+                    raise self._singular(J, t, rank, q=q)
                 self.redundant = drop
                 warnings.warn(
                     f"{len(drop)} redundant constraint row(s) ({m} equations of rank {rank} on "
@@ -268,27 +269,19 @@ class _Solver:
         limit = SINGULAR_RCOND if m == n else max(SINGULAR_RCOND, 1e-7)
         rc = F.rcond() if F is not None else 0.0
         if rc < limit or (linear and rc < LINEAR_RCOND):
-            raise self._singular(J, t, None, rc, linear)
+            raise self._singular(J, t, None, rc, linear, q=q)
         if prev_rcond is not None and rc < DROP_RCOND and rc < DROP_RATIO * prev_rcond:
-            raise self._singular(J, t, None, rc)
+            raise self._singular(J, t, None, rc, q=q)
         self.rcond = rc
         return F
 
-    def _singular(self, J, t, rank, rc=None, linear=False):
+    def _singular(self, J, t, rank, rc=None, linear=False, q=None):
+        from .mobility import _deficiency
+
         m, n = J.shape
-        names = []
-        if n <= DENSE_LIMIT:
-            A = _equilibrated_dense(J)
-            U, s, _ = np.linalg.svd(A)
-            if rank is None:
-                rank = int(np.sum(s > max(m, n) * np.finfo(float).eps * 1e3 * s[0])) \
-                    if s.size and s[0] > 0 else 0
-            # the left singular vectors of the small singular values beyond the redundancy
-            # (for the square case: the last one) tell the rows involved in the rank loss
-            k = min(n, m) - 1
-            u = np.abs(U[:, k])
-            sel = np.flatnonzero(u > 1e-3 * u.max())
-            names = [self.names[i] for i in sel[np.argsort(-u[sel])]]
+        names, motions, found = _deficiency(self.m, J, q, t)
+        if rank is None and found is not None and found < n:
+            rank = found
         when = f" at t = {t:.9g} s" if t is not None else ""
         if rank is not None and rank < n:
             rank_text = f"rank {rank} < {n} coordinates"
@@ -302,7 +295,8 @@ class _Solver:
         msg = (f"singular configuration{when}: the constraint Jacobian is rank-deficient "
                f"({rank_text}); the configuration is singular (a dead centre, a change "
                f"point) or {dof} degree(s) of freedom are not driven"
-               + (f"; rows involved: {_names_text(names)}" if names else ""))
+               + (f"; rows involved: {_names_text(names)}" if names else "")
+               + (f"; free motion(s): {'; '.join(motions)}" if motions else ""))
         return SingularConfigurationError(msg, constraints=names, time=t)
 
     # -- position -------------------------------------------------------------------------
@@ -443,7 +437,7 @@ def _q_start(m, q_guess, name="q_guess"):
 def _solve_position(solver, q, t, F=None, prev_rcond=None):
     q, it, linear = solver.newton(q, t, F)
     J = solver.m.jacobian(q, "pi")
-    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear)
+    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear, q=q)
 
 
 def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,

@@ -357,8 +357,12 @@ def _describe(system, x, bodies, q, L, points):
 
 # --- the analysis --------------------------------------------------------------------------
 
-def _close(system, q, t, rows, L, max_iter=6):
-    """Newton (basic steps) from q onto residual[rows] = 0; None when it does not converge."""
+def _close(system, q, t, rows, L, max_iter=6, hold=None):
+    """Newton (basic steps) from q onto residual[rows] = 0; None when it does not converge.
+
+    `hold`: a column whose coordinate the steps keep (an extra unit row), so that Newton
+    does not slide back along the direction it was moved to a singular point.
+    """
     tol = CLOSE_TOL * max(1.0, L)
     for _ in range(max_iter):
         r = system.residual(q, t, rows)
@@ -367,8 +371,14 @@ def _close(system, q, t, rows, L, max_iter=6):
         if float(np.max(np.abs(r), initial=0.0)) <= tol:
             return q
         J, _ = system.jacobian(q)
-        F = _factor(system, J, rows)
-        dx, _ = F.solve(-r)
+        if hold is None:
+            F = _factor(system, J, rows)
+            dx, _ = F.solve(-r)
+        else:
+            e = sp.csr_matrix(([1.0], ([0], [hold])), shape=(1, J.shape[1]))
+            F = RankFactor(sp.vstack([J[rows], e], format="csr"), groups=system.groups,
+                           units=system.units)
+            dx, _ = F.solve(np.append(-r, 0.0))
         if not np.all(np.isfinite(dx)):
             return None
         q = system.integrate(q, dx)
@@ -438,13 +448,15 @@ def mobility(m, q=None, t=0.0):
         scale = _motion_size(system, x, bodies, L)
         q2 = None
         if scale > 0 and system.residual(q, t) is not None:
-            q2 = _close(system, system.integrate(q, PERTURBATION * x / scale), t, jr, L)
+            units = np.abs(x) / np.where(_is_translation(system, n), L, 1.0)
+            q2 = _close(system, system.integrate(q, PERTURBATION * x / scale), t, jr, L,
+                        hold=int(np.argmax(units)))
         if q2 is not None:
             J2, _ = system.jacobian(q2)
             Fa2 = _factor(system, J2, allrows)
             singular = Fa2.rank > Fa.rank
             if singular:
-                srows, sbodies = _involved(system, Fa, J2, names, allrows)
+                srows, sbodies = _involved(system, Fa, Fa2, names, allrows)
         else:
             singular = Fa.rank - Fj.rank < len(dr)
             if not note:
@@ -478,6 +490,13 @@ def mobility(m, q=None, t=0.0):
         title=system.title, note=note)
 
 
+def _is_translation(system, n):
+    """(n,) bool: the columns that are translations [m] (Mechanism: 3 of each body's 6)."""
+    if system.is_mechanism:
+        return (np.arange(n) % 6) < 3
+    return np.zeros(n, dtype=bool)
+
+
 def _motion_size(system, x, bodies, L):
     if bodies is None:
         return float(np.abs(x).max()) if x.size else 0.0
@@ -485,24 +504,33 @@ def _motion_size(system, x, bodies, L):
     return float(max(np.abs(v).max() / L, np.abs(w).max())) if v.size else 0.0
 
 
-def _involved(system, Fa, J2, names, rows, limit=400):
-    """Rows (and their bodies) of the dependencies at q that do not hold at q2."""
-    dep = Fa.dependent_rows
-    if dep.size == 0:
+def _involved(system, Fa, Fa2, names, rows, limit=400):
+    """Rows (and their bodies) of the dependencies at q that have no counterpart at q2.
+
+    The left null space of J at q (basic vectors of its dependent rows) minus its part
+    along the left null space at q2 (which moves with the configuration, by O(step)):
+    what is left, of dimension rank(q2) - rank(q), is the dependency the singularity
+    added; its largest entries name the rows.
+    """
+    dep, dep2 = Fa.dependent_rows, Fa2.dependent_rows
+    extra = dep.size - dep2.size
+    if extra <= 0:
         return [], []
-    # drivers first: a dependent driver is always part of the rank loss
-    drivers = set(system.driver_rows.tolist())
-    dep = np.array(sorted(dep.tolist(), key=lambda i: (i not in drivers, i)), dtype=np.intp)
-    dep = dep[:limit]
-    W = Fa.left_null_vectors(dep)                               # (m, k)
-    Jr = J2[rows]
-    err = np.abs(Jr.T @ W).max(axis=0) / (np.abs(W).max(axis=0) * max(abs(Jr).max(), 1e-300))
-    extra = np.flatnonzero(err > 1e3 * RANK_TOL)
     involved = {}
-    for k in extra:
-        w = np.abs(W[:, k])
-        for i in np.flatnonzero(w > 1e-4 * w.max()):
-            involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
+    if dep.size <= limit:
+        W = Fa.left_null_vectors(dep)
+        W /= np.linalg.norm(W, axis=0, keepdims=True)
+        if dep2.size:
+            Q2, _ = np.linalg.qr(Fa2.left_null_vectors(dep2))
+            W = W - Q2 @ (Q2.T @ W)
+        U, _, _ = np.linalg.svd(W, full_matrices=False)
+        wt = np.sqrt((U[:, :extra] ** 2).sum(axis=1))
+        for i in np.flatnonzero(wt > 1e-3 * wt.max()):
+            involved[int(i)] = float(wt[i])
+    else:  # too many dependencies to compare: the dependent drivers at least
+        for i in dep:
+            if int(rows[i]) in set(system.driver_rows.tolist()):
+                involved[int(i)] = 1.0
     order = sorted(involved, key=lambda i: -involved[i])
     srows = [names[rows[i]] for i in order]
     sbodies = []
@@ -511,3 +539,66 @@ def _involved(system, Fa, J2, names, rows, limit=400):
             if b not in sbodies:
                 sbodies.append(b)
     return srows, sbodies
+
+
+# --- for the messages of assemble / analyze --------------------------------------------------
+
+def _rank_factor(m, J, tol=RANK_TOL):
+    """RankFactor of a Mechanism's J (all rows, 6 nb columns): body groups, joint rows first."""
+    J = sp.csr_matrix(J)
+    n = J.shape[1]
+    prio = None
+    joints = getattr(m, "joints", None)
+    if joints:
+        drivers = [j.driver_row for j in joints.values() if j.driver_row is not None]
+        if drivers:
+            prio = np.ones(J.shape[0])
+            prio[drivers] = 0.0
+    return RankFactor(J, groups=np.arange(n) // 6, units=np.arange(n) // 3, priority=prio,
+                      tol=tol)
+
+
+def _deficiency(m, J, q, t):
+    """(rows involved, free motions, rank or None) of a rank-deficient J of a Mechanism at q.
+
+    The mobility report at q when it finds the rank loss (exactly singular or undriven);
+    else (a configuration Newton left ~sqrt(tol) from a singular point) the rank-revealing
+    LU with looser tolerances, until a free direction appears. Never raises.
+    """
+    try:
+        n = J.shape[1]
+        if q is not None:
+            rep = mobility(m, q, t)
+            motions = [f[len("undriven: "):] for f in rep.free_motions
+                       if f.startswith("undriven: ")]
+            if rep.rank_driven < n:
+                return (rep.singular_rows if rep.singular else []), motions, rep.rank_driven
+        for tol in (1e-7, 1e-5, 1e-3):
+            F = _rank_factor(m, J, tol)
+            if F.rank < n:
+                break
+        else:
+            return [], [], None
+        names = list(m.constraint_names())
+        dep = F.dependent_rows
+        W = F.left_null_vectors(dep[:400])
+        err = np.abs(sp.csr_matrix(J).T @ W).max(axis=0) / np.maximum(np.abs(W).max(axis=0), 1e-300)
+        near = np.flatnonzero(err > 1e3 * RANK_TOL) if W.size else np.zeros(0, int)
+        involved = {}
+        for k in (near if near.size else range(W.shape[1])):
+            w = np.abs(W[:, k])
+            for i in np.flatnonzero(w > 1e-4 * w.max()):
+                involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
+        rows = [names[i] for i in sorted(involved, key=lambda i: -involved[i])]
+        motions = []
+        if q is not None:
+            system = _System(m)
+            qq = system.check_q(q)
+            bodies = system.bodies(qq)
+            L = system.size(qq, bodies[1], bodies[2])
+            points = system.joint_points(qq, bodies[1], bodies[2])
+            X = F.null_vectors(np.arange(min(F.free_cols.size, 6)))
+            motions = [_describe(system, X[:, k], bodies, qq, L, points) for k in range(X.shape[1])]
+        return rows, motions, None
+    except Exception:  # the message must not hide the error it explains
+        return [], [], None

@@ -371,3 +371,35 @@ def test_check_exit_codes(tmp_path):
     assert "rod: rotation about its own axis (1, 0, 0)" in bad.stdout
     missing = _run_check(str(tmp_path / "none.toml"))
     assert missing.returncode == 2 and missing.stderr.count("\n") == 1
+
+
+# --- the messages of assemble name what the report names -----------------------------------
+
+def _undriven_texts(rep):
+    return [f[len("undriven: "):] for f in rep.free_motions if f.startswith("undriven: ")]
+
+
+def test_singular_assembly_names_the_rows_and_motion_of_the_report():
+    for m in (parallelogram(0.0), slider_crank_dead_centre("slider")):
+        rep = mbkin.mobility(m)
+        assert rep.singular and rep.singular_rows
+        with pytest.raises(mbkin.SingularConfigurationError) as ei:
+            mbkin.assemble(m)
+        assert ei.value.constraints == rep.singular_rows
+        text = str(ei.value)
+        assert "rows involved: " + ", ".join(rep.singular_rows) in text
+        for motion in _undriven_texts(rep):
+            assert motion in text
+
+
+def test_undriven_errors_name_the_free_motion():
+    m, _ = rssr_with_rod()                      # 17 rows on 18 coordinates: the coupler spins
+    (spin,) = _undriven_texts(mbkin.mobility(m))
+    with pytest.raises(mbkin.MbkinError, match="not fully driven") as ei:
+        mbkin.assemble(m)
+    assert spin in str(ei.value) and "its own axis" in spin
+    rod = ball_rod()                            # 6 rows on 6 coordinates, rank 5
+    (spin,) = _undriven_texts(mbkin.mobility(rod))
+    with pytest.raises(mbkin.SingularConfigurationError) as ei:
+        mbkin.assemble(rod)
+    assert spin in str(ei.value) and "rank 5 < 6" in str(ei.value)

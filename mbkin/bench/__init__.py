@@ -83,10 +83,10 @@ BYTES_PER_BODY_SAMPLE = 8 * (3 + 9 + 12 + 12)
 
 FULL = {"samples": 4000, "sizes": (10, 100, 1000, 10000), "repeat": 5,
         "memory_robot": "talos", "memory_samples": 1_000_000, "chunk": 50_000,
-        "bandwidth_mib": 256}
+        "bandwidth_mib": 256, "mobility_loops": (83, 833, 8333), "mobility_exudyn_limit": 1100}
 QUICK = {"samples": 50, "sizes": (10, 100), "repeat": 2,
          "memory_robot": "talos", "memory_samples": 2_000, "chunk": 1_000,
-         "bandwidth_mib": 32}
+         "bandwidth_mib": 32, "mobility_loops": (10, 83), "mobility_exudyn_limit": 200}
 
 _NOT_INSTALLED = "not installed"
 
@@ -822,9 +822,17 @@ def run(robots=ROBOTS, quick=False, samples=None, sizes=None, repeat=None, exudy
         mem = memory_bench(cfg["memory_robot"], cfg["memory_samples"], cfg["chunk"])
         return mem, memory_text(mem)
 
+    def mobility():
+        from .mobility import mobility_bench, mobility_text
+
+        rows = mobility_bench(cfg["mobility_loops"], exudyn=exudyn and exudyn_available(),
+                              exudyn_limit=cfg["mobility_exudyn_limit"], progress=progress)
+        return rows, mobility_text(rows)
+
     results["failed"] = []
     for number, (name, section) in enumerate(
-            (("trajectory", trajectory), ("assembly", assembly), ("memory", memory)), start=1):
+            (("trajectory", trajectory), ("assembly", assembly), ("memory", memory),
+             ("mobility", mobility)), start=1):
         if name not in sections:
             continue
         emit()

@@ -225,6 +225,6 @@ def mobility_text(rows):
             for r in rows]
     head = ["loops", "coords", "rows", "mbkin [s]", "µs/joint", "dof/undriven/redundant",
             "exudyn [s]", "exudyn dof/-/redundant"]
-    return ("mobility of planar chains of four-bars (1 dof, 3 redundant rows per loop); "
-            "mbkin.mobility vs Exudyn ComputeSystemDegreeOfFreedom (dense)\n"
+    return ("== 4. mobility of planar chains of four-bars (1 dof, 3 redundant rows per loop); "
+            "mbkin.mobility vs Exudyn ComputeSystemDegreeOfFreedom (dense) ==\n"
             + format_table(head, body))

@@ -12,7 +12,7 @@ from . import positive_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
-_SECTIONS = ("trajectory", "assembly", "memory")
+_SECTIONS = ("trajectory", "assembly", "memory", "mobility")
 
 
 def add_arguments(parser):
