@@ -51,8 +51,8 @@ _LAZY = {
     "analyze": "analysis",
     "Solution": "analysis",
     "load_mechanism": "models",
-    "mobility": "mobility",
-    "MobilityReport": "mobility",
+    "mobility": "_mobility",
+    "MobilityReport": "_mobility",
 }
 
 __all__ = [

@@ -175,7 +175,7 @@ def _rank_revealing(J, m=None):
     before driver rows, as :func:`mbkin.mobility` does): (rank, dependent rows, sorted)."""
     if J.shape[0] == 0:
         return 0, np.zeros(0, int)
-    from .mobility import _rank_factor
+    from ._mobility import _rank_factor
 
     F = _rank_factor(m, J)
     return F.rank, F.dependent_rows
@@ -184,7 +184,7 @@ def _rank_revealing(J, m=None):
 def _free_motions_text(m):
     """'; free motions at the initial poses: ...' from :func:`mbkin.mobility` ('' if it fails)."""
     try:
-        from .mobility import mobility
+        from ._mobility import mobility
 
         rep = mobility(m)
     except Exception:  # the message must not hide the error it explains
@@ -235,7 +235,7 @@ class _Solver:
                 return dx
         # exactly singular (a loop that cannot close, a singular point): minimum-norm step
         if self.n > DENSE_LIMIT:  # a basic step (0 on the free columns), any size
-            from .mobility import _rank_factor
+            from ._mobility import _rank_factor
 
             return _rank_factor(self.m, J).solve(-phi)[0]
         dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
@@ -276,7 +276,7 @@ class _Solver:
         return F
 
     def _singular(self, J, t, rank, rc=None, linear=False, q=None):
-        from .mobility import _deficiency
+        from ._mobility import _deficiency
 
         m, n = J.shape
         names, motions, found = _deficiency(self.m, J, q, t)

@@ -110,8 +110,6 @@ def exudyn_fourbar_chain(n_loops, links=CHAIN_LINKS):
         ObjectRigidBody,
     )
 
-    from ..rotation import _ep_to_rotation
-
     a, b, c, g = links
     phi0, delta, P, coupler = _layout(n_loops, links)
     SC = exu.SystemContainer()
@@ -124,28 +122,22 @@ def exudyn_fourbar_chain(n_loops, links=CHAIN_LINKS):
         return mbs.AddObject(ObjectRigidBody(mass=1.0, inertia=[1.0, 1.0, 1.0, 0.0, 0.0, 0.0],
                                              nodeNumber=node))
 
-    def joint(bi, si, bj, sj, Ai, Aj):
+    def joint(bi, si, bj, sj):
         mi = mbs.AddMarker(MarkerBodyRigid(bodyNumber=bi, localPosition=list(si)))
         mj = mbs.AddMarker(MarkerBodyRigid(bodyNumber=bj, localPosition=list(sj)))
-        # joint frames: world-aligned at the initial poses (z is the hinge axis)
-        mbs.AddObject(ObjectJointRevoluteZ(markerNumbers=[mi, mj],
-                                           rotationMarker0=Ai.T.tolist(),
-                                           rotationMarker1=Aj.T.tolist()))
+        # every body turns about z only, so the body frames' z axes are the hinge axis
+        mbs.AddObject(ObjectJointRevoluteZ(markerNumbers=[mi, mj]))
 
-    def rot(th):
-        return _ep_to_rotation(np.array([np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)]))
-
-    I3 = np.eye(3)
     pin = (c * np.cos(-delta), c * np.sin(-delta), 0.0)
     prev = body((0.0, 0.0, 0.0), phi0)
-    joint(ground, (0, 0, 0), prev, (0, 0, 0), I3, rot(phi0))
+    joint(ground, (0, 0, 0), prev, (0, 0, 0))
     for k in range(n_loops):
         x0 = k * g
         cb = body((x0 + P[0], P[1], 0.0), coupler)
         rb = body((x0 + g, 0.0, 0.0), phi0)
-        joint(prev, (a, 0, 0), cb, (0, 0, 0), rot(phi0), rot(coupler))
-        joint(cb, (b, 0, 0), rb, pin, rot(coupler), rot(phi0))
-        joint(ground, (x0 + g, 0, 0), rb, (0, 0, 0), I3, rot(phi0))
+        joint(prev, (a, 0, 0), cb, (0, 0, 0))
+        joint(cb, (b, 0, 0), rb, pin)
+        joint(ground, (x0 + g, 0, 0), rb, (0, 0, 0))
         prev = rb
     mbs.Assemble()
     return SC, mbs
@@ -170,7 +162,7 @@ def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, progre
         its dof / undriven / redundant counts against the expected (1, 0, 3 n), and
         Exudyn's seconds, dof and redundant count (None where it did not run).
     """
-    from ..mobility import mobility
+    from .._mobility import mobility
 
     warm = fourbar_chain(2)
     mobility(warm, warm.q0())                 # imports and first calls outside the timings
@@ -197,13 +189,14 @@ def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, progre
                 pass
             else:
                 SC, mbs = exudyn_fourbar_chain(n)
-                exu.SetWriteToConsole(False)      # its advice on dense solvers, per call
+                quiet = exu.config.printToConsole
+                exu.config.printToConsole = False    # its advice on dense solvers, per call
                 try:
                     t0 = time.perf_counter()
                     out = mbs.ComputeSystemDegreeOfFreedom()
                     row["exudyn_seconds"] = time.perf_counter() - t0
                 finally:
-                    exu.SetWriteToConsole(True)
+                    exu.config.printToConsole = quiet
                 row["exudyn_dof"] = int(out["degreeOfFreedom"])
                 row["exudyn_redundant"] = int(out["redundantConstraints"])
         rows.append(row)

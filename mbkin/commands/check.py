@@ -45,8 +45,8 @@ def _mechanism(target):
 
 
 def run(args):
+    from .._mobility import mobility
     from ..errors import InputError
-    from ..mobility import mobility
 
     if not math.isfinite(args.time):
         raise InputError(f"--time: expected a finite time [s], got {args.time}")
