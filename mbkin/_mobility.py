@@ -430,9 +430,11 @@ def mobility(m, q=None, t=0.0):
     dr = system.driver_rows
     allrows = np.arange(J.shape[0])
     Fj = _factor(system, J, jr)
-    Fa = _factor(system, J, allrows)
     dof = n - Fj.rank
-    undriven = n - Fa.rank
+    fast = _drivers_on_null_space(J, jr, dr, Fj, dof)
+    Fa = _factor(system, J, allrows) if fast is None else None
+    rank_driven = Fa.rank if fast is None else fast.total_rank
+    undriven = n - rank_driven
     res = system.residual(q, t)
     residual = float(np.max(np.abs(res), initial=0.0)) if res is not None else None
 
@@ -464,30 +466,64 @@ def mobility(m, q=None, t=0.0):
 
     # the undriven motions, then one per independent driver
     texts = []
-    nfree = Fa.free_cols.size
-    shown = min(nfree, DESCRIBED)
-    if shown:
-        X = Fa.null_vectors(np.arange(shown))
-        texts += ["undriven: " + _describe(system, X[:, k], bodies, q, L, points)
-                  for k in range(shown)]
-    drivers = set(dr.tolist())
-    piv_drivers = [int(i) for i in Fa.pivot_rows if int(i) in drivers][:max(0, Fa.rank - Fj.rank)]
-    for i in piv_drivers[:max(0, DESCRIBED - shown)]:
-        e = np.zeros(J.shape[0])
-        e[i] = 1.0
-        x, _ = Fa.solve(e)
-        texts.append(f"driven by {names[i]}: " + _describe(system, x, bodies, q, L, points))
+    if fast is None:
+        shown = min(Fa.free_cols.size, DESCRIBED)
+        if shown:
+            X = Fa.null_vectors(np.arange(shown))
+            texts += ["undriven: " + _describe(system, X[:, k], bodies, q, L, points)
+                      for k in range(shown)]
+        drivers = set(dr.tolist())
+        piv_drivers = [int(i) for i in Fa.pivot_rows
+                       if int(i) in drivers][:max(0, Fa.rank - Fj.rank)]
+        for i in piv_drivers[:max(0, DESCRIBED - shown)]:
+            e = np.zeros(J.shape[0])
+            e[i] = 1.0
+            x, _ = Fa.solve(e)
+            texts.append(f"driven by {names[i]}: " + _describe(system, x, bodies, q, L, points))
+        dependent = Fa.dependent_rows
+    else:
+        for k in fast.pivot_rows[:DESCRIBED]:           # x = X_j c with D X_j c = e_k
+            e = np.zeros(dr.size)
+            e[k] = 1.0
+            x = fast.X @ fast.solve(e)[0]
+            texts.append(f"driven by {names[dr[k]]}: "
+                         + _describe(system, x, bodies, q, L, points))
+        dependent = np.sort(np.concatenate([jr[Fj.dependent_rows], dr[fast.dependent_rows]]))
     left = dof - len(texts)
     if left > 0:
         texts.append(f"... and {left} more free motion(s), not described")
 
     return MobilityReport(
         gruebler=int(n - jr.size), dof=int(dof), undriven=int(undriven),
-        redundant=[names[i] for i in Fa.dependent_rows], free_motions=texts,
+        redundant=[names[i] for i in dependent], free_motions=texts,
         singular=bool(singular), singular_rows=srows, singular_bodies=sbodies,
         n_coordinates=int(n), n_joint_rows=int(jr.size), n_driver_rows=int(len(dr)),
-        rank_joints=int(Fj.rank), rank_driven=int(Fa.rank), residual=residual, q=q,
+        rank_joints=int(Fj.rank), rank_driven=int(rank_driven), residual=residual, q=q,
         title=system.title, note=note)
+
+
+FAST_DOF = 200   # up to this many dof, the drivers are ranked on ker J_j (one big factorisation)
+
+
+def _drivers_on_null_space(J, jr, dr, Fj, dof):
+    r"""The drivers restricted to :math:`\ker J_j`, when that makes the system fully driven.
+
+    :math:`\operatorname{rank}[J_j; D] = \operatorname{rank} J_j + \operatorname{rank}(D X_j)`
+    with :math:`X_j` a basis of :math:`\ker J_j` (n x dof): so for few degrees of freedom a
+    small factorisation of :math:`D X_j` (k x dof) replaces the one of all rows. Returns
+    that RankFactor (with ``X`` = X_j attached) when it has full column rank (fully
+    driven: nothing else to analyse), else None (the caller factors all rows).
+    """
+    if dr.size == 0 or dof == 0 or dof > FAST_DOF:
+        return None
+    X = Fj.null_vectors()
+    S = np.asarray(J[dr] @ X)
+    F = RankFactor(sp.csr_matrix(S))
+    if F.rank < dof:
+        return None
+    F.X = X
+    F.total_rank = Fj.rank + F.rank
+    return F
 
 
 def _is_translation(system, n):
