@@ -225,9 +225,13 @@ class _System:
         return q + dx
 
     def check_q(self, q):
-        if self.is_mechanism:
-            return self.obj._q(q).copy()
         a = np.asarray(q, dtype=float)
+        if self.is_mechanism:
+            nb = self.obj.n_bodies
+            if a.shape != (7 * nb,) or not np.all(np.isfinite(a)):
+                raise InputError(f"q: expected shape ({7 * nb},) = 7 x {nb} bodies [r_b, ep_b], "
+                                 f"finite, got shape {a.shape}")
+            return a.copy()
         if a.ndim != 1 or not np.all(np.isfinite(a)):
             raise InputError(f"q: expected a finite 1-D configuration, got shape {a.shape}")
         return a.copy()

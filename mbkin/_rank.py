@@ -216,35 +216,38 @@ class RankFactor:
             # threshold complete pivoting on the group's block F[:, :w]
             A = F[:, :w].copy()
             pr = prio[rowids]
+            ranked = pr.min() != pr.max()
             # Markowitz cost of a pivot row: its entries outside the group (the fill it makes)
-            cost = np.count_nonzero(F[:, w:], axis=1).astype(float)
+            cost = np.count_nonzero(F[:, w:], axis=1)
             rank_r = np.empty(nr)                         # (fill, row index), lexicographic
             rank_r[np.lexsort((rowids, cost))] = np.arange(nr)
             P, PC = [], []
-            live_r = np.ones(nr, dtype=bool)
-            live_c = np.ones(w, dtype=bool)
             a = np.abs(A)
             for _ in range(min(w, nr)):
-                rmax = a.max(axis=1)
-                ok = rmax > self.tol
-                if not ok.any():
-                    break
-                top = pr[ok].max()                        # highest priority first, strictly
-                a[pr < top] = 0.0
+                if ranked:                                # highest priority first, strictly
+                    ok = a.max(axis=1) > self.tol
+                    if not ok.any():
+                        break
+                    a[pr < pr[ok].max()] = 0.0
                 amax = a.max()
-                # candidates: least fill, then the earliest row, then the largest entry
-                key = np.where(a >= PIVOT_THRESHOLD * amax, a / amax - 2.0 * rank_r[:, None],
-                               -np.inf)
-                i, j = divmod(int(key.argmax()), w)
+                if not amax > self.tol:
+                    break
+                # candidates: within the threshold; the least fill, then the earliest row,
+                # then the largest entry of that row
+                cand = (a >= PIVOT_THRESHOLD * amax).any(axis=1)
+                i = int(np.argmin(np.where(cand, rank_r, np.inf)))
+                j = int(np.argmax(a[i]))
                 P.append(i)
                 PC.append(j)
                 min_pivot = min(min_pivot, float(a[i, j]))
-                live_r[i] = False
-                live_c[j] = False
                 A -= np.outer(A[:, j] / A[i, j], A[i])
+                A[i] = 0.0                                # pivot row and column: done
+                A[:, j] = 0.0
                 a = np.abs(A)
-                a[~live_r] = 0.0
-                a[:, ~live_c] = 0.0
+            live_r = np.ones(nr, dtype=bool)
+            live_r[P] = False
+            live_c = np.ones(w, dtype=bool)
+            live_c[PC] = False
             P = np.asarray(P, dtype=np.intp)
             PC = np.asarray(PC, dtype=np.intp)
             NP = np.flatnonzero(live_r)

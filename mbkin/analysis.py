@@ -13,8 +13,8 @@ follow from one factorisation of :math:`\Phi_\pi` at the converged configuration
 .. math:: \Phi_\pi\, x^{(k)} = \text{rhs}_k(q, x^{(1)}, \dots, x^{(k-1)}, t), \qquad k = 1 \dots 4.
 
 Redundant constraints (a planar linkage modelled with revolute joints only gives more
-equations than coordinates, yet moves) are found once by a rank-revealing (column-pivoted)
-QR factorisation of the Jacobian; mbkin warns once naming them
+equations than coordinates, yet moves) are found once by the sparse rank-revealing LU of
+the Jacobian (:class:`mbkin._rank.RankFactor`, any size); mbkin warns once naming them
 (:class:`RedundantConstraintWarning`). Such a system (m > 6 nb rows of full column rank) is
 solved at every order by least squares on all rows, through a sparse LU of the normal
 matrix :math:`J^T J` (the solution is the exact one when the rows are consistent), and the
@@ -43,8 +43,9 @@ Tolerances (documented defaults, overridable per call):
   signature of a singular root such as a dead centre, where Newton converges only
   linearly and stops ~sqrt(tol) from it) is singular when its reciprocal condition is
   below :data:`LINEAR_RCOND` = 1e-4 (at a regular root Newton converges quadratically);
-- :data:`RANK_RTOL` = 1e-9: relative size of a pivot of the QR below which a row is
-  dependent on the others.
+- :data:`RANK_RTOL` = 1e-9: size of a pivot of the (row- and column-equilibrated)
+  rank-revealing LU below which a row is dependent on the others
+  (:data:`mbkin._rank.RANK_TOL`).
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
 TOLERANCE = 1e-11        # max |Phi_i| at convergence
 MAX_ITERATIONS = 25      # Newton iterations per position analysis
 SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below which J is singular
-RANK_RTOL = 1e-9         # relative QR pivot below which a row is dependent
+RANK_RTOL = 1e-9         # equilibrated pivot below which a row is dependent (_rank.RANK_TOL)
 DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ...
 DROP_RATIO = 1e-4        # ... by more than this factor in one time step
 LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a singular root)
@@ -447,7 +448,7 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     Newton iterations in the virtual rotations π' (:math:`\Phi_\pi \delta x = -\Phi`,
     rotations updated by :math:`A \leftarrow A \exp(\widetilde{\delta\pi'})`, so the Euler
     parameters stay unit), on a sparse LU of the Jacobian. Redundant rows are detected
-    (column-pivoted QR) and reported by a :class:`RedundantConstraintWarning`; the
+    (sparse rank-revealing LU) and reported by a :class:`RedundantConstraintWarning`; the
     system is then solved in the least-squares sense on all rows (exact when consistent).
 
     Parameters
