@@ -205,7 +205,7 @@ def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, progre
 
 def mobility_text(rows):
     """The table of :func:`mobility_bench` (one line per chain)."""
-    from . import format_table
+    from .report import format_table
 
     def f(v, fmt):
         return "-" if v is None else format(v, fmt)
