@@ -52,6 +52,7 @@ from .rotation import (
 )
 
 if TYPE_CHECKING:   # what the lazy names below are, for mypy and IDEs (not run)
+    from ._mobility import MobilityReport, mobility
     from .analysis import Solution, analyze, assemble
     from .mechanism import Joint, Mechanism
     from .models import load_mechanism
@@ -111,6 +112,8 @@ __all__ = [
     "analyze",
     "Solution",
     "load_mechanism",
+    "mobility",
+    "MobilityReport",
     "Robot",
     "RobotMotion",
     "load_robot",

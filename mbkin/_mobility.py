@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from ._motion_text import describe as _describe
 from ._rank import RANK_TOL, RankFactor
 from .errors import InputError
 
@@ -44,7 +45,6 @@ __all__ = ["mobility", "MobilityReport"]
 PERTURBATION = 1e-3      # relative step along ker J_j for the singularity test
 CLOSE_TOL = 1e-12        # Newton closes the perturbed configuration to this (x the size)
 DESCRIBED = 24           # free motions described in full (the others are counted)
-_SHOWN_BODIES = 3
 _SHOWN_ROWS = 12
 
 
@@ -239,10 +239,11 @@ class _System:
     # bodies: names, rotations (nb,3,3), positions (nb,3), twists of a direction x
     def bodies(self, q):
         if self.is_mechanism:
-            from .rotation import _ep_to_rotation
+            from .rotation import ep_to_rotation_unchecked
 
             Q = q.reshape(-1, 7)
-            return list(self.obj.body_names), _ep_to_rotation(Q[:, 3:]), Q[:, :3].copy()
+            return (list(self.obj.body_names), ep_to_rotation_unchecked(Q[:, 3:]),
+                    Q[:, :3].copy())
         if hasattr(self.obj, "motion_bodies"):
             names, R, r, Jb = self.obj.motion_bodies(q)
             self._Jb = np.asarray(Jb, dtype=float)
@@ -290,73 +291,6 @@ def _factor(system, J, rows):
         prio = np.ones(len(rows))
         prio[np.isin(rows, system.driver_rows)] = 0.0
     return RankFactor(J[rows], groups=system.groups, units=system.units, priority=prio)
-
-
-# --- describing a motion -----------------------------------------------------------------
-
-def _vec(u):
-    return "(" + ", ".join(f"{c:.3g}" if abs(c) >= 5e-4 else "0" for c in u) + ")"
-
-
-def _unit(u):
-    k = int(np.argmax(np.abs(u)))
-    return u / np.linalg.norm(u) * (1.0 if u[k] >= 0 else -1.0)
-
-
-def _describe_body(v, w, R, r, L, points):
-    """Text of one body's motion: linear velocity v of its origin, angular velocity w (world)."""
-    nw = float(np.linalg.norm(w))
-    nv = float(np.linalg.norm(v))
-    if nw * L > 1e-9 * (nv + nw * L):
-        u = _unit(w)
-        p = r + np.cross(w, v) / nw ** 2                # the axis' point nearest the origin
-        pitch = float(w @ v) / nw ** 2
-        on = [(name, s) for name, s in points if np.linalg.norm(np.cross(s - p, u)) <= 1e-6 * L]
-        through = [name for name, _ in on]
-        distinct = [s for k, (_, s) in enumerate(on)
-                    if all(np.linalg.norm(s - s2) > 1e-6 * L for _, s2 in on[:k])]
-        local = _unit(R.T @ u)
-        if len(distinct) >= 2:
-            where = f"its own axis {_vec(u)} [body {_vec(local)}], the line through " \
-                    f"{' and '.join(through[:2])}"
-        else:
-            where = f"{_vec(u)} [body {_vec(local)}] through {_vec(p)} m" + (
-                f" (joint {through[0]})" if through else "")
-        if abs(pitch) <= 1e-6 * L:
-            return f"rotation about {where}"
-        return f"screw about {where}, pitch {pitch:.3g} m/rad"
-    if nv == 0.0:
-        return "still"
-    u = _unit(v)
-    return f"translation along {_vec(u)} [body {_vec(_unit(R.T @ u))}]"
-
-
-def _describe(system, x, bodies, q, L, points):
-    """Text of a motion direction x (n,)."""
-    if bodies is None:
-        labels = (list(system.obj.velocity_names()) if hasattr(system.obj, "velocity_names")
-                  else [f"v[{i}]" for i in range(x.size)])
-        xs = x / np.abs(x).max()
-        big = np.flatnonzero(np.abs(xs) > 1e-6)
-        big = big[np.argsort(-np.abs(xs[big]))]
-        text = ", ".join(f"{labels[i]} {xs[i]:+.3g}" for i in big[:6])
-        return text + (f", ... ({big.size - 6} more)" if big.size > 6 else "")
-    names, R, r = bodies
-    v, w = system.twists(x, R)
-    mag = np.linalg.norm(v, axis=1) + L * np.linalg.norm(w, axis=1)
-    top = float(mag.max()) if mag.size else 0.0
-    if top == 0.0:
-        return "no body moves"
-    v, w, mag = v / top, w / top, mag / top
-    moving = np.flatnonzero(mag > 1e-6)
-    moving = moving[np.argsort(-mag[moving], kind="stable")]
-    parts = [f"{names[b]}: {_describe_body(v[b], w[b], R[b], r[b], L, points.get(names[b], []))}"
-             for b in moving[:_SHOWN_BODIES]]
-    if moving.size == 1:
-        return parts[0]
-    more = moving.size - _SHOWN_BODIES
-    return (f"{moving.size} bodies move together: " + "; ".join(parts)
-            + (f"; and {more} more" if more > 0 else ""))
 
 
 # --- the analysis --------------------------------------------------------------------------
@@ -581,9 +515,9 @@ def _involved(system, Fa, Fa2, names, rows, limit=400):
     return srows, sbodies
 
 
-# --- for the messages of assemble / analyze --------------------------------------------------
+# --- for the messages of assemble / analyze (public within the package) -----------------
 
-def _rank_factor(m, J, tol=RANK_TOL):
+def rank_factor(m, J, tol=RANK_TOL):
     """RankFactor of a Mechanism's J (all rows, 6 nb columns): body groups, joint rows first."""
     J = sp.csr_matrix(J)
     n = J.shape[1]
@@ -598,7 +532,7 @@ def _rank_factor(m, J, tol=RANK_TOL):
                       tol=tol)
 
 
-def _deficiency(m, J, q, t):
+def deficiency(m, J, q, t):
     """(rows involved, free motions, rank or None) of a rank-deficient J of a Mechanism at q.
 
     The mobility report at q when it finds the rank loss (exactly singular or undriven);
@@ -614,7 +548,7 @@ def _deficiency(m, J, q, t):
             if rep.rank_driven < n:
                 return (rep.singular_rows if rep.singular else []), motions, rep.rank_driven
         for tol in (1e-7, 1e-5, 1e-3):
-            F = _rank_factor(m, J, tol)
+            F = rank_factor(m, J, tol)
             if F.rank < n:
                 break
         else:

@@ -176,9 +176,9 @@ def _rank_revealing(J, m=None):
     before driver rows, as :func:`mbkin.mobility` does): (rank, dependent rows, sorted)."""
     if J.shape[0] == 0:
         return 0, np.zeros(0, int)
-    from ._mobility import _rank_factor
+    from ._mobility import rank_factor
 
-    F = _rank_factor(m, J)
+    F = rank_factor(m, J)
     return F.rank, F.dependent_rows
 
 
@@ -236,9 +236,9 @@ class _Solver:
                 return dx
         # exactly singular (a loop that cannot close, a singular point): minimum-norm step
         if self.n > DENSE_LIMIT:  # a basic step (0 on the free columns), any size
-            from ._mobility import _rank_factor
+            from ._mobility import rank_factor
 
-            return _rank_factor(self.m, J).solve(-phi)[0]
+            return rank_factor(self.m, J).solve(-phi)[0]
         dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
         return dx
 
@@ -277,10 +277,10 @@ class _Solver:
         return F
 
     def _singular(self, J, t, rank, rc=None, linear=False, q=None):
-        from ._mobility import _deficiency
+        from ._mobility import deficiency
 
         m, n = J.shape
-        names, motions, found = _deficiency(self.m, J, q, t)
+        names, motions, found = deficiency(self.m, J, q, t)
         if rank is None and found is not None and found < n:
             rank = found
         when = f" at t = {t:.9g} s" if t is not None else ""

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "mbkin"
 BLOCKED = ("pinocchio", "meshcat", "matplotlib", "tqdm", "numba")
 CORE = ("rotation", "kinematics", "jacobians", "planar", "errors", "_validate", "mechanism",
-        "analysis", "models", "_kernels/__init__")
+        "analysis", "models", "_kernels/__init__", "_rank", "_mobility", "_motion_text")
 MAX_PRIVATE_IMPORTS = 3
 MAX_CODE_LINES = 450
 
