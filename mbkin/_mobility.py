@@ -32,9 +32,11 @@ configuration that satisfies the constraints to about that tolerance.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 from ._motion_text import describe as _describe
 from ._rank import RANK_TOL, RankFactor
@@ -89,17 +91,17 @@ class MobilityReport:
     n_driver_rows: int = 0
     rank_joints: int = 0
     rank_driven: int = 0
-    residual: float = 0.0
-    q: np.ndarray = field(default=None, repr=False)
+    residual: float | None = 0.0
+    q: np.ndarray | None = field(default=None, repr=False)
     title: str = ""
     note: str = ""
 
     @property
-    def fully_driven(self):
+    def fully_driven(self) -> bool:
         """True when no degree of freedom is left undriven and q is not singular."""
         return self.undriven == 0 and not self.singular
 
-    def __str__(self):
+    def __str__(self) -> str:
         n, mj, md = self.n_coordinates, self.n_joint_rows, self.n_driver_rows
         lines = [f"mobility of {self.title}" if self.title else "mobility",
                  f"  coordinates          {n}",
@@ -324,7 +326,7 @@ def _close(system, q, t, rows, L, max_iter=6, hold=None):
     return q if float(np.max(np.abs(r), initial=0.0)) <= tol else None
 
 
-def mobility(m, q=None, t=0.0):
+def mobility(m: Any, q: ArrayLike | None = None, t: float = 0.0) -> MobilityReport:
     """Mobility report of a mechanism at a configuration.
 
     Parameters
@@ -345,10 +347,10 @@ def mobility(m, q=None, t=0.0):
         ``str(report)`` is the text ``mbkin check`` prints.
     """
     system = _System(m)
-    t = float(t) if isinstance(t, (int, float, np.integer, np.floating)) \
-        and not isinstance(t, bool) else None
-    if t is None or not np.isfinite(t):
-        raise InputError("t: expected a finite float time [s]")
+    if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(t):
+        raise InputError(f"t: expected a finite float time [s], got {t!r}")
+    t = float(t)
     note = ""
     if q is None:
         q = system.check_q(system.default_q())
@@ -370,7 +372,7 @@ def mobility(m, q=None, t=0.0):
     Fj = _factor(system, J, jr)
     dof = n - Fj.rank
     fast = _drivers_on_null_space(J, jr, dr, Fj, dof)
-    Fa = _factor(system, J, allrows) if fast is None else None
+    Fa: Any = _factor(system, J, allrows) if fast is None else None
     rank_driven = Fa.rank if fast is None else fast.total_rank
     undriven = n - rank_driven
     res = system.residual(q, t)
@@ -436,7 +438,8 @@ def mobility(m, q=None, t=0.0):
         redundant=[names[i] for i in dependent], free_motions=texts,
         singular=bool(singular), singular_rows=srows, singular_bodies=sbodies,
         n_coordinates=int(n), n_joint_rows=int(jr.size), n_driver_rows=int(len(dr)),
-        rank_joints=int(Fj.rank), rank_driven=int(rank_driven), residual=residual, q=q,
+        rank_joints=int(Fj.rank), rank_driven=int(rank_driven), residual=residual,
+        q=np.asarray(q, dtype=float),
         title=system.title, note=note)
 
 

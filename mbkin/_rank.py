@@ -45,10 +45,13 @@ cost is linear in the size (see ``mbkin bench``).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["RankFactor", "RANK_TOL", "PIVOT_THRESHOLD", "equilibrate"]
 
@@ -57,7 +60,7 @@ NATURAL_ORDER = 256      # up to this many groups, eliminate in their given orde
 PIVOT_THRESHOLD = 0.1    # a pivot may be chosen for its low fill down to 0.1 x the largest entry
 
 
-def equilibrate(J, units=None):
+def equilibrate(J: Any, units: ArrayLike | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Row scales dr (m,) and column scales dc (n,) of a sparse J.
 
     dr = 1 / max |J_i.| (1 for an empty row); dc = 1 / max |(D_r J)_.j| taken over each
@@ -112,6 +115,13 @@ class _Front:
     """One eliminated group: its pivot rows (U block), multipliers (L block)."""
 
     __slots__ = ("cols", "pc", "npc", "prows", "nprows", "U", "M")
+    cols: NDArray[np.intp]      # the front's columns, the group's first
+    pc: NDArray[np.intp]        # local indices of the pivot columns
+    npc: NDArray[np.intp]       # the others
+    prows: NDArray[np.intp]     # pivot rows (global), in pivot order
+    nprows: NDArray[np.intp]    # the other rows of the front
+    U: NDArray[np.float64]      # (len(prows), len(cols)): the pivot rows on entry
+    M: NDArray[np.float64]      # (len(nprows), len(prows)): block multipliers
 
 
 class RankFactor:
@@ -143,7 +153,8 @@ class RankFactor:
         Smallest accepted pivot of the equilibrated matrix (1.0 without pivots).
     """
 
-    def __init__(self, J, groups=None, units=None, priority=None, tol=RANK_TOL):
+    def __init__(self, J: Any, groups: ArrayLike | None = None, units: ArrayLike | None = None,
+                 priority: ArrayLike | None = None, tol: float = RANK_TOL) -> None:
         J = sp.csr_matrix(J, dtype=float)
         J.sum_duplicates()
         m, n = J.shape
@@ -175,7 +186,7 @@ class RankFactor:
         rorder = np.argsort(first, kind="stable")
         rstart = np.searchsorted(first[rorder], np.arange(ng + 1))
 
-        pending = {}
+        pending: dict[int, list[tuple[Any, Any, Any]]] = {}
         fronts = []
         pivot_rows, pivot_cols, free_cols = [], [], []
         dead = [np.flatnonzero(~nonempty)]
@@ -221,7 +232,8 @@ class RankFactor:
             cost = np.count_nonzero(F[:, w:], axis=1)
             rank_r = np.empty(nr)                         # (fill, row index), lexicographic
             rank_r[np.lexsort((rowids, cost))] = np.arange(nr)
-            P, PC = [], []
+            Pl: list[int] = []
+            PCl: list[int] = []
             a = np.abs(A)
             for _ in range(min(w, nr)):
                 if ranked:                                # highest priority first, strictly
@@ -237,19 +249,19 @@ class RankFactor:
                 cand = (a >= PIVOT_THRESHOLD * amax).any(axis=1)
                 i = int(np.argmin(np.where(cand, rank_r, np.inf)))
                 j = int(np.argmax(a[i]))
-                P.append(i)
-                PC.append(j)
+                Pl.append(i)
+                PCl.append(j)
                 min_pivot = min(min_pivot, float(a[i, j]))
                 A -= np.outer(A[:, j] / A[i, j], A[i])
                 A[i] = 0.0                                # pivot row and column: done
                 A[:, j] = 0.0
                 a = np.abs(A)
             live_r = np.ones(nr, dtype=bool)
-            live_r[P] = False
+            live_r[Pl] = False
             live_c = np.ones(w, dtype=bool)
-            live_c[PC] = False
-            P = np.asarray(P, dtype=np.intp)
-            PC = np.asarray(PC, dtype=np.intp)
+            live_c[PCl] = False
+            P = np.asarray(Pl, dtype=np.intp)
+            PC = np.asarray(PCl, dtype=np.intp)
             NP = np.flatnonzero(live_r)
             free_cols.append(gc[live_c])
             f = _Front()
@@ -295,11 +307,12 @@ class RankFactor:
         self.dependent_rows = np.sort(_cat(dead)).astype(np.intp)
         self.rank = int(self.pivot_rows.size)
         self.min_pivot = min_pivot
-        self._L = None
+        self._L: tuple[Any, Any] | None = None
 
     # -- null spaces ------------------------------------------------------------------
 
-    def null_vectors(self, free=None, coefficients=None):
+    def null_vectors(self, free: ArrayLike | None = None,
+                     coefficients: ArrayLike | None = None) -> NDArray[np.float64]:
         """Basis vectors of ker J, shape (n, d): one per free column (J @ X ≈ 0).
 
         Parameters
@@ -324,7 +337,7 @@ class RankFactor:
                 X[f.cols[f.pc]] = -np.linalg.solve(f.U[:, f.pc], rhs)
         return X * self.dc[:, None]
 
-    def solve(self, b):
+    def solve(self, b: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """A basic solution x (n,) of J x = b (0 on the free columns); exact when consistent.
 
         Returns (x, r) with r (m - rank,) the residual left on the dependent rows
@@ -342,7 +355,7 @@ class RankFactor:
                 x[f.cols[f.pc]] = np.linalg.solve(f.U[:, f.pc], rhs)
         return x * self.dc, y[self.dependent_rows]
 
-    def left_null_vectors(self, rows):
+    def left_null_vectors(self, rows: ArrayLike) -> NDArray[np.float64]:
         """For dependent rows i: w (m,) with w^T J ≈ 0, w_i = 1; shape (m, k)."""
         m = self.shape[0]
         rows = np.asarray(rows, dtype=np.intp)
@@ -350,17 +363,11 @@ class RankFactor:
             # time index of each pivot row; L[i, p] = multiplier of pivot p in row i
             t = np.full(m, -1, dtype=np.intp)
             t[self.pivot_rows] = np.arange(self.rank)
-            ri, ci, vals = [], [], []
-            for f in self.fronts:
-                if f.M.size:
-                    ri.append(np.repeat(f.nprows, f.prows.size))
-                    ci.append(np.tile(t[f.prows], f.nprows.size))
-                    vals.append(f.M.ravel())
-            if ri:
-                ri, ci, vals = np.concatenate(ri), np.concatenate(ci), np.concatenate(vals)
-            else:
-                ri = ci = np.zeros(0, np.intp)
-                vals = np.zeros(0)
+            parts = [(np.repeat(f.nprows, f.prows.size), np.tile(t[f.prows], f.nprows.size),
+                      f.M.ravel()) for f in self.fronts if f.M.size]
+            ri = _cat([p[0] for p in parts])
+            ci = _cat([p[1] for p in parts])
+            vals = np.concatenate([p[2] for p in parts]) if parts else np.zeros(0)
             Lall = sp.csr_matrix((vals, (ri, ci)), shape=(m, self.rank))
             piv = Lall[self.pivot_rows]                        # rows in time order
             Lpp = (sp.identity(self.rank, format="csc") + piv.tocsc()).tocsc()

@@ -12,15 +12,17 @@ pose, 1 otherwise, 2 for a usage mistake (unknown model, unreadable file).
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
+from typing import Any
 
 HELP = "mobility report of a model or robot: dof, redundant rows, free motions; exit 0 iff fully driven"
 
 _MODEL_SUFFIXES = (".toml",)
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("target", metavar="MODEL_OR_ROBOT",
                         help="a .toml model (or a shipped model's name, e.g. fourbar), or a robot "
                              "(example-robot-data name, .urdf / .xml path)")
@@ -28,7 +30,7 @@ def add_arguments(parser):
                         help="time of the drivers [s] (default 0)")
 
 
-def _mechanism(target):
+def _mechanism(target: str) -> tuple[Any, str]:
     from ..errors import InputError
     from ..models import available_models, load_mechanism
 
@@ -44,7 +46,7 @@ def _mechanism(target):
     return load_robot(target).mechanism(), f"robot {target!r}"
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from .._mobility import mobility
     from ..errors import InputError
 
