@@ -46,6 +46,7 @@ __all__ = ["mobility", "MobilityReport"]
 
 PERTURBATION = 1e-3      # relative step along ker J_j for the singularity test
 CLOSE_TOL = 1e-12        # Newton closes the perturbed configuration to this (x the size)
+DENSE_STEP = 3000        # up to this many coordinates, Newton closes q' by minimum-norm steps
 DESCRIBED = 24           # free motions described in full (the others are counted)
 _SHOWN_ROWS = 12
 
@@ -311,14 +312,15 @@ def _close(system, q, t, rows, L, max_iter=6, hold=None):
         if float(np.max(np.abs(r), initial=0.0)) <= tol:
             return q
         J, _ = system.jacobian(q)
-        if hold is None:
-            F = _factor(system, J, rows)
-            dx, _ = F.solve(-r)
-        else:
-            e = sp.csr_matrix(([1.0], ([0], [hold])), shape=(1, J.shape[1]))
-            F = RankFactor(sp.vstack([J[rows], e], format="csr"), groups=system.groups,
-                           units=system.units)
-            dx, _ = F.solve(np.append(-r, 0.0))
+        A, b = J[rows], -r
+        if hold is not None:
+            A = sp.vstack([A, sp.csr_matrix(([1.0], ([0], [hold])), shape=(1, J.shape[1]))],
+                          format="csr")
+            b = np.append(b, 0.0)
+        if J.shape[1] <= DENSE_STEP:   # the minimum-norm step: robust with many free columns
+            dx = np.linalg.lstsq(A.toarray(), b, rcond=1e-10)[0]
+        else:                          # a basic step of the sparse factorisation, any size
+            dx, _ = RankFactor(A, groups=system.groups, units=system.units).solve(b)
         if not np.all(np.isfinite(dx)):
             return None
         q = system.integrate(q, dx)

@@ -32,7 +32,9 @@ pivot rows. So
 - ``solve(b)``: a basic solution of :math:`J x = b` (0 on the free columns), the
   Newton step of an underdetermined or redundant system.
 
-Rows are equilibrated to unit max-norm, columns by one scale per unit (the three
+Rows and columns whose largest entry is below :data:`ZERO_ROW` times the largest of J
+are zero (rounding noise, e.g. of a loop row that vanishes identically); the others are
+equilibrated to unit max-norm, columns by one scale per unit (the three
 translation or the three rotation columns of a body), as the analysis does, so
 that the tolerance is relative and a collapsing rotation column is not rescaled away.
 
@@ -56,6 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["RankFactor", "RANK_TOL", "PIVOT_THRESHOLD", "equilibrate"]
 
 RANK_TOL = 1e-9          # entries of the equilibrated matrix below this are zero (dependent)
+ZERO_ROW = 1e-13         # a row or column below this x the largest entry of J is zero
 NATURAL_ORDER = 256      # up to this many groups, eliminate in their given order
 PIVOT_THRESHOLD = 0.1    # a pivot may be chosen for its low fill down to 0.1 x the largest entry
 
@@ -155,9 +158,24 @@ class RankFactor:
 
     def __init__(self, J: Any, groups: ArrayLike | None = None, units: ArrayLike | None = None,
                  priority: ArrayLike | None = None, tol: float = RANK_TOL) -> None:
-        J = sp.csr_matrix(J, dtype=float)
+        J = sp.csr_matrix(J, dtype=float, copy=True)
         J.sum_duplicates()
         m, n = J.shape
+        # rows and columns that are zero but for rounding (<= ZERO_ROW x max |J|) are zero:
+        # equilibrating them would blow their noise up to unit size
+        if J.nnz:
+            counts0 = np.diff(J.indptr)
+            nz = counts0 > 0
+            rmax0 = np.zeros(m)
+            rmax0[nz] = np.maximum.reduceat(np.abs(J.data), J.indptr[:-1][nz])
+            gmax = float(np.abs(J.data).max())
+            cmax0 = np.zeros(n)
+            np.maximum.at(cmax0, J.indices, np.abs(J.data))
+            drop = np.repeat(rmax0 <= ZERO_ROW * gmax, counts0) \
+                | (cmax0 <= ZERO_ROW * gmax)[J.indices]
+            if drop.any():
+                J.data[drop] = 0.0
+                J.eliminate_zeros()
         self.shape = (m, n)
         self.tol = float(tol)
         groups = np.arange(n) if groups is None else np.asarray(groups, dtype=np.intp)

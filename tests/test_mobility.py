@@ -24,11 +24,13 @@ def _ep_z(angle):
 
 
 def _dense_rank(J):
-    """Rank of the row- and column-equilibrated dense J by SVD (independent of _rank)."""
+    """Rank of the row-equilibrated dense J by SVD (independent of _rank)."""
     A = J.toarray() if sp.issparse(J) else np.asarray(J, float)
-    if A.size == 0:
+    if A.size == 0 or not np.abs(A).max() > 0:
         return 0
-    A = A / np.maximum(np.abs(A).max(axis=1, keepdims=True), 1e-300)
+    rmax = np.abs(A).max(axis=1)
+    A = A[rmax > 1e-13 * rmax.max()]                 # rows of rounding noise are zero rows
+    A = A / np.abs(A).max(axis=1, keepdims=True)
     s = np.linalg.svd(A, compute_uv=False)
     return int(np.sum(s > 1e-8 * s[0]))
 
@@ -403,3 +405,31 @@ def test_undriven_errors_name_the_free_motion():
     with pytest.raises(mbkin.SingularConfigurationError) as ei:
         mbkin.assemble(rod)
     assert spin in str(ei.value) and "rank 5 < 6" in str(ei.value)
+
+
+# --- a closure in joint coordinates (robot.closure, issue 13) --------------------------------
+
+def test_cassie_leg_closure_names_the_rod_spin():
+    robot = mbkin.load_robot(os.path.join(ROOT, "models", "cassie_leg.xml"))
+    robot.add_loop("revolute", "plantar_rod", [0.065, 0.0, -0.285], "toe", [-0.05, 0.0, 0.015],
+                   [0, 1, 0], [0, 1, 0], name="plantar_pin")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cl = robot.closure(["hip_roll", "hip_pitch", "knee", "toe_motor"])
+    rep = mbkin.mobility(cl)
+    q = cl.q0()
+    J = cl.jacobian(q)
+    _, D = cl.driver_rows(q)
+    n = J.shape[1]
+    assert rep.gruebler == n - J.shape[0]
+    assert rep.dof == n - _dense_rank(J)
+    assert rep.undriven == n - _dense_rank(np.vstack([J, D])) == 1
+    assert not rep.singular and rep.note == ""       # the singularity test ran (q' closed)
+    (spin,) = _undriven_texts(rep)
+    # the rod hangs on a ball joint at (0.02, 0, 0.33) and is pinned at (-0.02, 0, -0.33),
+    # rod frame [m]: it spins about the line between them
+    u = np.array([0.04, 0.0, 0.66]) / np.hypot(0.04, 0.66)
+    assert spin.startswith("achilles_rod: rotation about")
+    assert "[body (" + ", ".join(f"{c:.3g}" if abs(c) >= 5e-4 else "0" for c in u) + ")]" in spin
