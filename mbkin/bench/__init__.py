@@ -11,7 +11,10 @@ Lives here, one module per section, all printed by :func:`run`:
 - :mod:`.assembly`: section 2, constraint Jacobian, rhs and Newton step of chains
   and trees, against Exudyn when installed;
 - :mod:`.memory`: section 3, peak memory of ``Robot.motion_chunks`` in a child process;
-- :mod:`.mobility`: section 4, :func:`mbkin.mobility` on chains of four-bars, against
+- section 4, the sensitivities: :func:`mbkin.robot.sensitivity.sensitivity_bench` (every
+  partial of one point against the order-4 forward pass), printed by
+  :func:`.report.sensitivity_text`;
+- :mod:`.mobility`: section 5, :func:`mbkin.mobility` on chains of four-bars, against
   Exudyn's dense ``ComputeSystemDegreeOfFreedom`` when installed.
 
 May import: the whole of mbkin (core, robot), Pinocchio, and Exudyn (optional,
@@ -45,6 +48,7 @@ from .report import (
     header_text,
     machine_info,
     memory_text,
+    sensitivity_text,
     trajectory_text,
     write_bandwidth,
 )
@@ -101,7 +105,7 @@ QUICK: dict[str, Any] = {
 
 def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None = None,
         sizes: Sequence[int] | None = None, repeat: int | None = None, exudyn: bool = True,
-        sections: Sequence[str] = ("trajectory", "assembly", "memory"),
+        sections: Sequence[str] = ("trajectory", "assembly", "memory", "sensitivity"),
         memory_samples: int | None = None, chunk: int | None = None,
         pin_samples: int | None = None, out: IO[str] | None = None,
         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -151,6 +155,18 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
         mem = memory_bench(cfg["memory_robot"], cfg["memory_samples"], cfg["chunk"])
         return mem, memory_text(mem)
 
+    def sensitivity() -> tuple[Any, str]:
+        from ..robot import load_robot
+        from ..robot.sensitivity import sensitivity_bench
+
+        rows = []
+        for name in robots:
+            if progress:
+                progress(f"sensitivity: {name}")
+            rows.append(sensitivity_bench(load_robot(name), cfg["samples"], cfg["repeat"],
+                                          timer=best_time))
+        return rows, sensitivity_text(rows)
+
     def mobility() -> tuple[Any, str]:
         from .mobility import mobility_bench, mobility_text
 
@@ -161,7 +177,7 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
     results["failed"] = []
     for number, (name, section) in enumerate(
             (("trajectory", trajectory), ("assembly", assembly), ("memory", memory),
-             ("mobility", mobility)), start=1):
+             ("sensitivity", sensitivity), ("mobility", mobility)), start=1):
         if name not in sections:
             continue
         emit()

@@ -39,6 +39,7 @@ from . import tree as _tree
 
 if TYPE_CHECKING:
     from ..mechanism import Mechanism
+    from .sensitivity import MotionDerivatives
 
 __all__ = ["load_robot", "Robot", "RobotMotion"]
 
@@ -439,6 +440,38 @@ class Robot:
         qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
         V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
         return RobotMotion(self, batch, *self._forward(qf, V))
+
+    def motion_derivatives(self, q: ArrayLike, v: ArrayLike | None, a: ArrayLike | None = None,
+                           jerk: ArrayLike | None = None,
+                           snap: ArrayLike | None = None) -> MotionDerivatives:
+        r"""Exact partial derivatives of the motion (sensitivities, for optimisation).
+
+        Parameters
+        ----------
+        q, v, a, jerk, snap : array-like
+            As in :meth:`motion` (v may be None: order 0, the Jacobian only).
+
+        Returns
+        -------
+        MotionDerivatives
+            ``.motion`` (the RobotMotion of the same inputs), ``.point(frame, offset)``
+            (PointSensitivity), ``.body(name_or_joint_id)`` / ``.frame(name)``
+            (BodySensitivity), each with ``partial(k, wrt)`` (..., 3 or 6, nv) for
+            k = 0..order, wrt in "q" (along ``pin.integrate``), "v", "a", "jerk",
+            "snap", and ``jacobian_derivatives`` (..., order, 3 or 6, nv).
+            See :mod:`mbkin.robot.sensitivity` for the maths.
+
+        Notes
+        -----
+        The call runs the forward pass (as :meth:`motion`); each ``point``/``body``/``frame``
+        then evaluates its partials for all samples at once (compiled, or numpy with
+        ``MBKIN_NUMBA=0``), holding ``8 rows nv (n + n (n + 1) / 2)`` bytes per sample
+        (rows 3 or 6, n the order: 3.0 KiB for a Panda point at order 4); evaluate long
+        trajectories in chunks of samples.
+        """
+        from . import sensitivity as _sensitivity
+
+        return _sensitivity.motion_derivatives(self, q, v, a, jerk, snap)
 
     def motion_chunks(self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None,
                       jerk: ArrayLike | None = None, snap: ArrayLike | None = None,
