@@ -11,10 +11,13 @@ Lives here, one module per section, all printed by :func:`run`:
 - :mod:`.assembly`: section 2, constraint Jacobian, rhs and Newton step of chains
   and trees, against Exudyn when installed;
 - :mod:`.memory`: section 3, peak memory of ``Robot.motion_chunks`` in a child process;
-- section 4, the sensitivities: :func:`mbkin.robot.sensitivity.sensitivity_bench` (every
+- :mod:`.compare`: section 4, side by side with C++ Pinocchio (:mod:`.cpp` builds the
+  anchor program against the pin wheel), latency, threads, and the four-bar against
+  Exudyn and a plain-numpy floor (:mod:`.closed_loop`).
+- section 5, the sensitivities: :func:`mbkin.robot.sensitivity.sensitivity_bench` (every
   partial of one point against the order-4 forward pass), printed by
   :func:`.report.sensitivity_text`;
-- :mod:`.mobility`: section 5, :func:`mbkin.mobility` on chains of four-bars, against
+- :mod:`.mobility`: section 6, :func:`mbkin.mobility` on chains of four-bars, against
   Exudyn's dense ``ComputeSystemDegreeOfFreedom`` when installed.
 
 May import: the whole of mbkin (core, robot), Pinocchio, and Exudyn (optional,
@@ -105,7 +108,8 @@ QUICK: dict[str, Any] = {
 
 def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None = None,
         sizes: Sequence[int] | None = None, repeat: int | None = None, exudyn: bool = True,
-        sections: Sequence[str] = ("trajectory", "assembly", "memory", "sensitivity"),
+        sections: Sequence[str] = ("trajectory", "assembly", "memory", "compare",
+                                   "sensitivity"),
         memory_samples: int | None = None, chunk: int | None = None,
         pin_samples: int | None = None, out: IO[str] | None = None,
         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -155,6 +159,13 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
         mem = memory_bench(cfg["memory_robot"], cfg["memory_samples"], cfg["chunk"])
         return mem, memory_text(mem)
 
+    def compare() -> tuple[Any, str]:
+        from .compare import side_by_side, side_by_side_text
+
+        res = side_by_side(robots, quick=quick, samples=(cfg["samples"],) if quick or samples
+                           else None, repeat=repeat, exudyn=exudyn, progress=progress)
+        return res, side_by_side_text(res, number=4)
+
     def sensitivity() -> tuple[Any, str]:
         from ..robot import load_robot
         from ..robot.sensitivity import sensitivity_bench
@@ -177,7 +188,8 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
     results["failed"] = []
     for number, (name, section) in enumerate(
             (("trajectory", trajectory), ("assembly", assembly), ("memory", memory),
-             ("sensitivity", sensitivity), ("mobility", mobility)), start=1):
+             ("compare", compare), ("sensitivity", sensitivity), ("mobility", mobility)),
+             start=1):
         if name not in sections:
             continue
         emit()
