@@ -53,6 +53,7 @@ from .rotation import (
 )
 
 if TYPE_CHECKING:   # what the lazy names below are, for mypy and IDEs (not run)
+    from ._mobility import MobilityReport, mobility
     from .analysis import Solution, analyze, assemble
     from .mechanism import Joint, Mechanism
     from .models import load_mechanism
@@ -72,6 +73,8 @@ _LAZY = {
     "analyze": "analysis",
     "Solution": "analysis",
     "load_mechanism": "models",
+    "mobility": "_mobility",
+    "MobilityReport": "_mobility",
 }
 
 __all__ = [
@@ -112,6 +115,8 @@ __all__ = [
     "analyze",
     "Solution",
     "load_mechanism",
+    "mobility",
+    "MobilityReport",
     "Robot",
     "RobotMotion",
     "load_robot",

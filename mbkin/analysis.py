@@ -13,8 +13,8 @@ follow from one factorisation of :math:`\Phi_\pi` at the converged configuration
 .. math:: \Phi_\pi\, x^{(k)} = \text{rhs}_k(q, x^{(1)}, \dots, x^{(k-1)}, t), \qquad k = 1 \dots 4.
 
 Redundant constraints (a planar linkage modelled with revolute joints only gives more
-equations than coordinates, yet moves) are found once by a rank-revealing (column-pivoted)
-QR factorisation of the Jacobian; mbkin warns once naming them
+equations than coordinates, yet moves) are found once by the sparse rank-revealing LU of
+the Jacobian (:class:`mbkin._rank.RankFactor`, any size); mbkin warns once naming them
 (:class:`RedundantConstraintWarning`). Such a system (m > 6 nb rows of full column rank) is
 solved at every order by least squares on all rows, through a sparse LU of the normal
 matrix :math:`J^T J` (the solution is the exact one when the rows are consistent), and the
@@ -53,8 +53,9 @@ Tolerances (documented defaults, overridable per call):
   signature of a singular root such as a dead centre, where Newton converges only
   linearly and stops ~sqrt(tol) from it) is singular when its reciprocal condition is
   below :data:`LINEAR_RCOND` = 1e-4 (at a regular root Newton converges quadratically);
-- :data:`RANK_RTOL` = 1e-9: relative size of a pivot of the QR below which a row is
-  dependent on the others.
+- :data:`RANK_RTOL` = 1e-9: size of a pivot of the (row- and column-equilibrated)
+  rank-revealing LU below which a row is dependent on the others
+  (:data:`mbkin._rank.RANK_TOL`).
 """
 
 from __future__ import annotations
@@ -95,14 +96,14 @@ __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
 TOLERANCE = 1e-11        # max |Phi_i| at convergence
 MAX_ITERATIONS = 25      # Newton iterations per position analysis
 SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below which J is singular
-RANK_RTOL = 1e-9         # relative QR pivot below which a row is dependent
+RANK_RTOL = 1e-9         # equilibrated pivot below which a row is dependent (_rank.RANK_TOL)
 DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ...
 DROP_RATIO = 1e-4        # ... by more than this factor in one time step
 LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a singular root)
 LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along one direction
 POLISH_STEPS = 2         # Newton steps past the tolerance (residual ~tol -> rounding level)
 POLISH_FLOOR = 1e-3      # ... the second one only while max |Phi| > POLISH_FLOOR x tol
-DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
+DENSE_LIMIT = 3000       # largest 6 nb for the dense minimum-norm Newton step
 _NAMES_SHOWN = 12
 _CHUNK = 64               # compiled steps between two progress reports
 
@@ -184,28 +185,28 @@ def _column_scales(indices, data, n):
     return 1.0 / np.where(cmax > 0, cmax, 1.0)
 
 
-def _equilibrated_dense(J):
-    A = J.toarray() if sp.issparse(J) else np.array(J, dtype=float)
-    rmax = np.abs(A).max(axis=1) if A.size else np.zeros(A.shape[0])
-    A = A / np.where(rmax > 0, rmax, 1.0)[:, None]
-    rows, cols = np.nonzero(A)
-    return A * _column_scales(cols, A[rows, cols], A.shape[1])[None, :]
-
-
-def _rank_revealing(J):
-    """Column-pivoted QR of the equilibrated J^T: (rank, dependent rows, sorted)."""
-    m, n = J.shape
-    if n > DENSE_LIMIT:
-        raise MbkinError(f"the constraint Jacobian ({m} x {n}) has more rows than columns, and "
-                         f"finding its redundant rows takes a dense rank-revealing factorisation: "
-                         f"mechanisms with redundant constraints are supported up to 6 nb = "
-                         f"{DENSE_LIMIT} coordinates")
-    if m == 0:
+def _rank_revealing(J, m=None):
+    """Rank-revealing sparse LU of J (:class:`mbkin._rank.RankFactor`, joint rows pivoting
+    before driver rows, as :func:`mbkin.mobility` does): (rank, dependent rows, sorted)."""
+    if J.shape[0] == 0:
         return 0, np.zeros(0, int)
-    R, P = sla.qr(_equilibrated_dense(J).T, mode="r", pivoting=True)
-    d = np.abs(np.diag(R))
-    rank = int(np.sum(d > RANK_RTOL * d[0])) if d.size and d[0] > 0 else 0
-    return rank, np.sort(P[rank:])
+    from ._mobility import rank_factor
+
+    F = rank_factor(m, J)
+    return F.rank, F.dependent_rows
+
+
+def _free_motions_text(m):
+    """'; free motions at the initial poses: ...' from :func:`mbkin.mobility` ('' if it fails)."""
+    try:
+        from ._mobility import mobility
+
+        rep = mobility(m)
+    except Exception:  # the message must not hide the error it explains
+        return ""
+    free = [f[len("undriven: "):] for f in rep.free_motions if f.startswith("undriven: ")]
+    return (f"; free motions at the initial poses ({rep.undriven}): "
+            + "; ".join(free[:6]) + (" ..." if len(free) > 6 else "")) if free else ""
 
 
 class _Solver:
@@ -229,7 +230,7 @@ class _Solver:
                 f"the mechanism is not fully driven: {self.nrows} constraint equations (joints "
                 f"and drivers) for {self.n} coordinates (6 x {m.n_bodies} bodies), so at least "
                 f"{self.n - self.nrows} degree(s) of freedom remain; add drivers (Mechanism."
-                "add_driver) until the mechanism cannot move")
+                "add_driver) until the mechanism cannot move" + _free_motions_text(m))
 
     # -- linear algebra -------------------------------------------------------------------
 
@@ -250,14 +251,15 @@ class _Solver:
             if np.all(np.isfinite(dx)):
                 return dx, F
         # exactly singular (a loop that cannot close, a singular point): minimum-norm step
-        if self.n > DENSE_LIMIT:
-            raise MbkinError(f"Newton step: the Jacobian is singular and the mechanism too large "
-                             f"({self.n} coordinates > {DENSE_LIMIT}) for a dense least-squares step")
+        if self.n > DENSE_LIMIT:  # a basic step (0 on the free columns), any size
+            from ._mobility import rank_factor
+
+            return rank_factor(self.m, J).solve(-phi)[0], None
         A = J.toarray() if sp.issparse(J) else np.array(J)
         dx, *_ = sla.lstsq(A, -phi, lapack_driver="gelsd", cond=RANK_RTOL)
         return dx, None
 
-    def factor_checked(self, J, t, prev_rcond=None, linear=False):
+    def factor_checked(self, J, t, prev_rcond=None, linear=False, q=None):
         """Factor J at an assembled configuration; detect redundancy once; raise when singular.
 
         Singular: the estimated reciprocal condition is below the limit; or Newton
@@ -269,27 +271,27 @@ class _Solver:
         """
         m, n = J.shape
         if not self.structured:
-            self.structure(J, t, stacklevel=5)
+            self.structure(J, t, stacklevel=5, q=q)
         F = self.factor(J)
         limit = SINGULAR_RCOND if m == n else max(SINGULAR_RCOND, 1e-7)
         rc = F.rcond() if F is not None else 0.0
         if rc < limit or (linear and rc < LINEAR_RCOND):
-            raise self._singular(J, t, None, rc, linear)
+            raise self._singular(J, t, None, rc, linear, q=q)
         if prev_rcond is not None and rc < DROP_RCOND and rc < DROP_RATIO * prev_rcond:
-            raise self._singular(J, t, None, rc)
+            raise self._singular(J, t, None, rc, q=q)
         self.rcond = rc
         return F
 
-    def structure(self, J, t, stacklevel=4):
+    def structure(self, J, t, stacklevel=4, q=None):
         """Once, at the first assembled configuration: find the redundant rows of J (more
-        rows than coordinates; column-pivoted QR), warn naming them, raise when J is
+        rows than coordinates; the sparse rank-revealing LU), warn naming them, raise when J is
         rank-deficient."""
         m, n = J.shape
         self.structured = True
         if m > n:
-            rank, drop = _rank_revealing(J)
+            rank, drop = _rank_revealing(J, self.m)
             if rank < n:
-                raise self._singular(J, t, rank)
+                raise self._singular(J, t, rank, q=q)
             self.redundant = drop
             warnings.warn(
                 f"{len(drop)} redundant constraint row(s) ({m} equations of rank {rank} on "
@@ -298,21 +300,13 @@ class _Solver:
                 "consistent constraints), and every order is checked for consistency",
                 RedundantConstraintWarning, stacklevel=stacklevel)
 
-    def _singular(self, J, t, rank, rc=None, linear=False):
+    def _singular(self, J, t, rank, rc=None, linear=False, q=None):
+        from ._mobility import deficiency
+
         m, n = J.shape
-        names = []
-        if n <= DENSE_LIMIT:
-            A = _equilibrated_dense(J)
-            U, s, _ = np.linalg.svd(A)
-            if rank is None:
-                rank = int(np.sum(s > max(m, n) * np.finfo(float).eps * 1e3 * s[0])) \
-                    if s.size and s[0] > 0 else 0
-            # the left singular vectors of the small singular values beyond the redundancy
-            # (for the square case: the last one) tell the rows involved in the rank loss
-            k = min(n, m) - 1
-            u = np.abs(U[:, k])
-            sel = np.flatnonzero(u > 1e-3 * u.max())
-            names = [self.names[i] for i in sel[np.argsort(-u[sel])]]
+        names, motions, found = deficiency(self.m, J, q, t)
+        if rank is None and found is not None and found < n:
+            rank = found
         when = f" at t = {t:.9g} s" if t is not None else ""
         if rank is not None and rank < n:
             rank_text = f"rank {rank} < {n} coordinates"
@@ -326,7 +320,8 @@ class _Solver:
         msg = (f"singular configuration{when}: the constraint Jacobian is rank-deficient "
                f"({rank_text}); the configuration is singular (a dead centre, a change "
                f"point) or {dof} degree(s) of freedom are not driven"
-               + (f"; rows involved: {_names_text(names)}" if names else ""))
+               + (f"; rows involved: {_names_text(names)}" if names else "")
+               + (f"; free motion(s): {'; '.join(motions)}" if motions else ""))
         return SingularConfigurationError(msg, constraints=names, time=t)
 
     # -- position -------------------------------------------------------------------------
@@ -482,7 +477,7 @@ def _solve_position(solver, q, t, F=None, prev_rcond=None):
     """
     q, it, linear, norm = solver.newton(q, t, F)
     J = solver.ev.jacobian(q)
-    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear), norm
+    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear, q=q), norm
 
 
 def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
@@ -492,7 +487,7 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     Newton iterations in the virtual rotations π' (:math:`\Phi_\pi \delta x = -\Phi`,
     rotations updated by :math:`A \leftarrow A \exp(\widetilde{\delta\pi'})`, so the Euler
     parameters stay unit), on a sparse LU of the Jacobian. Redundant rows are detected
-    (column-pivoted QR) and reported by a :class:`RedundantConstraintWarning`; the
+    (sparse rank-revealing LU) and reported by a :class:`RedundantConstraintWarning`; the
     system is then solved in the least-squares sense on all rows (exact when consistent).
 
     Parameters
@@ -620,7 +615,7 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
                                  POLISH_STEPS, POLISH_FLOOR * solver.tol, limits, q,
                                  rcs[i - 1] if i else None, Q, X, res, its, rcs)
             if j > 0 and not solver.structured:   # the redundancy check and its warning
-                solver.structure(solver.ev.jacobian(Q[0]), float(t_arr[0]), stacklevel=3)
+                solver.structure(solver.ev.jacobian(Q[0]), float(t_arr[0]), stacklevel=3, q=Q[0])
             if progress is not None:
                 for k in range(i, j):
                     progress(k + 1, T)

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from .errors import MbkinError
 
-SUBCOMMANDS = ("verify", "point", "view", "analyze", "bench")
+SUBCOMMANDS = ("verify", "point", "view", "analyze", "check", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -16,7 +16,9 @@ Lives here, one module per section, all printed by :func:`run`:
   Exudyn and a plain-numpy floor (:mod:`.closed_loop`).
 - section 5, the sensitivities: :func:`mbkin.robot.sensitivity.sensitivity_bench` (every
   partial of one point against the order-4 forward pass), printed by
-  :func:`.report.sensitivity_text`.
+  :func:`.report.sensitivity_text`;
+- :mod:`.mobility`: section 6, :func:`mbkin.mobility` on chains of four-bars, against
+  Exudyn's dense ``ComputeSystemDegreeOfFreedom`` when installed.
 
 May import: the whole of mbkin (core, robot), Pinocchio, and Exudyn (optional,
 inside functions); nothing in mbkin imports this package but the ``bench``
@@ -96,10 +98,12 @@ __all__ = [
 
 FULL: dict[str, Any] = {
     "samples": 4000, "pin_samples": 1000, "sizes": (10, 100, 1000, 10000), "repeat": 5,
-    "memory_robot": "talos", "memory_samples": 1_000_000, "chunk": 50_000, "bandwidth_mib": 256}
+    "memory_robot": "talos", "memory_samples": 1_000_000, "chunk": 50_000, "bandwidth_mib": 256,
+    "mobility_loops": (83, 833, 8333), "mobility_exudyn_limit": 1100}
 QUICK: dict[str, Any] = {
     "samples": 50, "pin_samples": None, "sizes": (10, 100), "repeat": 2,
-    "memory_robot": "talos", "memory_samples": 2_000, "chunk": 1_000, "bandwidth_mib": 32}
+    "memory_robot": "talos", "memory_samples": 2_000, "chunk": 1_000, "bandwidth_mib": 32,
+    "mobility_loops": (10, 83), "mobility_exudyn_limit": 200}
 
 
 def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None = None,
@@ -174,10 +178,18 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
                                           timer=best_time))
         return rows, sensitivity_text(rows)
 
+    def mobility() -> tuple[Any, str]:
+        from .mobility import mobility_bench, mobility_text
+
+        rows = mobility_bench(cfg["mobility_loops"], exudyn=exudyn and exudyn_available(),
+                              exudyn_limit=cfg["mobility_exudyn_limit"], progress=progress)
+        return rows, mobility_text(rows)
+
     results["failed"] = []
     for number, (name, section) in enumerate(
             (("trajectory", trajectory), ("assembly", assembly), ("memory", memory),
-             ("compare", compare), ("sensitivity", sensitivity)), start=1):
+             ("compare", compare), ("sensitivity", sensitivity), ("mobility", mobility)),
+             start=1):
         if name not in sections:
             continue
         emit()

@@ -17,7 +17,7 @@ from . import positive_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
-_SECTIONS = ("trajectory", "assembly", "memory", "compare", "sensitivity")
+_SECTIONS = ("trajectory", "assembly", "memory", "compare", "sensitivity", "mobility")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
