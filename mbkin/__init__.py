@@ -51,6 +51,7 @@ _LAZY = {
     "analyze": "analysis",
     "Solution": "analysis",
     "load_mechanism": "models",
+    "set_num_threads": "_kernels.threads",
 }
 
 __all__ = [

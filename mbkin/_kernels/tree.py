@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._validate import EP_TOLERANCE
+from . import pool as _pool
 from .common import BINOM, leibniz_step, quat_rotation
 from .tree_layout import (
     HAS_D,
@@ -40,16 +42,28 @@ from .tree_layout import (
     UNBOUNDED,
 )
 
+# flag a norm block for the caller's exact check a little before the tolerance (the two
+# sums may round differently)
+NORM_FLAG = EP_TOLERANCE * (1.0 - 1e-9)
+
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # pragma: no cover
-    """Fill pos (N, nb, 3), rot (N, nb, 3, 3), lin (N, nb, n, 3), ang (N, nb, n, 3).
+def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, hi,
+                   checks):  # pragma: no cover
+    """Fill samples lo..hi-1 of pos (N, nb, 3), rot (N, nb, 3, 3), lin, ang (N, nb, n, 3).
 
     Per sample, slot 0 of the scratch is the world, slots 1..nb the bodies (copied
     to the outputs at the end of the sample), higher slots the intermediate frames
-    of chained joints.
+    of chained joints. Every sample is computed alone (no state carried from one
+    to the next), so that any split of the samples between calls or threads gives
+    the same bits.
+
+    Returns the number of samples whose inputs need the caller's checks: a
+    non-finite entry of q, v1..vn, or a unit-norm block ``checks[r] = (iq, width)``
+    of q off 1 by more than (slightly less than) ``EP_TOLERANCE``. The caller then
+    runs its exact numpy checks (which raise the typed error); the results of
+    those samples are whatever the arithmetic gives.
     """
-    N = q.shape[0]
     nsteps = meta.shape[0]
     nslots = nb + 1
     for st in range(nsteps):
@@ -66,19 +80,38 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
     F = np.zeros((5, 3, 3))  # F[k, row]: k-th derivative of s (row 0), d (1), u (2)
     D = np.zeros((5, 3, 3))  # D[k, l]: k-th derivative of column l of A_c
     Rq = np.zeros((3, 3))
-    for i in range(N):
+    nq = q.shape[1]
+    nchecks = checks.shape[0]
+    flagged = 0
+    for i in range(lo, hi):
+        zero = 0.0  # stays 0.0 unless an input entry is NaN or inf (x * 0.0 is then NaN)
+        for c in range(nq):
+            zero += q[i, c] * 0.0
         if n > 0:
             for c in range(nv):
                 V[0, c] = v1[i, c]
+                zero += V[0, c] * 0.0
         if n > 1:
             for c in range(nv):
                 V[1, c] = v2[i, c]
+                zero += V[1, c] * 0.0
         if n > 2:
             for c in range(nv):
                 V[2, c] = v3[i, c]
+                zero += V[2, c] * 0.0
         if n > 3:
             for c in range(nv):
                 V[3, c] = v4[i, c]
+                zero += V[3, c] * 0.0
+        bad = zero != 0.0
+        for r in range(nchecks):
+            ss = 0.0
+            for c in range(checks[r, 0], checks[r, 0] + checks[r, 1]):
+                ss += q[i, c] * q[i, c]
+            if not abs(np.sqrt(ss) - 1.0) <= NORM_FLAG:  # also NaN
+                bad = True
+        if bad:
+            flagged += 1
         for st in range(nsteps):
             lam = meta[st, PARENT]
             cs = meta[st, OUT]
@@ -231,28 +264,115 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang):  # 
                 for c in range(3):
                     lin[i, b, k, c] = wlin[b + 1, k, c]
                     ang[i, b, k, c] = wang[b + 1, k, c]
+    return flagged
 
 
-def forward(meta, cst, nbodies, q, V, out):
+def forward(meta, cst, nbodies, q, V, out, checks=None):
     """Fill `out` as :func:`mbkin.robot.tree.forward` does, from :func:`mbkin.robot.tree.pack`'s descriptions.
 
     `out`: (pos, rot, lin, ang), C-contiguous float arrays (N, nb, 3), (N, nb, 3, 3),
     (N, nb, n, 3), (N, nb, n, 3) (see :func:`mbkin.robot.tree.empty_outputs`); returned.
+    See :func:`forward_checked` for `checks`.
+    """
+    return forward_checked(meta, cst, nbodies, q, V, out, checks)[0]
+
+
+def forward_checked(meta, cst, nbodies, q, V, out, checks=None):
+    """:func:`forward`, and whether the inputs passed the kernel's own checks.
+
+    Parameters
+    ----------
+    checks : int array (k, 2), optional
+        ``(iq, width)`` of the unit-norm blocks of q (quaternions, (cos, sin) pairs).
+
+    Returns
+    -------
+    out, ok
+        `ok` is False when some sample has a non-finite input or a norm block off 1
+        by about ``EP_TOLERANCE`` or more: the caller must then run its exact checks.
+
+    Large batches are split into contiguous ranges of samples, one per thread
+    (:func:`mbkin._kernels.threads.get_num_threads`, through :mod:`.pool`); each
+    sample is computed by one call of the same compiled loop, so the numbers do not
+    depend on the thread count.
     """
     n = len(V)
-    nb = int(nbodies)
-    nv = V[0].shape[1] if n else 1
-    dummy = np.zeros((1, nv))
-    vs = [_readonly(x) for x in V] + [dummy] * (4 - n)
-    if n == 0:
-        vs[0] = dummy
-    forward_kernel(_readonly(q), *(_readonly(x) for x in vs), int(n), meta, cst, nb, *out)
-    return out
+    N = q.shape[0]
+    if n == 4:
+        v1, v2, v3, v4 = _readonly(V[0]), _readonly(V[1]), _readonly(V[2]), _readonly(V[3])
+    else:
+        dummy = _dummy(V[0].shape[1] if n else 1)
+        vs = [_readonly(x) for x in V] + [dummy] * (4 - n)
+        v1, v2, v3, v4 = vs
+    chk = _NO_CHECKS if checks is None else checks
+    args = (_readonly(q), v1, v2, v3, v4, n, meta, cst, int(nbodies)) + tuple(out)
+    work = N * meta.shape[0] * (n + 1)
+    if work < _pool.MIN_WORK:
+        flagged = forward_kernel(*args, 0, N, chk)
+    else:
+        flagged = _pool.run_ranges(lambda lo, hi: forward_kernel(*args, lo, hi, chk), N, work)
+    return out, flagged == 0
+
+
+_F64 = np.dtype(np.float64)  # builtin dtypes are singletons: `is` is the cheap exact test
+_NO_CHECKS = np.zeros((0, 2), dtype=np.int64)
+_DUMMIES: dict = {}
+
+
+def _dummy(nv):
+    # a (1, nv) zero array standing for the derivative levels not given
+    d = _DUMMIES.get(nv)
+    if d is None:
+        d = np.zeros((1, nv))  # never written: the kernel reads levels 1..n only
+        _DUMMIES[nv] = d
+    return d
 
 
 def _readonly(x):
-    # inputs as read-only C-contiguous float64 views: one compiled signature whether the
-    # caller's arrays are writable or broadcast (read-only) views
-    x = np.ascontiguousarray(x, dtype=float).view()
-    x.flags.writeable = False
-    return x
+    # inputs as writable C-contiguous float64 arrays (the one compiled signature; the kernel
+    # does not write to them): passed through when they are, copied otherwise (e.g. broadcast
+    # views, which are read-only)
+    if type(x) is np.ndarray and x.dtype is _F64:
+        f = x.flags
+        if f.c_contiguous and f.writeable:
+            return x
+    return np.array(x, dtype=np.float64, order="C")
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def point_kernel(pos, rot, lin, ang, b, Rp, s0, s1, s2, res):  # pragma: no cover
+    r"""The motion of a point fixed in body `b` (frame slot b + 1), every sample.
+
+    The point is ``p + R s`` in the body's joint frame (``Rp = [R | p]`` (3, 4): the
+    placement of a Pinocchio frame on the joint; ``s = (s0, s1, s2)``: the offset in
+    that frame). Twin of the numpy code of :meth:`mbkin.robot.RobotMotion.point`:
+    :math:`u = A s_b`, :math:`r_P = r + u`, :math:`r_P^{(k+1)} = r^{(k+1)} + u^{(k+1)}`
+    with :math:`u^{(k+1)} = \sum_j \binom{k}{j}\,\omega^{(j)}\times u^{(k-j)}`
+    (:func:`mbkin.kinematics._vector_derivatives`). res (N, n + 1, 3): position, then the
+    n derivatives.
+    """
+    N = pos.shape[0]
+    n = lin.shape[2]
+    U = np.empty((n + 1, 3))
+    sb0 = Rp[0, 3] + ((Rp[0, 0] * s0 + Rp[0, 1] * s1) + Rp[0, 2] * s2)
+    sb1 = Rp[1, 3] + ((Rp[1, 0] * s0 + Rp[1, 1] * s1) + Rp[1, 2] * s2)
+    sb2 = Rp[2, 3] + ((Rp[2, 0] * s0 + Rp[2, 1] * s1) + Rp[2, 2] * s2)
+    for i in range(N):
+        for r in range(3):
+            U[0, r] = (rot[i, b, r, 0] * sb0 + rot[i, b, r, 1] * sb1) + rot[i, b, r, 2] * sb2
+            res[i, 0, r] = pos[i, b, r] + U[0, r]
+        for k in range(n):
+            x = 0.0
+            y = 0.0
+            z = 0.0
+            for j in range(k + 1):
+                f = BINOM[k, j]
+                w0, w1, w2 = ang[i, b, j, 0], ang[i, b, j, 1], ang[i, b, j, 2]
+                u0, u1, u2 = U[k - j, 0], U[k - j, 1], U[k - j, 2]
+                x += f * (w1 * u2 - w2 * u1)
+                y += f * (w2 * u0 - w0 * u2)
+                z += f * (w0 * u1 - w1 * u0)
+            U[k + 1, 0], U[k + 1, 1], U[k + 1, 2] = x, y, z
+            res[i, k + 1, 0] = lin[i, b, k, 0] + x
+            res[i, k + 1, 1] = lin[i, b, k, 1] + y
+            res[i, k + 1, 2] = lin[i, b, k, 2] + z

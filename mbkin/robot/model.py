@@ -19,6 +19,7 @@ and ``a``, ``jerk``, ``snap`` are the plain time derivatives of ``v``.
 from __future__ import annotations
 
 import difflib
+import math
 import os
 import xml.etree.ElementTree as ET
 
@@ -34,6 +35,7 @@ from . import tree as _tree
 __all__ = ["load_robot", "Robot", "RobotMotion"]
 
 _ORDER_NAMES = ("v", "a", "jerk", "snap")
+_F64 = np.dtype(np.float64)  # builtin dtypes are singletons: `is` is the cheap exact test
 
 
 def robot_names():
@@ -211,6 +213,11 @@ class Robot:
         self._steps, self._nslots = _tree.compile_model(model)
         self._norm_checks = _norm_checks(self._steps)
         self._packed = None  # the steps for the compiled kernel, made on first use
+        # (iq, width) of the unit-norm blocks of q, checked inside the compiled kernel
+        self._norm_blocks = np.array([(iq, w) for _, iq, w, _ in self._norm_checks],
+                                     dtype=np.int64).reshape(-1, 2)
+        self._frame_cache = {}  # frame name -> (parent joint, placement p, R), see _frame_parts
+        self._dims = (int(model.nq), int(model.nv), len(self.bodies))  # plain ints, read per call
 
     @classmethod
     def from_model(cls, model, visual_model=None, collision_model=None, name=None):
@@ -267,7 +274,7 @@ class Robot:
 
         return _robot_mechanism.build(self)
 
-    def motion(self, q, v=None, a=None, jerk=None, snap=None):
+    def motion(self, q, v=None, a=None, jerk=None, snap=None, out=None):
         r"""Forward kinematics of every body up to the order given.
 
         Parameters
@@ -278,26 +285,111 @@ class Robot:
         v, a, jerk, snap : array-like, shape (..., nv), optional
             Tangent velocity and its time derivatives, in Pinocchio's sense. The
             order is the number given (they must be given in sequence).
+        out : RobotMotion, optional
+            A result of an earlier call on this robot with the same number of
+            samples and the same order: its arrays are overwritten with the new
+            results and it is returned (no new memory; for loops that call this
+            repeatedly). Every array taken from it before (``out.bodies.position``,
+            ...) sees the new numbers. If the call raises, its contents are
+            unspecified.
 
         Returns
         -------
         RobotMotion
-            Batch shape: the broadcast leading dimensions of the inputs.
+            Batch shape: the broadcast leading dimensions of the inputs. Bodies,
+            frames and points are computed when asked for.
+
+        Raises
+        ------
+        InputError
+            A shape, a non-finite value, a quaternion or (cos, sin) pair off unit
+            norm, derivatives out of sequence, or an unfit `out`; the message names
+            the argument.
 
         Notes
         -----
         All samples are evaluated by one compiled loop (numba, see
         :mod:`mbkin._kernels.tree`) when numba imports, else by the numpy
         implementation of :mod:`mbkin.robot.tree` (the reference; same numbers to
-        ~1e-15 relative); ``MBKIN_NUMBA=0`` selects numpy. The results take
-        ``8 (12 + 6 n)`` bytes per body and sample; for trajectories too long to
-        hold at once, use :meth:`motion_chunks`.
+        ~1e-15 relative); ``MBKIN_NUMBA=0`` selects numpy. Large batches are split
+        across threads (:func:`mbkin.set_num_threads`); the numbers do not depend
+        on the thread count. Float64 arrays of shapes ``(nq,)``/``(nv,)`` or
+        ``(T, nq)``/``(T, nv)`` take a fast route whose checks run inside the
+        compiled loop (same errors). The results take ``8 (12 + 6 n)`` bytes per
+        body and sample; for trajectories too long to hold at once, use
+        :meth:`motion_chunks`.
         """
-        batch, arrs = self._inputs(q, v, a, jerk, snap)
-        N = int(np.prod(batch, dtype=int))
-        qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
-        V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
-        return RobotMotion(self, batch, *self._forward(qf, V))
+        kern = _kernels.compiled("tree")
+        fast = None if kern is None else self._fast_inputs(q, v, a, jerk, snap)
+        if fast is None:
+            batch, arrs = self._inputs(q, v, a, jerk, snap)
+            N = int(np.prod(batch, dtype=int))
+            qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
+            V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
+        else:
+            batch, qf, V = fast
+        nb = self._dims[2]
+        bufs = None if out is None else self._out_arrays(out, qf.shape[0], len(V))
+        if kern is None:
+            res = _tree.forward(self._steps, self._nslots, nb, qf, V, bufs)
+        else:
+            if self._packed is None:
+                self._packed = _tree.pack(self._steps)
+            if bufs is None:
+                bufs = _tree.empty_outputs(qf.shape[0], nb, len(V))
+            meta, cst = self._packed
+            res, ok = kern.forward_checked(meta, cst, nb, qf, V, bufs,
+                                           None if fast is None else self._norm_blocks)
+            if not ok:  # a non-finite entry or a norm near the tolerance: the exact checks decide
+                self._inputs(q, v, a, jerk, snap)
+        if out is not None:
+            out.batch_shape = tuple(batch)
+            return out
+        return RobotMotion(self, batch, *res)
+
+    def _fast_inputs(self, q, v, a, jerk, snap):
+        # (batch, q (N, nq), [v.. (N, nv)]) for float64 arrays of shapes (nq,), (nv,) .. or
+        # (N, nq), (N, nv) ..; None for anything else (the general route checks and broadcasts).
+        # Values (finite, unit norms) are checked by the kernel.
+        if type(q) is not np.ndarray or q.dtype is not _F64:
+            return None
+        nq, nv, _ = self._dims
+        shape = q.shape
+        if len(shape) == 1:
+            if shape[0] != nq:
+                return None
+            want = (nv,)
+        elif len(shape) == 2:
+            if shape[1] != nq:
+                return None
+            want = (shape[0], nv)
+        else:
+            return None
+        V = []
+        done = False
+        for x in (v, a, jerk, snap):
+            if x is None:
+                done = True
+            elif done or type(x) is not np.ndarray or x.dtype is not _F64 or x.shape != want:
+                return None
+            else:
+                V.append(x)
+        if len(shape) == 1:
+            return (), q.reshape(1, nq), [x.reshape(1, nv) for x in V]
+        return shape[:1], q, V
+
+    def _out_arrays(self, out, N, n):
+        # the arrays of a RobotMotion to overwrite, checked
+        ok = (isinstance(out, RobotMotion) and out.robot is self and out._pos.shape[0] == N
+              and out.order == n
+              and all(x.flags.c_contiguous and x.flags.writeable
+                      for x in (out._pos, out._rot, out._lin, out._ang)))
+        if not ok:
+            got = (f"RobotMotion of {out.robot.name!r} with {out._pos.shape[0]} samples, order "
+                   f"{out.order}" if isinstance(out, RobotMotion) else type(out).__name__)
+            raise InputError(f"out: expected a RobotMotion of this robot ({self.name!r}) from an "
+                             f"earlier call with {N} samples and order {n}, got {got}")
+        return out._pos, out._rot, out._lin, out._ang
 
     def motion_chunks(self, q, v=None, a=None, jerk=None, snap=None, chunk=16384, reuse=False):
         r"""Forward kinematics of a long trajectory, `chunk` samples at a time.
@@ -510,11 +602,29 @@ class RobotMotion:
         raise _unknown("name_or_joint_id", name, self.robot.bodies + body_frames)
 
     def _frame_parts(self, frame_name):
+        # (parent joint, placement translation (3,), rotation (3, 3)) of a frame
+        return self._frame_entry(frame_name)[:3]
+
+    def _frame_entry(self, frame_name):
+        # (parent joint, p (3,), R (3, 3), [R | p] (3, 4)) of a frame, remembered per robot
+        # (frames added to robot.model later are found; the arrays are read-only)
+        cache = self.robot._frame_cache
+        if type(frame_name) is str:
+            entry = cache.get(frame_name)
+            if entry is not None:
+                return entry
         model = self.robot.model
         if not isinstance(frame_name, str) or not model.existFrame(frame_name):
             raise _unknown("frame", frame_name, list(dict.fromkeys(self.robot.frame_names())))
         f = model.frames[_frame_id(model, frame_name)]
-        return f.parentJoint, np.array(f.placement.translation), np.array(f.placement.rotation)
+        p, R = np.array(f.placement.translation), np.array(f.placement.rotation)
+        Rp = np.concatenate([R, p[:, None]], axis=1)
+        for x in (p, R, Rp):
+            x.flags.writeable = False
+        entry = (int(f.parentJoint), p, R, Rp)
+        if type(frame_name) is str:
+            cache[frame_name] = entry
+        return entry
 
     def frame(self, frame_name):
         """Motion of a Pinocchio frame (placement fixed on its parent joint).
@@ -558,7 +668,13 @@ class RobotMotion:
         PointMotion
             position (..., 3) [m], derivatives (..., n, 3) [m/s^k], world frame.
         """
-        j, p, R = self._frame_parts(frame_name)
+        j, p, R, Rp = self._frame_entry(frame_name)
+        if j > 0:
+            s = _plain_offset(offset)
+            if s is not None:
+                kern = _kernels.compiled("tree")
+                if kern is not None:
+                    return self._point_compiled(kern, j - 1, Rp, s)
         s = as_array(offset, "offset", (3,))
         body = self._slot_motion(j)
         s_body = p + s @ R.T  # offset in the joint frame
@@ -566,6 +682,17 @@ class RobotMotion:
                                                ("offset", s_body, 1)])
         u = _matvec(A, s_body)
         return PointMotion(body.position + u, body.linear + _vector_derivatives(u, ang))
+
+    def _point_compiled(self, kern, b, Rp, s):
+        # the point p + R s in body b's joint frame (Rp = [R | p]), by the compiled twin of
+        # point(); position and derivatives are views of one (N, n + 1, 3) array
+        N, n = self._pos.shape[0], self._lin.shape[2]
+        res = np.empty((N, n + 1, 3))
+        kern.point_kernel(self._pos, self._rot, self._lin, self._ang, b, Rp, s[0], s[1], s[2], res)
+        bs = self.batch_shape
+        if len(bs) != 1:
+            res = res.reshape(bs + (n + 1, 3))
+        return PointMotion(res[..., 0, :], res[..., 1:, :])
 
     @property
     def bodies(self):
@@ -597,6 +724,30 @@ class RobotMotion:
     def __repr__(self):
         return (f"RobotMotion({self.robot.name!r}, batch_shape={self.batch_shape}, "
                 f"order={self.order})")
+
+
+def _plain_offset(offset):
+    # (s0, s1, s2) Python floats from a list/tuple of 3 Python numbers or a (3,) float64 array,
+    # all finite; None for anything else (the general route checks, broadcasts and raises)
+    t = type(offset)
+    if t is np.ndarray:
+        if offset.dtype is not _F64 or offset.shape != (3,):
+            return None
+        s = offset.tolist()
+    elif (t is tuple or t is list) and len(offset) == 3:
+        s = offset
+        for x in s:
+            if type(x) is not float and type(x) is not int:
+                return None
+    else:
+        return None
+    try:
+        s0, s1, s2 = float(s[0]), float(s[1]), float(s[2])
+    except OverflowError:  # an int too large for a float
+        return None
+    if math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2):
+        return s0, s1, s2
+    return None
 
 
 def _frame_id(model, name):

@@ -253,14 +253,14 @@ def empty_outputs(N, nb, n):
     rather than one per 4 KiB page (page faults are most of the cost of new
     memory in a virtual machine).
     """
-    shapes = ((N, nb, 3), (N, nb, 3, 3), (N, nb, n, 3), (N, nb, n, 3))
-    sizes = [int(np.prod(s, dtype=np.int64)) for s in shapes]
-    block = np.empty(sum(sizes))
-    out, lo = [], 0
-    for shp, sz in zip(shapes, sizes):
-        out.append(block[lo:lo + sz].reshape(shp))
-        lo += sz
-    return tuple(out)
+    m = int(N) * int(nb)
+    if m <= 4096:  # small: four plain arrays cost less than one block and four views
+        return (np.empty((N, nb, 3)), np.empty((N, nb, 3, 3)), np.empty((N, nb, n, 3)),
+                np.empty((N, nb, n, 3)))
+    a, b, c = 3 * m, 12 * m, (12 + 3 * n) * m
+    block = np.empty((12 + 6 * n) * m)
+    return (block[:a].reshape(N, nb, 3), block[a:b].reshape(N, nb, 3, 3),
+            block[b:c].reshape(N, nb, n, 3), block[c:].reshape(N, nb, n, 3))
 
 
 def forward(steps, nslots, nbodies, q, V, out=None):
