@@ -24,7 +24,7 @@ def as_array(x, name, tail=(), finite=True):
     """
     try:
         a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: an int beyond float
         raise InputError(f"{name}: expected a float array of shape {_shape_text(tail)}, "
                          f"got {type(x).__name__} ({exc})") from None
     nt = len(tail)
