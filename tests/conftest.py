@@ -19,3 +19,14 @@ def kernel(request):
 
     with _kernels.use(request.param):
         yield request.param
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _kernels_loaded():
+    """Load (or compile) the compiled tree kernel before any test, so that a test that does not
+    force a side gets the compiled kernel on every call: without this the first calls of a
+    session would run on numpy while ``_kernels.prefetch`` compiles in the background."""
+    from mbkin import _kernels
+
+    _kernels.compiled("tree")
+    yield

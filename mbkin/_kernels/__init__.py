@@ -30,16 +30,19 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
+import threading
 from collections.abc import Iterator
 from types import ModuleType
 
-__all__ = ["KERNELS", "compiled", "enabled", "use", "active"]
+__all__ = ["KERNELS", "compiled", "enabled", "use", "active", "prefetch"]
 
 KERNELS = {"tree": "mbkin._kernels.tree", "constraints": "mbkin._kernels.constraints"}
 _CHOICES = ("auto", "compiled", "numpy")
 
 _cache: dict = {}          # name -> module or None, as found under "auto"
 _forced = ["auto"]         # the current choice (see use)
+_warming: dict = {}        # name -> the background thread of prefetch
+SMALL_WORK = 200_000       # jobs below this (a few ms on numpy) do not wait for a compilation
 
 
 def enabled() -> bool:
@@ -53,28 +56,78 @@ def _import(name: str) -> ModuleType:
     return importlib.import_module(KERNELS[name])
 
 
-def compiled(name: str) -> ModuleType | None:
+def compiled(name: str, work: int | None = None) -> ModuleType | None:
     """The compiled kernel module `name` (``"tree"`` or ``"constraints"``), or None for numpy.
 
     Under ``use("compiled")`` the module is imported whatever the environment says
     (an ImportError then propagates: numba is a dependency); under ``use("numpy")``
     this is None. Otherwise the first call imports the module unless ``MBKIN_NUMBA``
     switches it off, and later calls return the same answer.
+
+    Parameters
+    ----------
+    work : int, optional
+        The size of the caller's job in the units of :data:`SMALL_WORK` (for the tree:
+        samples x steps x levels). A job smaller than :data:`SMALL_WORK` does not wait
+        for a kernel that is still being compiled in the background (see
+        :func:`prefetch`): it gets None and runs on numpy, the reference (same numbers
+        to ~1e-15). Without `work`, or for a larger job, the call waits for the
+        compilation (or imports the kernel itself).
     """
     how = _forced[0]
     if how == "numpy":
         return None
     if how == "compiled":
         return _import(name)
-    if name not in _cache:
-        mod = None
-        if enabled():
-            try:
-                mod = _import(name)
-            except Exception:  # numba missing or broken: the numpy code is complete
-                mod = None
-        _cache[name] = mod
+    if name in _cache:
+        return _cache[name]
+    th = _warming.get(name)
+    if th is not None and th.is_alive():
+        if work is not None and work < SMALL_WORK:
+            return None
+        th.join()
+        if name in _cache:
+            return _cache[name]
+    mod = None
+    if enabled():
+        try:
+            mod = _import(name)
+        except Exception:  # numba missing or broken: the numpy code is complete
+            mod = None
+    _cache[name] = mod
     return _cache[name]
+
+
+def prefetch(name: str) -> None:
+    """Start importing and compiling kernel `name` on a background thread (once per process).
+
+    Compiling the kernels on a fresh install takes seconds (numba caches them on disk
+    for later processes, ``cache=True``); meanwhile small jobs run on numpy
+    (:func:`compiled` with a small `work`) and large ones wait. The thread runs at a
+    lower scheduling priority and does not keep the process alive; a kernel module may
+    define ``warm()``, which compiles its functions for the argument types mbkin passes.
+    ``MBKIN_NUMBA=0`` or a forced :func:`use` makes this a no-op.
+    """
+    if name in _cache or name in _warming or _forced[0] != "auto" or not enabled():
+        return
+    th = threading.Thread(target=_warm, args=(name,), name=f"mbkin-compile-{name}", daemon=True)
+    _warming[name] = th
+    th.start()
+
+
+def _warm(name):
+    try:
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)  # this thread only
+        except (AttributeError, OSError):  # pragma: no cover - not Linux
+            pass
+        mod = _import(name)
+        warm = getattr(mod, "warm", None)
+        if warm is not None:
+            warm()
+    except Exception:  # numba missing or broken: numpy
+        mod = None
+    _cache.setdefault(name, mod)
 
 
 def active(name: str) -> str:

@@ -376,3 +376,19 @@ def point_kernel(pos, rot, lin, ang, b, Rp, s0, s1, s2, res):  # pragma: no cove
             res[i, k + 1, 0] = lin[i, b, k, 0] + x
             res[i, k + 1, 1] = lin[i, b, k, 1] + y
             res[i, k + 1, 2] = lin[i, b, k, 2] + z
+
+
+def warm():
+    """Compile :func:`forward_kernel` and :func:`point_kernel` for the argument types mbkin
+    passes (on no samples), e.g. on :func:`mbkin._kernels.prefetch`'s background thread."""
+    from .tree_layout import NCONST, NMETA
+
+    z2 = np.zeros((0, 1))
+    meta = np.zeros((0, NMETA), dtype=np.int64)
+    cst = np.zeros((0, NCONST))
+    outs = (np.empty((0, 1, 3)), np.empty((0, 1, 3, 3)), np.empty((0, 1, 1, 3)),
+            np.empty((0, 1, 1, 3)))
+    forward_kernel(z2, z2, z2, z2, z2, 1, meta, cst, 1, *outs, 0, 0, _NO_CHECKS)
+    Rp = np.zeros((3, 4))
+    Rp.flags.writeable = False
+    point_kernel(*outs, 0, Rp, 0.0, 0.0, 0.0, np.empty((0, 2, 3)))

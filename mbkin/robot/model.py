@@ -68,6 +68,7 @@ def load_robot(name_or_path):
     UnsupportedJointError
         The model has a joint type mbkin cannot treat.
     """
+    _kernels.prefetch("tree")  # compile (fresh install) or load the kernel while Pinocchio loads
     try:
         text = os.fspath(name_or_path)
     except TypeError:
@@ -218,6 +219,7 @@ class Robot:
                                      dtype=np.int64).reshape(-1, 2)
         self._frame_cache = {}  # frame name -> (parent joint, placement p, R), see _frame_parts
         self._dims = (int(model.nq), int(model.nv), len(self.bodies))  # plain ints, read per call
+        _kernels.prefetch("tree")
 
     @classmethod
     def from_model(cls, model, visual_model=None, collision_model=None, name=None):
@@ -319,7 +321,7 @@ class Robot:
         body and sample; for trajectories too long to hold at once, use
         :meth:`motion_chunks`.
         """
-        kern = _kernels.compiled("tree")
+        kern = _kernels.compiled("tree", self._work(q, v, a, jerk, snap))
         fast = None if kern is None else self._fast_inputs(q, v, a, jerk, snap)
         if fast is None:
             batch, arrs = self._inputs(q, v, a, jerk, snap)
@@ -346,6 +348,19 @@ class Robot:
             out.batch_shape = tuple(batch)
             return out
         return RobotMotion(self, batch, *res)
+
+    def _work(self, q, v, a, jerk, snap):
+        # samples x steps x levels of a call, for _kernels.compiled (None: unknown, large)
+        try:
+            N = np.size(q) // max(self._dims[0], 1)
+        except Exception:  # ragged or odd input: the checks will say
+            return None
+        n = 0
+        for x in (v, a, jerk, snap):
+            if x is None:
+                break
+            n += 1
+        return max(N, 1) * len(self._steps) * (n + 1)
 
     def _fast_inputs(self, q, v, a, jerk, snap):
         # (batch, q (N, nq), [v.. (N, nv)]) for float64 arrays of shapes (nq,), (nv,) .. or
@@ -672,7 +687,7 @@ class RobotMotion:
         if j > 0:
             s = _plain_offset(offset)
             if s is not None:
-                kern = _kernels.compiled("tree")
+                kern = _kernels.compiled("tree", self._pos.shape[0] * 10)
                 if kern is not None:
                     return self._point_compiled(kern, j - 1, Rp, s)
         s = as_array(offset, "offset", (3,))
