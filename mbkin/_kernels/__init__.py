@@ -42,7 +42,7 @@ _CHOICES = ("auto", "compiled", "numpy")
 _cache: dict = {}          # name -> module or None, as found under "auto"
 _forced = ["auto"]         # the current choice (see use)
 _warming: dict = {}        # name -> the background thread of prefetch
-SMALL_WORK = 200_000       # jobs below this (a few ms on numpy) do not wait for a compilation
+SMALL_WORK = 50_000        # jobs below this (some 5 ms on numpy) do not wait for a compilation
 
 
 def enabled() -> bool:

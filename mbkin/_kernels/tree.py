@@ -45,6 +45,7 @@ from .tree_layout import (
 # flag a norm block for the caller's exact check a little before the tolerance (the two
 # sums may round differently)
 NORM_FLAG = EP_TOLERANCE * (1.0 - 1e-9)
+FMAX = float(np.finfo(np.float64).max)
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
@@ -84,26 +85,28 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, 
     nchecks = checks.shape[0]
     flagged = 0
     for i in range(lo, hi):
-        zero = 0.0  # stays 0.0 unless an input entry is NaN or inf (x * 0.0 is then NaN)
+        # finite: every |x| <= the largest double (False for NaN and inf); independent
+        # comparisons, no chain of additions
+        fin = True
         for c in range(nq):
-            zero += q[i, c] * 0.0
+            fin &= abs(q[i, c]) <= FMAX
         if n > 0:
             for c in range(nv):
                 V[0, c] = v1[i, c]
-                zero += V[0, c] * 0.0
+                fin &= abs(V[0, c]) <= FMAX
         if n > 1:
             for c in range(nv):
                 V[1, c] = v2[i, c]
-                zero += V[1, c] * 0.0
+                fin &= abs(V[1, c]) <= FMAX
         if n > 2:
             for c in range(nv):
                 V[2, c] = v3[i, c]
-                zero += V[2, c] * 0.0
+                fin &= abs(V[2, c]) <= FMAX
         if n > 3:
             for c in range(nv):
                 V[3, c] = v4[i, c]
-                zero += V[3, c] * 0.0
-        bad = zero != 0.0
+                fin &= abs(V[3, c]) <= FMAX
+        bad = not fin
         for r in range(nchecks):
             ss = 0.0
             for c in range(checks[r, 0], checks[r, 0] + checks[r, 1]):
