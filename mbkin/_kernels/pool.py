@@ -29,18 +29,17 @@ __all__ = ["MIN_WORK", "run_ranges"]
 MIN_WORK = 20000
 
 _lock = threading.Lock()
-_pool: list = []  # [ThreadPoolExecutor, its size] once made
+_pool: list = []  # the ThreadPoolExecutor once made
 
 
-def _executor(workers):
+def _executor():
+    # one pool per process, sized for the most threads numba allows (idle threads cost nothing);
+    # never shut down, so that concurrent callers can always submit
     with _lock:
-        if _pool and _pool[1] >= workers:
-            return _pool[0]
-        if _pool:
-            _pool[0].shutdown(wait=False)
-        ex = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="mbkin-kernel")
-        _pool[:] = [ex, workers]
-        return ex
+        if not _pool:
+            _pool.append(ThreadPoolExecutor(max_workers=max(1, _threads.max_threads() - 1),
+                                            thread_name_prefix="mbkin-kernel"))
+        return _pool[0]
 
 
 def run_ranges(call, N, work=None):
@@ -63,7 +62,7 @@ def run_ranges(call, N, work=None):
     if nt == 1:
         return call(0, N)
     bounds = [N * k // nt for k in range(nt + 1)]
-    ex = _executor(nt - 1)
+    ex = _executor()
     futures = [ex.submit(call, bounds[k], bounds[k + 1]) for k in range(1, nt)]
     total = call(bounds[0], bounds[1])
     for f in futures:
