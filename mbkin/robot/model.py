@@ -228,7 +228,7 @@ class Robot:
         # (iq, width) of the unit-norm blocks of q, checked inside the compiled kernel
         self._norm_blocks = np.array([(iq, w) for _, iq, w, _ in self._norm_checks],
                                      dtype=np.int64).reshape(-1, 2)
-        self._frame_cache = {}  # frame name -> (parent joint, placement p, R), see _frame_parts
+        self._frame_cache: dict[str, tuple] = {}  # frame name -> (joint, p, R, [R | p]): _frame_entry
         self._dims = (int(model.nq), int(model.nv), len(self.bodies))  # plain ints, read per call
         _kernels.prefetch("tree")
 
@@ -289,7 +289,7 @@ class Robot:
         return _robot_mechanism.build(self)
 
     def motion(self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None,
-               jerk: ArrayLike | None = None, snap: ArrayLike | None = None,
+               jerk: ArrayLike | None = None, snap: ArrayLike | None = None, *,
                out: RobotMotion | None = None) -> RobotMotion:
         r"""Forward kinematics of every body up to the order given.
 
@@ -301,7 +301,7 @@ class Robot:
         v, a, jerk, snap : array-like, shape (..., nv), optional
             Tangent velocity and its time derivatives, in Pinocchio's sense. The
             order is the number given (they must be given in sequence).
-        out : RobotMotion, optional
+        out : RobotMotion, optional (keyword only)
             A result of an earlier call on this robot with the same number of
             samples and the same order: its arrays are overwritten with the new
             results and it is returned (no new memory; for loops that call this
@@ -349,11 +349,12 @@ class Robot:
         if kern is None:
             res = _tree.forward(self._steps, self._nslots, nb, qf, V, bufs)
         else:
-            if self._packed is None:
-                self._packed = _tree.pack(self._steps)
+            packed = self._packed
+            if packed is None:
+                packed = self._packed = _tree.pack(self._steps)
             if bufs is None:
                 bufs = _tree.empty_outputs(qf.shape[0], nb, len(V))
-            meta, cst = self._packed
+            meta, cst = packed
             res, ok = kern.forward_checked(meta, cst, nb, qf, V, bufs,
                                            None if fast is None else self._norm_blocks)
             if not ok:  # a non-finite entry or a norm near the tolerance: the exact checks decide
