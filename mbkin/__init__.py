@@ -22,6 +22,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from . import planar
+from ._kernels.threads import set_num_threads  # numba-free: only records the count
 from .errors import (
     AssemblyError,
     InputError,
@@ -71,7 +72,6 @@ _LAZY = {
     "analyze": "analysis",
     "Solution": "analysis",
     "load_mechanism": "models",
-    "set_num_threads": "_kernels.threads",
 }
 
 __all__ = [
@@ -103,6 +103,8 @@ __all__ = [
     "point_jacobian",
     "vector_jacobian",
     "planar",
+    # speed controls
+    "set_num_threads",
     # loaded on first use
     "Mechanism",
     "Joint",
