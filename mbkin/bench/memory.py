@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .report import BYTES_PER_BODY_SAMPLE
-from .trajectory import random_trajectory
+from .trajectory import _kernel_name, random_trajectory
 
 __all__ = ["memory_child", "memory_bench"]
 
@@ -77,6 +77,7 @@ def memory_child(robot_name: str, samples: int, chunk: int, seed: int = 0) -> No
     q, v, a, j, s = (np.resize(x, (int(samples), x.shape[1])) for x in base_states)
     del base_states
     nb = len(robot.bodies)
+    _kernel_name()  # wait for the compiled kernel (load_robot compiles it in the background)
     _ = robot.motion(q[:10], v[:10], a[:10], j[:10], s[:10]).bodies   # warm-up (kernel load)
     del _
     rows = []

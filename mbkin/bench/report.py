@@ -140,7 +140,10 @@ def _f(x: float | None, digits: int = 1) -> str:
 
 
 def _ratio(num: float | None, den: float | None) -> str:
-    return "—" if num is None or den is None or den <= 0 else f"{num / den:.3f}"
+    if num is None or den is None or den <= 0:
+        return "—"
+    x = num / den
+    return f"{x:.3f}" if x >= 0.1 else f"{x:.3g}"  # small ratios keep 3 significant digits
 
 
 def _e(x: float | None) -> str:

@@ -163,6 +163,7 @@ def trajectory_bench(robot_name: str, samples: int = 4000, repeat: int = 3, seed
     def ns(seconds: float, T: int) -> float:
         return seconds / (T * nb) * 1e9
 
+    kernel = _kernel_name()  # waits for the compiled kernel (load_robot compiles it in the background)
     t_mbkin = best_time(lambda: robot.motion(q, v, a, j, s).bodies, repeat=max(repeat, 5))
     qp, vp, ap, jp, sp = q[:Tp], v[:Tp], a[:Tp], j[:Tp], s[:Tp]
     t_a = best_time(lambda: pin_route_a(model, data, qp, vp, ap), repeat=repeat)
@@ -177,7 +178,7 @@ def trajectory_bench(robot_name: str, samples: int = 4000, repeat: int = 3, seed
                     pin_route_c(model, data, q[:k], v[:k], a[:k], j[:k], s[:k]))
     return {
         "robot": robot.name if getattr(robot, "name", None) else str(robot_name), "nb": nb,
-        "samples": samples, "pin_samples": Tp, "kernel": _kernel_name(),
+        "samples": samples, "pin_samples": Tp, "kernel": kernel,
         "mbkin": ns(t_mbkin, samples), "a": ns(t_a, Tp), "b": ns(t_b, Tp), "c": ns(t_c, Tp),
         "err": err,
     }
