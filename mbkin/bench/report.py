@@ -142,8 +142,9 @@ def _f(x: float | None, digits: int = 1) -> str:
 def _ratio(num: float | None, den: float | None) -> str:
     if num is None or den is None or den <= 0:
         return "—"
-    x = num / den
-    return f"{x:.3f}" if x >= 0.1 else f"{x:.3g}"  # small ratios keep 3 significant digits
+    r = num / den
+    # three decimals down to 0.001, then significant digits: a ratio never prints as 0.000
+    return f"{r:.3f}" if r >= 1e-3 else f"{r:.2g}"
 
 
 def _e(x: float | None) -> str:
@@ -266,3 +267,21 @@ def memory_text(r: dict[str, Any]) -> str:
     ]
     return "\n".join(lines)
 
+
+def sensitivity_text(results: Sequence[dict[str, Any]]) -> str:
+    """Section 4 as text: :func:`mbkin.robot.sensitivity.sensitivity_bench` results."""
+    head = ["robot", "nv", "T", "point on", "forward o4", "derivatives", "point", "frame",
+            "all partials", "ratio"]
+    rows = [[r["robot"], r["nv"], r["samples"], r["body"], _f(r["forward"], 0),
+             _f(r["derivatives"], 0), _f(r["point"], 0), _f(r["frame"], 0),
+             _f(r["all_partials"], 0), f"{r['ratio']:.2f}"] for r in results]
+    kernel = f" (kernel: {results[0]['kernel']})" if results else ""
+    return "\n".join([
+        "== 4. sensitivities: ns per sample (lower is better) ==",
+        format_table(head, rows),
+        f"forward o4: robot.motion(q, v, a, jerk, snap), every body{kernel}; derivatives:",
+        "robot.motion_derivatives (the forward pass of every frame); point / frame: .point(body,",
+        "[0, 0, 0.1]) / .body(body), J^(0..4) and every partial (3 / 6 rows); all partials:",
+        "derivatives + point + partial(k, wrt) for k = 0..4 and wrt in q, v, a, jerk, snap.",
+        "ratio = all partials / forward o4; target <= 4 (limit 10).",
+    ])
