@@ -19,7 +19,6 @@ and ``a``, ``jerk``, ``snap`` are the plain time derivatives of ``v``.
 from __future__ import annotations
 
 import difflib
-import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Sequence
@@ -36,6 +35,7 @@ from ..kinematics import angular_to_local_unchecked as _angular_to_local
 from ..kinematics import matvec_unchecked as _matvec
 from ..kinematics import vector_derivatives_unchecked as _vector_derivatives
 from ..rotation import rotation_to_ep_unchecked as _rotation_to_ep
+from . import _fastpath
 from . import tree as _tree
 
 if TYPE_CHECKING:
@@ -45,7 +45,6 @@ if TYPE_CHECKING:
 __all__ = ["load_robot", "Robot", "RobotMotion"]
 
 _ORDER_NAMES = ("v", "a", "jerk", "snap")
-_F64 = np.dtype(np.float64)  # builtin dtypes are singletons: `is` is the cheap exact test
 
 
 def robot_names() -> list[str]:
@@ -464,8 +463,8 @@ class Robot:
         body and sample; for trajectories too long to hold at once, use
         :meth:`motion_chunks`.
         """
-        kern = _kernels.compiled("tree", self._work(q, v, a, jerk, snap))
-        fast = None if kern is None else self._fast_inputs(q, v, a, jerk, snap)
+        kern = _kernels.compiled("tree", _fastpath.work(self, q, v, a, jerk, snap))
+        fast = None if kern is None else _fastpath.fast_inputs(self, q, v, a, jerk, snap)
         if fast is None:
             batch, arrs = self._inputs(q, v, a, jerk, snap)
             N = int(np.prod(batch, dtype=int))
@@ -474,7 +473,7 @@ class Robot:
         else:
             batch, qf, V = fast
         nb = self._dims[2]
-        bufs = None if out is None else self._out_arrays(out, qf.shape[0], len(V))
+        bufs = None if out is None else _fastpath.out_arrays(self, out, qf.shape[0], len(V))
         if kern is None:
             res = _tree.forward(self._steps, self._nslots, nb, qf, V, bufs)
         else:
@@ -492,63 +491,6 @@ class Robot:
             out.batch_shape = tuple(batch)
             return out
         return RobotMotion(self, batch, *res)
-
-    def _work(self, q, v, a, jerk, snap):
-        # samples x steps x levels of a call, for _kernels.compiled (None: unknown, large)
-        try:
-            N = np.size(q) // max(self._dims[0], 1)
-        except Exception:  # ragged or odd input: the checks will say
-            return None
-        n = 0
-        for x in (v, a, jerk, snap):
-            if x is None:
-                break
-            n += 1
-        return max(N, 1) * len(self._steps) * (n + 1)
-
-    def _fast_inputs(self, q, v, a, jerk, snap):
-        # (batch, q (N, nq), [v.. (N, nv)]) for float64 arrays of shapes (nq,), (nv,) .. or
-        # (N, nq), (N, nv) ..; None for anything else (the general route checks and broadcasts).
-        # Values (finite, unit norms) are checked by the kernel.
-        if type(q) is not np.ndarray or q.dtype is not _F64:
-            return None
-        nq, nv, _ = self._dims
-        shape = q.shape
-        if len(shape) == 1:
-            if shape[0] != nq:
-                return None
-            want = (nv,)
-        elif len(shape) == 2:
-            if shape[1] != nq:
-                return None
-            want = (shape[0], nv)
-        else:
-            return None
-        V = []
-        done = False
-        for x in (v, a, jerk, snap):
-            if x is None:
-                done = True
-            elif done or type(x) is not np.ndarray or x.dtype is not _F64 or x.shape != want:
-                return None
-            else:
-                V.append(x)
-        if len(shape) == 1:
-            return (), q.reshape(1, nq), [x.reshape(1, nv) for x in V]
-        return shape[:1], q, V
-
-    def _out_arrays(self, out, N, n):
-        # the arrays of a RobotMotion to overwrite, checked
-        ok = (isinstance(out, RobotMotion) and out.robot is self and out._pos.shape[0] == N
-              and out.order == n
-              and all(x.flags.c_contiguous and x.flags.writeable
-                      for x in (out._pos, out._rot, out._lin, out._ang)))
-        if not ok:
-            got = (f"RobotMotion of {out.robot.name!r} with {out._pos.shape[0]} samples, order "
-                   f"{out.order}" if isinstance(out, RobotMotion) else type(out).__name__)
-            raise InputError(f"out: expected a RobotMotion of this robot ({self.name!r}) from an "
-                             f"earlier call with {N} samples and order {n}, got {got}")
-        return out._pos, out._rot, out._lin, out._ang
 
     def motion_derivatives(self, q: ArrayLike, v: ArrayLike | None, a: ArrayLike | None = None,
                            jerk: ArrayLike | None = None,
@@ -864,11 +806,11 @@ class RobotMotion:
         """
         j, p, R, Rp = self._frame_entry(frame_name)
         if j > 0:
-            s = _plain_offset(offset)
+            s = _fastpath.plain_offset(offset)
             if s is not None:
                 kern = _kernels.compiled("tree", self._pos.shape[0] * 10)
                 if kern is not None:
-                    return self._point_compiled(kern, j - 1, Rp, s)
+                    return _fastpath.point_compiled(self, kern, j - 1, Rp, s)
         s = as_array(offset, "offset", (3,))
         body = self._slot_motion(j)
         s_body = p + s @ R.T  # offset in the joint frame
@@ -876,17 +818,6 @@ class RobotMotion:
                                                ("offset", s_body, 1)])
         u = _matvec(A, s_body)
         return PointMotion(body.position + u, body.linear + _vector_derivatives(u, ang))
-
-    def _point_compiled(self, kern, b, Rp, s):
-        # the point p + R s in body b's joint frame (Rp = [R | p]), by the compiled twin of
-        # point(); position and derivatives are views of one (N, n + 1, 3) array
-        N, n = self._pos.shape[0], self._lin.shape[2]
-        res = np.empty((N, n + 1, 3))
-        kern.point_kernel(self._pos, self._rot, self._lin, self._ang, b, Rp, s[0], s[1], s[2], res)
-        bs = self.batch_shape
-        if len(bs) != 1:
-            res = res.reshape(bs + (n + 1, 3))
-        return PointMotion(res[..., 0, :], res[..., 1:, :])
 
     @property
     def bodies(self) -> BodyMotion:
@@ -918,30 +849,6 @@ class RobotMotion:
     def __repr__(self) -> str:
         return (f"RobotMotion({self.robot.name!r}, batch_shape={self.batch_shape}, "
                 f"order={self.order})")
-
-
-def _plain_offset(offset):
-    # (s0, s1, s2) Python floats from a list/tuple of 3 Python numbers or a (3,) float64 array,
-    # all finite; None for anything else (the general route checks, broadcasts and raises)
-    t = type(offset)
-    if t is np.ndarray:
-        if offset.dtype is not _F64 or offset.shape != (3,):
-            return None
-        s = offset.tolist()
-    elif (t is tuple or t is list) and len(offset) == 3:
-        s = offset
-        for x in s:
-            if type(x) is not float and type(x) is not int:
-                return None
-    else:
-        return None
-    try:
-        s0, s1, s2 = float(s[0]), float(s[1]), float(s[2])
-    except OverflowError:  # an int too large for a float
-        return None
-    if math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2):
-        return s0, s1, s2
-    return None
 
 
 def _frame_id(model, name):

@@ -1,0 +1,119 @@
+"""The fast route of :meth:`mbkin.robot.Robot.motion` and :meth:`mbkin.robot.RobotMotion.point` (private).
+
+Float64 arrays of the plain shapes go straight to the compiled kernel, whose own
+checks (finite values, unit norms) send any doubtful call back to the general
+route's checks (``Robot._inputs``), so the errors are the same; everything else
+takes the general route. Also: the checks of ``out=`` and the compiled point of
+a 3-vector offset. Tests: ``tests/test_robot_fast.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..kinematics import PointMotion
+
+__all__ = ["work", "fast_inputs", "out_arrays", "point_compiled", "plain_offset"]
+
+_F64 = np.dtype(np.float64)  # builtin dtypes are singletons: `is` is the cheap exact test
+
+
+def work(robot, q, v, a, jerk, snap):
+    # samples x steps x levels of a call, for _kernels.compiled (None: unknown, large)
+    try:
+        N = np.size(q) // max(robot._dims[0], 1)
+    except Exception:  # ragged or odd input: the checks will say
+        return None
+    n = 0
+    for x in (v, a, jerk, snap):
+        if x is None:
+            break
+        n += 1
+    return max(N, 1) * len(robot._steps) * (n + 1)
+
+
+def fast_inputs(robot, q, v, a, jerk, snap):
+    # (batch, q (N, nq), [v.. (N, nv)]) for float64 arrays of shapes (nq,), (nv,) .. or
+    # (N, nq), (N, nv) ..; None for anything else (the general route checks and broadcasts).
+    # Values (finite, unit norms) are checked by the kernel.
+    if type(q) is not np.ndarray or q.dtype is not _F64:
+        return None
+    nq, nv, _ = robot._dims
+    shape = q.shape
+    if len(shape) == 1:
+        if shape[0] != nq:
+            return None
+        want = (nv,)
+    elif len(shape) == 2:
+        if shape[1] != nq:
+            return None
+        want = (shape[0], nv)
+    else:
+        return None
+    V = []
+    done = False
+    for x in (v, a, jerk, snap):
+        if x is None:
+            done = True
+        elif done or type(x) is not np.ndarray or x.dtype is not _F64 or x.shape != want:
+            return None
+        else:
+            V.append(x)
+    if len(shape) == 1:
+        return (), q.reshape(1, nq), [x.reshape(1, nv) for x in V]
+    return shape[:1], q, V
+
+
+def out_arrays(robot, out, N, n):
+    # the arrays of a RobotMotion to overwrite, checked
+    from .model import RobotMotion
+
+    ok = (isinstance(out, RobotMotion) and out.robot is robot and out._pos.shape[0] == N
+          and out.order == n
+          and all(x.flags.c_contiguous and x.flags.writeable
+                  for x in (out._pos, out._rot, out._lin, out._ang)))
+    if not ok:
+        got = (f"RobotMotion of {out.robot.name!r} with {out._pos.shape[0]} samples, order "
+               f"{out.order}" if isinstance(out, RobotMotion) else type(out).__name__)
+        raise InputError(f"out: expected a RobotMotion of this robot ({robot.name!r}) from an "
+                         f"earlier call with {N} samples and order {n}, got {got}")
+    return out._pos, out._rot, out._lin, out._ang
+
+
+def point_compiled(mo, kern, b, Rp, s):
+    # the point p + R s in body b's joint frame (Rp = [R | p]), by the compiled twin of
+    # point(); position and derivatives are views of one (N, n + 1, 3) array
+    N, n = mo._pos.shape[0], mo._lin.shape[2]
+    res = np.empty((N, n + 1, 3))
+    kern.point_kernel(mo._pos, mo._rot, mo._lin, mo._ang, b, Rp, s[0], s[1], s[2], res)
+    bs = mo.batch_shape
+    if len(bs) != 1:
+        res = res.reshape(bs + (n + 1, 3))
+    return PointMotion(res[..., 0, :], res[..., 1:, :])
+
+
+def plain_offset(offset):
+    # (s0, s1, s2) Python floats from a list/tuple of 3 Python numbers or a (3,) float64 array,
+    # all finite; None for anything else (the general route checks, broadcasts and raises)
+    t = type(offset)
+    if t is np.ndarray:
+        if offset.dtype is not _F64 or offset.shape != (3,):
+            return None
+        s = offset.tolist()
+    elif (t is tuple or t is list) and len(offset) == 3:
+        s = offset
+        for x in s:
+            if type(x) is not float and type(x) is not int:
+                return None
+    else:
+        return None
+    try:
+        s0, s1, s2 = float(s[0]), float(s[1]), float(s[2])
+    except OverflowError:  # an int too large for a float
+        return None
+    if math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2):
+        return s0, s1, s2
+    return None
