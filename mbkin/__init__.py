@@ -22,7 +22,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from . import planar
-from ._kernels.threads import set_num_threads  # numba-free: only records the count
+from ._kernels.threads import set_num_threads
 from .errors import (
     AssemblyError,
     InputError,

@@ -25,6 +25,16 @@ equilibrated (scaled to unit max-norm) before factorising, and columns by one sc
 body and unit (its three translation columns, its three rotation columns), so that the
 condition estimate sees a single column's collapse at a dead centre.
 
+Small mechanisms (6 nb <= ``mbkin._solver.DENSE_SOLVE_LIMIT`` = 300 coordinates) are
+solved on a dense Jacobian: LAPACK LU of the equilibrated J (or of its normal matrix),
+the condition estimate read from the factors; with numba, all time steps of
+:func:`analyze` run in one compiled call (:mod:`mbkin._kernels.closed`), and a step it
+does not pass is repeated here (the errors and messages are this module's). Larger ones
+keep the sparse LU. Once Newton meets the tolerance, up to :data:`POLISH_STEPS` = 2 more
+steps with the last factorisation (the second only while max |Phi| > :data:`POLISH_FLOOR`
+x tol) take the residual from ~tol to rounding level (~1e-15): nearly free, not counted
+in the iterations.
+
 Tolerances (documented defaults, overridable per call):
 
 - :data:`TOLERANCE` = 1e-11: Newton stops when :math:`\max_i |\Phi_i| \le` tol (rows in
@@ -60,6 +70,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
+from ._solver import DENSE_SOLVE_LIMIT, CompiledRun, DenseFactor, Evaluator, halving
 from ._validate import as_array
 from .errors import (
     AssemblyError,
@@ -89,8 +100,11 @@ DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ..
 DROP_RATIO = 1e-4        # ... by more than this factor in one time step
 LINEAR_RCOND = 1e-4      # singular below this when Newton converged linearly (a singular root)
 LINEAR_STEPS = 3         # full Newton steps, each 0.3 .. 0.9 of the last along one direction
+POLISH_STEPS = 2         # Newton steps past the tolerance (residual ~tol -> rounding level)
+POLISH_FLOOR = 1e-3      # ... the second one only while max |Phi| > POLISH_FLOOR x tol
 DENSE_LIMIT = 3000       # largest 6 nb for dense rank-revealing factorisations
 _NAMES_SHOWN = 12
+_CHUNK = 64               # compiled steps between two progress reports
 
 
 def _names_text(names, limit=_NAMES_SHOWN):
@@ -208,6 +222,8 @@ class _Solver:
         self.redundant = np.zeros(0, dtype=int)   # rows found dependent (reported, kept)
         self.structured = False                   # redundancy checked at an assembled q
         self.rcond = None                         # of the last accepted factorisation
+        self.dense = self.n <= DENSE_SOLVE_LIMIT   # LAPACK on a dense Jacobian
+        self.ev = Evaluator(m, self.dense)
         if self.nrows < self.n:
             raise MbkinError(
                 f"the mechanism is not fully driven: {self.nrows} constraint equations (joints "
@@ -217,34 +233,35 @@ class _Solver:
 
     # -- linear algebra -------------------------------------------------------------------
 
-    @staticmethod
-    def factor(J):
-        """_Factor of J, or None when it is exactly singular."""
+    def factor(self, J):
+        """DenseFactor (dense J) or _Factor (sparse J) of J, or None when exactly singular."""
         try:
-            return _Factor(J)
+            return _Factor(J) if sp.issparse(J) else DenseFactor(J)
         except RuntimeError:
             return None
 
     def newton_step(self, J, phi, F=None):
-        """Newton correction dx (6 nb,) from J (sparse) and the residual phi."""
+        """(dx, F): the Newton correction dx (6 nb,) from J and the residual phi, and the
+        factorisation of J it used (None for the minimum-norm step of a singular J)."""
         if F is None:
             F = self.factor(J)
         if F is not None:
             dx = F.solve(-phi)
             if np.all(np.isfinite(dx)):
-                return dx
+                return dx, F
         # exactly singular (a loop that cannot close, a singular point): minimum-norm step
         if self.n > DENSE_LIMIT:
             raise MbkinError(f"Newton step: the Jacobian is singular and the mechanism too large "
                              f"({self.n} coordinates > {DENSE_LIMIT}) for a dense least-squares step")
-        dx, *_ = sla.lstsq(J.toarray(), -phi, lapack_driver="gelsd", cond=RANK_RTOL)
-        return dx
+        A = J.toarray() if sp.issparse(J) else np.array(J)
+        dx, *_ = sla.lstsq(A, -phi, lapack_driver="gelsd", cond=RANK_RTOL)
+        return dx, None
 
     def factor_checked(self, J, t, prev_rcond=None, linear=False):
         """Factor J at an assembled configuration; detect redundancy once; raise when singular.
 
         Singular: the estimated reciprocal condition is below the limit; or Newton
-        converged linearly (`linear`, :func:`_halving`) to a configuration whose
+        converged linearly (`linear`, :func:`mbkin._solver.halving`) to a configuration whose
         reciprocal condition is below :data:`LINEAR_RCOND`; or (along a motion,
         `prev_rcond` given) it fell below :data:`DROP_RCOND` by a factor of more than
         :data:`DROP_RATIO` in one step: Newton lands only ~sqrt(tol) close to an
@@ -252,18 +269,7 @@ class _Solver:
         """
         m, n = J.shape
         if not self.structured:
-            self.structured = True
-            if m > n:
-                rank, drop = _rank_revealing(J)
-                if rank < n:
-                    raise self._singular(J, t, rank)
-                self.redundant = drop
-                warnings.warn(
-                    f"{len(drop)} redundant constraint row(s) ({m} equations of rank {rank} on "
-                    f"{n} coordinates): {_names_text(self.names[i] for i in drop)}; the "
-                    "mechanism is analysed with all rows by least squares (exact for "
-                    "consistent constraints), and every order is checked for consistency",
-                    RedundantConstraintWarning, stacklevel=4)
+            self.structure(J, t, stacklevel=5)
         F = self.factor(J)
         limit = SINGULAR_RCOND if m == n else max(SINGULAR_RCOND, 1e-7)
         rc = F.rcond() if F is not None else 0.0
@@ -273,6 +279,24 @@ class _Solver:
             raise self._singular(J, t, None, rc)
         self.rcond = rc
         return F
+
+    def structure(self, J, t, stacklevel=4):
+        """Once, at the first assembled configuration: find the redundant rows of J (more
+        rows than coordinates; column-pivoted QR), warn naming them, raise when J is
+        rank-deficient."""
+        m, n = J.shape
+        self.structured = True
+        if m > n:
+            rank, drop = _rank_revealing(J)
+            if rank < n:
+                raise self._singular(J, t, rank)
+            self.redundant = drop
+            warnings.warn(
+                f"{len(drop)} redundant constraint row(s) ({m} equations of rank {rank} on "
+                f"{n} coordinates): {_names_text(self.names[i] for i in drop)}; the "
+                "mechanism is analysed with all rows by least squares (exact for "
+                "consistent constraints), and every order is checked for consistency",
+                RedundantConstraintWarning, stacklevel=stacklevel)
 
     def _singular(self, J, t, rank, rc=None, linear=False):
         m, n = J.shape
@@ -310,15 +334,22 @@ class _Solver:
     def newton(self, q, t, F=None):
         """Newton iterations from q; F: a factorisation to reuse (chord steps) while it converges.
 
-        Returns (q, iterations, linear): `linear` is True when the last full Newton steps
-        converged linearly towards a singular root (:func:`_halving`). Raises
+        Returns (q, iterations, linear, max |Phi(q)|): `linear` is True when the last full
+        Newton steps converged linearly towards a singular root (:func:`mbkin._solver.halving`). Raises
         AssemblyError when it does not converge.
+
+        Once ``max |Phi| <= tol``, one more step with the last factorisation (the chord
+        one, or that of the last full step; at a start that already meets the tolerance, a
+        fresh one) takes the residual from ~tol to rounding level: nearly free (one solve,
+        one residual), it is kept when it does not increase the residual and not counted
+        in the iterations.
         """
-        m = self.m
-        phi = m.residual(q, t)
+        ev = self.ev
+        phi = ev.residual(q, t)
         norm = float(np.max(np.abs(phi))) if phi.size else 0.0
         it = 0
         steps: list[NDArray[np.float64]] = []   # the last full Newton steps, in a row (a chord step clears them)
+        last = F                                # the factorisation of the last step
         while norm > self.tol:
             if it >= self.max_iter or not math.isfinite(norm):
                 raise self._not_converged(q, t, phi, it)
@@ -326,19 +357,42 @@ class _Solver:
                 dx = F.solve(-phi)
                 steps = []
             else:
-                dx = self.newton_step(m.jacobian(q, "pi"), phi)
+                dx, last = self.newton_step(ev.jacobian(q), phi)
                 steps = steps[-(LINEAR_STEPS - 1):] + [dx]
-            q = m.integrate(q, dx)
-            phi = m.residual(q, t)
+            q = ev.integrate(q, dx)
+            phi = ev.residual(q, t)
             new = float(np.max(np.abs(phi)))
             if F is not None and not new <= 0.25 * norm:
                 F = None  # the chord (previous Jacobian) converges too slowly: full Newton
             norm = new
             it += 1
-        flips = m.flipped_joints(q)
+        if phi.size and math.isfinite(norm):
+            q, norm = self.polish(q, t, phi, norm, last)
+        flips = ev.flipped(q)
         if flips:
             raise self._mirror_branch(q, t, flips, norm, it)
-        return q, it, _halving(steps)
+        return q, it, halving(steps, LINEAR_STEPS), norm
+
+    def polish(self, q, t, phi, norm, G=None):
+        """Up to :data:`POLISH_STEPS` Newton steps past the tolerance with the factorisation
+        G (a fresh one when None): (q, max |Phi(q)|). A step is kept when it lowers the
+        residual; the next is taken only when it at least halved it and the residual is
+        still above :data:`POLISH_FLOOR` x tol."""
+        ev = self.ev
+        if G is None:
+            G = self.factor(ev.jacobian(q))
+            if G is None:
+                return q, norm
+        for _ in range(POLISH_STEPS):
+            q1 = ev.integrate(q, G.solve(-phi))
+            phi1 = ev.residual(q1, t)
+            new = float(np.max(np.abs(phi1)))
+            if not new <= norm:
+                break
+            q, phi, norm, old = q1, phi1, new, norm
+            if not new <= 0.5 * old or new <= POLISH_FLOOR * self.tol:
+                break
+        return q, norm
 
     def _mirror_branch(self, q, t, flips, norm, it):
         # the dot-1 rows also vanish on discrete mirror poses (axes anti-parallel, a weld
@@ -380,7 +434,7 @@ class _Solver:
         nb = self.m.n_bodies
         x = np.zeros((nb, order, 6))
         for k in range(1, order + 1):
-            b = self.m.rhs(q, x[:, :k - 1] if k > 1 else None, k, t)
+            b = self.ev.rhs(q, x[:, :k - 1] if k > 1 else None, k, t)
             xk = F.solve(b)
             x[:, k - 1] = xk.reshape(nb, 6)
             if F.normal:  # redundant rows: the least-squares solution must satisfy all rows
@@ -389,25 +443,6 @@ class _Solver:
                 if float(np.max(np.abs(res))) > 1e-8 * scale:
                     raise self._inconsistent(res, t, k)
         return x
-
-
-def _halving(steps):
-    """True when full Newton steps halve along one direction: a singular root.
-
-    At a regular root Newton converges quadratically. At a singular one (a dead centre:
-    the root of a fold, where the Jacobian loses rank) it converges linearly: each step
-    is about half the previous one, along the null direction of the Jacobian (for a
-    quadratic fold exactly 1/2; (p-1)/p at a root of multiplicity p), and it stops only
-    ~sqrt(tol) from the singular point, where the condition number is large but finite.
-    """
-    if len(steps) < LINEAR_STEPS:
-        return False
-    for a, b in zip(steps[:-1], steps[1:]):
-        na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-        if not (na > 0.0 and nb > 0.0 and 0.3 * na <= nb <= 0.9 * na
-                and float(a @ b) >= 0.99 * na * nb):
-            return False
-    return True
 
 
 def _check_mechanism(m):
@@ -441,9 +476,13 @@ def _q_start(m, q_guess, name="q_guess"):
 
 
 def _solve_position(solver, q, t, F=None, prev_rcond=None):
-    q, it, linear = solver.newton(q, t, F)
-    J = solver.m.jacobian(q, "pi")
-    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear)
+    """Newton (with one polishing step), then the checked factorisation at the solution.
+
+    Returns (q, iterations, J, F, max |Phi(q)|): J and its factors F at q.
+    """
+    q, it, linear, norm = solver.newton(q, t, F)
+    J = solver.ev.jacobian(q)
+    return q, it, J, solver.factor_checked(J, t, prev_rcond, linear), norm
 
 
 def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
@@ -489,20 +528,8 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     """
     t = float(as_array(t, "t", ()))
     solver = _Solver(m, tol, max_iter)
-    q, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
+    q, _, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
     return q
-
-
-def _predict(m, q, x, h):
-    # Taylor predictor: r += sum h^(k+1)/(k+1)! r^(k+1); rotation vector from omega_local levels
-    n = x.shape[1]
-    if n == 0 or h == 0.0:
-        return q
-    c = np.array([h ** (k + 1) / math.factorial(k + 1) for k in range(n)])
-    dx = np.einsum("k,bkc->bc", c, x)   # (nb, 6) [dr, dpi']
-    if n >= 2:  # second Magnus term of A' = A L: h^3/12 (w' x w'_dot)
-        dx[:, 3:] += h ** 3 / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
-    return m.integrate(q, dx.ravel())
 
 
 def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | None = None,
@@ -576,19 +603,44 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
     X = np.empty((T, nb, order, 6))
     res = np.empty(T)
     its = np.empty(T, dtype=int)
+    rcs = np.empty(T)
     q = _q_start(m, q0, "q0")
     F = None
     x = np.zeros((nb, order, 6))
-    for i, ti in enumerate(t_arr):
-        t = float(ti)
+    fast = CompiledRun.make(m, order) if solver.dense else None
+    limits = (SINGULAR_RCOND if solver.nrows == solver.n else max(SINGULAR_RCOND, 1e-7),
+              LINEAR_RCOND, DROP_RCOND, DROP_RATIO)
+    i = 0
+    while i < T:
+        if fast is not None:
+            # the compiled dense path: many steps per call; a step it does not pass is
+            # repeated below on the reference path (which raises with the full message)
+            stop = T if progress is None else min(T, i + _CHUNK)
+            status, j = fast.run(t_arr, i, stop, order, solver.tol, solver.max_iter,
+                                 POLISH_STEPS, POLISH_FLOOR * solver.tol, limits, q,
+                                 rcs[i - 1] if i else None, Q, X, res, its, rcs)
+            if j > 0 and not solver.structured:   # the redundancy check and its warning
+                solver.structure(solver.ev.jacobian(Q[0]), float(t_arr[0]), stacklevel=3)
+            if progress is not None:
+                for k in range(i, j):
+                    progress(k + 1, T)
+            if j > i:
+                q, x, i = Q[j - 1], X[j - 1], j
+                solver.rcond = float(rcs[j - 1])
+                F = None
+            if status == 0:
+                continue
+        t = float(t_arr[i])
         if i:
-            q = _predict(m, q, x, t - float(t_arr[i - 1]))
-        q, it, J, F = _solve_position(solver, q, t, F, solver.rcond if i else None)
+            q = solver.ev.predict(q, x, t - float(t_arr[i - 1]))
+        q, it, J, F, res[i] = _solve_position(solver, q, t, F, solver.rcond if i else None)
         x = solver.derivatives(q, J, F, t, order)
-        Q[i], X[i], its[i] = q, x, it
-        res[i] = float(np.max(np.abs(m.residual(q, t)))) if solver.nrows else 0.0
+        Q[i], X[i], its[i], rcs[i] = q, x, it, solver.rcond
+        if fast is not None:
+            fast.set_chord(J)
+        i += 1
         if progress is not None:
-            progress(i + 1, T)
+            progress(i, T)
     return Solution(m, t_arr.copy(), Q, X, res, its,
                     [solver.names[i] for i in solver.redundant])
 

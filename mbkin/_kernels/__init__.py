@@ -10,7 +10,9 @@ What lives here
 - :mod:`.constraints`: the twin of the body state, vector table and rotational
   Jacobian entries of :mod:`mbkin.constraints.primitives`;
 - :mod:`.sensitivity`: the twin of :func:`mbkin.robot.sensitivity.partials` (the
-  partial derivatives of a point's or frame's motion).
+  partial derivatives of a point's or frame's motion);
+- :mod:`.closed`: the twin of the dense path of :func:`mbkin.analysis.analyze`
+  (many time steps per call: Newton, factors, derivative levels).
 
 Each compiled module mirrors a numpy function that is the tested source of truth
 (its docstring names it). This package may import numpy and, inside the kernel
@@ -39,7 +41,7 @@ from types import ModuleType
 __all__ = ["KERNELS", "compiled", "enabled", "use", "active", "prefetch"]
 
 KERNELS = {"tree": "mbkin._kernels.tree", "constraints": "mbkin._kernels.constraints",
-           "sensitivity": "mbkin._kernels.sensitivity"}
+           "sensitivity": "mbkin._kernels.sensitivity", "closed": "mbkin._kernels.closed"}
 _CHOICES = ("auto", "compiled", "numpy")
 
 _cache: dict = {}          # name -> module or None, as found under "auto"
