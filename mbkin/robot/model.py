@@ -35,6 +35,7 @@ from ..kinematics import angular_to_local_unchecked as _angular_to_local
 from ..kinematics import matvec_unchecked as _matvec
 from ..kinematics import vector_derivatives_unchecked as _vector_derivatives
 from ..rotation import rotation_to_ep_unchecked as _rotation_to_ep
+from . import _fastpath
 from . import tree as _tree
 
 if TYPE_CHECKING:
@@ -77,6 +78,7 @@ def load_robot(name_or_path: str | os.PathLike[str]) -> Robot:
     UnsupportedJointError
         The model has a joint type mbkin cannot treat.
     """
+    _kernels.prefetch("tree")  # compile (fresh install) or load the kernel while Pinocchio loads
     try:
         text = os.fspath(name_or_path)
     except TypeError:
@@ -255,6 +257,12 @@ class Robot:
         self._steps, self._nslots = _tree.compile_model(model)
         self._norm_checks = _norm_checks(self._steps)
         self._packed = None  # the steps for the compiled kernel, made on first use
+        # (iq, width) of the unit-norm blocks of q, checked inside the compiled kernel
+        self._norm_blocks = np.array([(iq, w) for _, iq, w, _ in self._norm_checks],
+                                     dtype=np.int64).reshape(-1, 2)
+        self._frame_cache: dict[str, tuple] = {}  # frame name -> (joint, p, R, [R | p]): _frame_entry
+        self._dims = (int(model.nq), int(model.nv), len(self.bodies))  # plain ints, read per call
+        _kernels.prefetch("tree")
 
     @classmethod
     def from_model(cls, model: Any, visual_model: Any = None, collision_model: Any = None,
@@ -409,7 +417,8 @@ class Robot:
         return _robot_mechanism.build(self, held=held)
 
     def motion(self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None,
-               jerk: ArrayLike | None = None, snap: ArrayLike | None = None) -> RobotMotion:
+               jerk: ArrayLike | None = None, snap: ArrayLike | None = None, *,
+               out: RobotMotion | None = None) -> RobotMotion:
         r"""Forward kinematics of every body up to the order given.
 
         Parameters
@@ -420,26 +429,68 @@ class Robot:
         v, a, jerk, snap : array-like, shape (..., nv), optional
             Tangent velocity and its time derivatives, in Pinocchio's sense. The
             order is the number given (they must be given in sequence).
+        out : RobotMotion, optional (keyword only)
+            A result of an earlier call on this robot with the same number of
+            samples and the same order: its arrays are overwritten with the new
+            results and it is returned (no new memory; for loops that call this
+            repeatedly). Every array taken from it before (``out.bodies.position``,
+            ...) sees the new numbers. If the call raises, its contents are
+            unspecified.
 
         Returns
         -------
         RobotMotion
-            Batch shape: the broadcast leading dimensions of the inputs.
+            Batch shape: the broadcast leading dimensions of the inputs. Bodies,
+            frames and points are computed when asked for.
+
+        Raises
+        ------
+        InputError
+            A shape, a non-finite value, a quaternion or (cos, sin) pair off unit
+            norm, derivatives out of sequence, or an unfit `out`; the message names
+            the argument.
 
         Notes
         -----
         All samples are evaluated by one compiled loop (numba, see
         :mod:`mbkin._kernels.tree`) when numba imports, else by the numpy
         implementation of :mod:`mbkin.robot.tree` (the reference; same numbers to
-        ~1e-15 relative); ``MBKIN_NUMBA=0`` selects numpy. The results take
-        ``8 (12 + 6 n)`` bytes per body and sample; for trajectories too long to
-        hold at once, use :meth:`motion_chunks`.
+        ~1e-15 relative); ``MBKIN_NUMBA=0`` selects numpy. Large batches are split
+        across threads (:func:`mbkin.set_num_threads`); the numbers do not depend
+        on the thread count. Float64 arrays of shapes ``(nq,)``/``(nv,)`` or
+        ``(T, nq)``/``(T, nv)`` take a fast route whose checks run inside the
+        compiled loop (same errors). The results take ``8 (12 + 6 n)`` bytes per
+        body and sample; for trajectories too long to hold at once, use
+        :meth:`motion_chunks`.
         """
-        batch, arrs = self._inputs(q, v, a, jerk, snap)
-        N = int(np.prod(batch, dtype=int))
-        qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
-        V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
-        return RobotMotion(self, batch, *self._forward(qf, V))
+        kern = _kernels.compiled("tree", _fastpath.work(self, q, v, a, jerk, snap))
+        fast = None if kern is None else _fastpath.fast_inputs(self, q, v, a, jerk, snap)
+        if fast is None:
+            batch, arrs = self._inputs(q, v, a, jerk, snap)
+            N = int(np.prod(batch, dtype=int))
+            qf = np.ascontiguousarray(arrs[0]).reshape(N, self.nq)
+            V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
+        else:
+            batch, qf, V = fast
+        nb = self._dims[2]
+        bufs = None if out is None else _fastpath.out_arrays(self, out, qf.shape[0], len(V))
+        if kern is None:
+            res = _tree.forward(self._steps, self._nslots, nb, qf, V, bufs)
+        else:
+            packed = self._packed
+            if packed is None:
+                packed = self._packed = _tree.pack(self._steps)
+            if bufs is None:
+                bufs = _tree.empty_outputs(qf.shape[0], nb, len(V))
+            meta, cst = packed
+            res, ok = kern.forward_checked(meta, cst, nb, qf, V, bufs,
+                                           None if fast is None else self._norm_blocks)
+            if not ok:  # a non-finite entry or a norm near the tolerance: the exact checks decide
+                self._inputs(q, v, a, jerk, snap)
+        if out is not None:
+            out.batch_shape = tuple(batch)
+            return out
+        return RobotMotion(self, batch, *res)
 
     def motion_derivatives(self, q: ArrayLike, v: ArrayLike | None, a: ArrayLike | None = None,
                            jerk: ArrayLike | None = None,
@@ -693,11 +744,29 @@ class RobotMotion:
         raise _unknown("name_or_joint_id", name, self.robot.bodies + body_frames)
 
     def _frame_parts(self, frame_name):
+        # (parent joint, placement translation (3,), rotation (3, 3)) of a frame
+        return self._frame_entry(frame_name)[:3]
+
+    def _frame_entry(self, frame_name):
+        # (parent joint, p (3,), R (3, 3), [R | p] (3, 4)) of a frame, remembered per robot
+        # (frames added to robot.model later are found; the arrays are read-only)
+        cache = self.robot._frame_cache
+        if type(frame_name) is str:
+            entry = cache.get(frame_name)
+            if entry is not None:
+                return entry
         model = self.robot.model
         if not isinstance(frame_name, str) or not model.existFrame(frame_name):
             raise _unknown("frame", frame_name, list(dict.fromkeys(self.robot.frame_names())))
         f = model.frames[_frame_id(model, frame_name)]
-        return f.parentJoint, np.array(f.placement.translation), np.array(f.placement.rotation)
+        p, R = np.array(f.placement.translation), np.array(f.placement.rotation)
+        Rp = np.concatenate([R, p[:, None]], axis=1)
+        for x in (p, R, Rp):
+            x.flags.writeable = False
+        entry = (int(f.parentJoint), p, R, Rp)
+        if type(frame_name) is str:
+            cache[frame_name] = entry
+        return entry
 
     def frame(self, frame_name: str) -> BodyMotion:
         """Motion of a Pinocchio frame (placement fixed on its parent joint).
@@ -741,7 +810,13 @@ class RobotMotion:
         PointMotion
             position (..., 3) [m], derivatives (..., n, 3) [m/s^k], world frame.
         """
-        j, p, R = self._frame_parts(frame_name)
+        j, p, R, Rp = self._frame_entry(frame_name)
+        if j > 0:
+            s = _fastpath.plain_offset(offset)
+            if s is not None:
+                kern = _kernels.compiled("tree", self._pos.shape[0] * 10)
+                if kern is not None:
+                    return _fastpath.point_compiled(self, kern, j - 1, Rp, s)
         s = as_array(offset, "offset", (3,))
         body = self._slot_motion(j)
         s_body = p + s @ R.T  # offset in the joint frame
