@@ -202,3 +202,15 @@ def test_jerk_and_snap_routes_are_the_reference():
     err = bench.agreement(robot.motion(q, v, a, j, s).bodies, *bench.pin_route_a(model, data, q, v, a),
                           jb, sc)
     assert err["v,a"] < 1e-12 and err["jerk"] < 1e-11 and err["snap"] < 1e-6
+
+
+def test_quick_closure_section(quick_output):
+    # section 7: Closure.complete to snap on the shipped leg, microseconds per sample
+    _, out = quick_output
+    sec = _section(out, 7)
+    assert "Closure.complete" in sec
+    row = next(ln.split() for ln in sec.splitlines() if ln.startswith("cassie_leg"))
+    rows, passive, order, samples, us = (int(row[4]), int(row[5]), int(row[6]), int(row[7]),
+                                         float(row[8]))
+    assert (rows, passive, order, samples) == (14, 7, 4, 200)
+    assert math.isfinite(us) and us > 0.0

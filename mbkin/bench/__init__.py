@@ -18,7 +18,9 @@ Lives here, one module per section, all printed by :func:`run`:
   partial of one point against the order-4 forward pass), printed by
   :func:`.report.sensitivity_text`;
 - :mod:`.mobility`: section 6, :func:`mbkin.mobility` on chains of four-bars, against
-  Exudyn's dense ``ComputeSystemDegreeOfFreedom`` when installed.
+  Exudyn's dense ``ComputeSystemDegreeOfFreedom`` when installed;
+- section 7, closed chains in joint coordinates: ``Closure.complete`` to snap on the
+  shipped Cassie-like leg (:func:`mbkin.robot.closure_demo.closure_bench`).
 
 May import: the whole of mbkin (core, robot), Pinocchio, and Exudyn (optional,
 inside functions); nothing in mbkin imports this package but the ``bench``
@@ -47,6 +49,7 @@ from .report import (
     BYTES_PER_BODY_SAMPLE,
     assembly_text,
     best_time,
+    closure_text,
     format_table,
     header_text,
     machine_info,
@@ -99,17 +102,17 @@ __all__ = [
 FULL: dict[str, Any] = {
     "samples": 4000, "pin_samples": 1000, "sizes": (10, 100, 1000, 10000), "repeat": 5,
     "memory_robot": "talos", "memory_samples": 1_000_000, "chunk": 50_000, "bandwidth_mib": 256,
-    "mobility_loops": (83, 833, 8333), "mobility_exudyn_limit": 1100}
+    "mobility_loops": (83, 833, 8333), "mobility_exudyn_limit": 1100, "closure_samples": 4000}
 QUICK: dict[str, Any] = {
     "samples": 50, "pin_samples": None, "sizes": (10, 100), "repeat": 2,
     "memory_robot": "talos", "memory_samples": 2_000, "chunk": 1_000, "bandwidth_mib": 32,
-    "mobility_loops": (10, 83), "mobility_exudyn_limit": 200}
+    "mobility_loops": (10, 83), "mobility_exudyn_limit": 200, "closure_samples": 200}
 
 
 def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None = None,
         sizes: Sequence[int] | None = None, repeat: int | None = None, exudyn: bool = True,
         sections: Sequence[str] = ("trajectory", "assembly", "memory", "compare",
-                                   "sensitivity"),
+                                   "sensitivity", "mobility", "closure"),
         memory_samples: int | None = None, chunk: int | None = None,
         pin_samples: int | None = None, out: IO[str] | None = None,
         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -185,11 +188,19 @@ def run(robots: Sequence[str] = ROBOTS, quick: bool = False, samples: int | None
                               exudyn_limit=cfg["mobility_exudyn_limit"], progress=progress)
         return rows, mobility_text(rows)
 
+    def closure() -> tuple[Any, str]:
+        from ..robot.closure_demo import closure_bench
+
+        if progress:
+            progress("closure: cassie_leg")
+        res = closure_bench(samples=cfg["closure_samples"], order=4, repeat=cfg["repeat"])
+        return res, closure_text(res)
+
     results["failed"] = []
     for number, (name, section) in enumerate(
             (("trajectory", trajectory), ("assembly", assembly), ("memory", memory),
-             ("compare", compare), ("sensitivity", sensitivity), ("mobility", mobility)),
-             start=1):
+             ("compare", compare), ("sensitivity", sensitivity), ("mobility", mobility),
+             ("closure", closure)), start=1):
         if name not in sections:
             continue
         emit()

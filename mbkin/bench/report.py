@@ -269,7 +269,7 @@ def memory_text(r: dict[str, Any]) -> str:
 
 
 def sensitivity_text(results: Sequence[dict[str, Any]]) -> str:
-    """Section 4 as text: :func:`mbkin.robot.sensitivity.sensitivity_bench` results."""
+    """Section 5 as text: :func:`mbkin.robot.sensitivity.sensitivity_bench` results."""
     head = ["robot", "nv", "T", "point on", "forward o4", "derivatives", "point", "frame",
             "all partials", "ratio"]
     rows = [[r["robot"], r["nv"], r["samples"], r["body"], _f(r["forward"], 0),
@@ -284,4 +284,18 @@ def sensitivity_text(results: Sequence[dict[str, Any]]) -> str:
         "[0, 0, 0.1]) / .body(body), J^(0..4) and every partial (3 / 6 rows); all partials:",
         "derivatives + point + partial(k, wrt) for k = 0..4 and wrt in q, v, a, jerk, snap.",
         "ratio = all partials / forward o4; target <= 4 (limit 10).",
+    ])
+
+
+def closure_text(result: dict[str, Any]) -> str:
+    """Section 7 as text: :func:`mbkin.robot.closure_demo.closure_bench`'s result."""
+    head = ["model", "rows", "passive", "order", "T", "complete [us/sample]", "target"]
+    rows = [["cassie_leg + plantar pin", result["rows"], result["passive"], result["order"],
+             result["samples"], _f(result["us_per_sample"], 1), "<= 50"]]
+    return "\n".join([
+        "== 7. closed chains in joint coordinates: us per sample (lower is better) ==",
+        format_table(head, rows),
+        "Closure.complete(q_act, v_act, a_act, jerk_act, snap_act) on models/cassie_leg.xml with",
+        "its plantar rod pinned to the toe by add_loop('revolute', ...): the passive joints' q, v,",
+        "a, jerk, snap from four motors on quartics; wall clock, best of the repeats.",
     ])

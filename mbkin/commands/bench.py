@@ -17,7 +17,8 @@ from . import positive_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
-_SECTIONS = ("trajectory", "assembly", "memory", "compare", "sensitivity", "mobility")
+_SECTIONS = ("trajectory", "assembly", "memory", "compare", "sensitivity", "mobility",
+             "closure")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
