@@ -5,6 +5,8 @@ Inner kernels trust their inputs; the public functions call these first.
 
 from __future__ import annotations
 
+import numbers
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -20,25 +22,146 @@ def _shape_text(tail: Sequence[int | None]) -> str:
     return "(..., " + ", ".join("n" if t is None else str(t) for t in tail) + ")" if tail else "(...)"
 
 
+def _describe(x: Any) -> str:
+    """A short description of a received value for an error message."""
+    if isinstance(x, np.ndarray):
+        return f"an array of dtype {x.dtype} and shape {x.shape}"
+    text = repr(x)
+    text = text if len(text) <= 40 else text[:37] + "..."
+    return text if isinstance(x, (float, int, str)) else f"{type(x).__name__} {text}"
+
+
+def _real_dtype_problem(a: NDArray[Any]) -> str | None:
+    """Why the array `a` (as numpy made it) is not real numbers, or None."""
+    kind = a.dtype.kind
+    if kind in "fiu":
+        return None
+    if kind == "c":
+        return "complex values (the imaginary part would be dropped)"
+    if kind == "b":
+        return "booleans"
+    if kind in "USa":
+        return "strings"
+    if kind == "O":
+        for e in a.flat:
+            if isinstance(e, (bool, np.bool_)):
+                return "booleans"
+            if isinstance(e, (complex, np.complexfloating)):
+                return "complex values (the imaginary part would be dropped)"
+            if not isinstance(e, numbers.Real):
+                return f"an element of type {type(e).__name__}"
+        return None
+    return f"dtype {a.dtype}"
+
+
 def as_array(x: Any, name: str, tail: Sequence[int | None] = (),
              finite: bool = True) -> NDArray[np.float64]:
     """`x` as a float64 array whose trailing shape is `tail` (None = any size).
 
-    Raises :class:`InputError` naming `name`, the expected and the received shape,
-    or the first non-finite entry.
+    The one dtype rule of mbkin: real floating or integer numbers only. Complex,
+    boolean, string and object entries are refused (never silently cast), integers
+    beyond the float range are refused instead of raising OverflowError, and (with
+    `finite`) NaN and inf are refused. Raises :class:`InputError` naming `name`,
+    what was expected and what was received.
     """
+    expected = f"real numbers of shape {_shape_text(tail)}"
+    if isinstance(x, (str, bytes, bytearray, memoryview)):
+        raise InputError(f"{name}: expected {expected}, got {_describe(x)}")
     try:
-        a = np.asarray(x, dtype=float)
+        raw = x if isinstance(x, np.ndarray) else np.asarray(x)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputError(f"{name}: expected {expected}, got {type(x).__name__} "
+                         f"({exc})") from None
+    problem = _real_dtype_problem(raw)
+    if problem is not None:
+        raise InputError(f"{name}: expected {expected}, got {problem} "
+                         f"(dtype {raw.dtype}, shape {raw.shape})")
+    try:
+        a = np.asarray(raw, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{name}: expected a float array of shape {_shape_text(tail)}, "
-                         f"got {type(x).__name__} ({exc})") from None
+        raise InputError(f"{name}: expected {expected}, got {type(x).__name__} "
+                         f"({exc})") from None
+    except OverflowError:
+        raise InputError(f"{name}: expected {expected} within the float range "
+                         f"(|x| <= {np.finfo(float).max:.3g}), got an integer beyond it") from None
     nt = len(tail)
     if a.ndim < nt or any(t is not None and s != t for s, t in zip(a.shape[a.ndim - nt:], tail)):
         raise InputError(f"{name}: expected shape {_shape_text(tail)}, got {a.shape}")
     if finite and not np.all(np.isfinite(a)):
+        where = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
         raise InputError(f"{name}: expected finite values, got NaN or inf "
-                         f"(first at index {tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])})")
+                         f"(first at index {where})")
     return a
+
+
+def as_scalar(x: Any, name: str, expected: str = "a finite real scalar") -> float:
+    """`x` as a finite real scalar (a Python float); a 0-d array or numpy scalar is fine."""
+    if isinstance(x, (bool, np.bool_)):
+        raise InputError(f"{name}: expected {expected}, got {_describe(x)}")
+    try:
+        a = as_array(x, name)
+    except InputError as exc:
+        raise InputError(f"{name}: expected {expected}, got {_describe(x)} "
+                         f"({str(exc).split(': ', 1)[-1]})") from None
+    if a.ndim != 0:
+        raise InputError(f"{name}: expected {expected}, got shape {a.shape}")
+    return float(a)
+
+
+def as_positive(x: Any, name: str, allow_zero: bool = False) -> float:
+    """A finite real scalar > 0 (or >= 0 with `allow_zero`): tolerances, step sizes."""
+    v = as_scalar(x, name)
+    if v < 0 or (v == 0 and not allow_zero):
+        raise InputError(f"{name}: expected a finite real number "
+                         f"{'>= 0' if allow_zero else '> 0'}, got {v!r}")
+    return v
+
+
+def as_count(x: Any, name: str, minimum: int = 1, maximum: int | None = None) -> int:
+    """An integer (Python or numpy, not bool, not float) in [minimum, maximum]."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (numbers.Integral, np.integer)):
+        raise InputError(f"{name}: expected an integer >= {minimum}, got {_describe(x)}")
+    v = int(x)
+    if v < minimum or (maximum is not None and v > maximum):
+        bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise InputError(f"{name}: expected an integer {bound}, got {v}")
+    return v
+
+
+def as_name(x: Any, name: str) -> str:
+    """A non-empty str (a body, joint or frame name)."""
+    if not isinstance(x, str):
+        raise InputError(f"{name}: expected a name (str), got {_describe(x)}")
+    if not x:
+        raise InputError(f"{name}: expected a non-empty name, got ''")
+    return x
+
+
+def as_path(x: Any, name: str) -> str:
+    """A file name or path: str or os.PathLike[str]; bytes are refused with a message."""
+    if isinstance(x, (bytes, bytearray)):
+        raise InputError(f"{name}: expected a str or os.PathLike path, got bytes {x!r:.40}; "
+                         "decode it first (e.g. b.decode())")
+    if isinstance(x, str):
+        if not x:
+            raise InputError(f"{name}: expected a non-empty path or name, got ''")
+        if "\x00" in x:
+            raise InputError(f"{name}: expected a path, got a string with a NUL character")
+        return x
+    if isinstance(x, os.PathLike):
+        p = os.fspath(x)
+        if isinstance(p, bytes):
+            raise InputError(f"{name}: expected a str path, got a bytes os.PathLike")
+        return as_path(p, name)
+    raise InputError(f"{name}: expected a str or os.PathLike path, got {_describe(x)}")
+
+
+def as_choice(x: Any, name: str, choices: Sequence[str]) -> str:
+    """One of the strings `choices` (compared without numpy's elementwise ==)."""
+    if not isinstance(x, str) or x not in choices:
+        raise InputError(f"{name}: expected one of {', '.join(map(repr, choices))}, "
+                         f"got {_describe(x)}")
+    return x
 
 
 def as_ep(ep: ArrayLike, name: str = "ep",

@@ -60,7 +60,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_array
+from ._validate import as_array, as_count, as_positive, as_scalar
 from .errors import (
     AssemblyError,
     InputError,
@@ -83,6 +83,7 @@ __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
 
 TOLERANCE = 1e-11        # max |Phi_i| at convergence
 MAX_ITERATIONS = 25      # Newton iterations per position analysis
+MAX_ITER_LIMIT = 10 ** 6  # the largest max_iter accepted
 SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below which J is singular
 RANK_RTOL = 1e-9         # relative QR pivot below which a row is dependent
 DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ...
@@ -410,6 +411,11 @@ def _halving(steps):
     return True
 
 
+def _check_newton_args(tol, max_iter):
+    """The public Newton settings: tol a finite real > 0, max_iter an integer in 1 .. 10^6."""
+    return as_positive(tol, "tol"), as_count(max_iter, "max_iter", 1, MAX_ITER_LIMIT)
+
+
 def _check_mechanism(m):
     for attr in ("residual", "jacobian", "rhs", "integrate", "q0", "constraint_names", "n_bodies"):
         if not hasattr(m, attr):
@@ -427,7 +433,9 @@ def _q_start(m, q_guess, name="q_guess"):
         raise InputError(f"{name}: expected shape ({7 * nb},) = 7 x {nb} "
                          f"bodies [r_b, ep_b], got {q.shape}")
     ep = q.reshape(nb, 7)[:, 3:]
-    norm = np.linalg.norm(ep, axis=1)
+    big = np.max(np.abs(ep), axis=1) if nb else np.zeros(0)
+    with np.errstate(invalid="ignore", divide="ignore"):   # scaled: 1e200 entries do not overflow
+        norm = big * np.linalg.norm(ep / np.where(big > 0, big, 1.0)[:, None], axis=1)
     bad = np.flatnonzero(~(norm > 1e-12))
     if bad.size:
         b = int(bad[0])
@@ -436,7 +444,7 @@ def _q_start(m, q_guess, name="q_guess"):
                          f"{norm[b]:.3g}: expected a rotation (non-zero [e0, e1, e2, e3], "
                          "normalised here)")
     q = q.copy()
-    q.reshape(nb, 7)[:, 3:] /= norm[:, None]
+    q.reshape(nb, 7)[:, 3:] = (ep / big[:, None]) / (norm / big)[:, None]
     return q
 
 
@@ -487,7 +495,8 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     MbkinError
         The mechanism is not fully driven (fewer equations than coordinates).
     """
-    t = float(as_array(t, "t", ()))
+    t = as_scalar(t, "t")
+    tol, max_iter = _check_newton_args(tol, max_iter)
     solver = _Solver(m, tol, max_iter)
     q, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
     return q
@@ -556,6 +565,7 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
             sol = analyze(m, times, progress=lambda done, total: bar.update(1))
     """
     t_arr = as_array(times, "times", ())
+    tol, max_iter = _check_newton_args(tol, max_iter)
     if t_arr.ndim != 1 or t_arr.size == 0:
         raise InputError(f"times: expected a non-empty 1-D array of times [s], got shape "
                          f"{t_arr.shape}")

@@ -25,7 +25,7 @@ _WRT = ("pi", "p")
 
 
 def _check_wrt(wrt):
-    if wrt not in _WRT:
+    if not isinstance(wrt, str) or wrt not in _WRT:
         raise InputError(f"wrt: expected 'pi' (virtual rotations) or 'p' (Euler parameters), got {wrt!r}")
 
 

@@ -254,6 +254,8 @@ def rotation_derivatives(rotation: ArrayLike, angular: ArrayLike, local: bool = 
     ndarray, shape (..., n, 3, 3)
         ``[A_dot, A_ddot, A_dddot, A_ddddot][:n]`` in [1/s^k].
     """
+    if not isinstance(local, (bool, np.bool_)):
+        raise InputError(f"local: expected True or False, got {local!r}")
     A = as_rotation(rotation, "rotation")
     w = as_array(angular, "angular", (None, 3))
     _check_order(w, "angular")

@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_array, as_ep, as_rotation
+from ._validate import as_array, as_ep, as_rotation, as_scalar
 from .constraints.assembly import Assembly, Pattern
 from .constraints.branches import BranchChecks
 from .constraints.joints import DRIVABLE, JOINT_ROWS, driver_primitive, joint_primitives
@@ -127,13 +127,7 @@ class Joint:
 
 def _time(t: Any) -> float:
     """The time argument ``t`` as a finite float, or InputError naming it."""
-    ok = (isinstance(t, (int, float, np.integer, np.floating)) and not isinstance(t, (bool, np.bool_))
-          ) or (isinstance(t, np.ndarray) and t.ndim == 0 and t.dtype.kind in "iuf")
-    if ok:
-        v = float(t)
-        if np.isfinite(v):
-            return v
-    raise InputError(f"t: expected a finite float time [s], got {t!r}")
+    return as_scalar(t, "t", "a finite float time [s]")
 
 
 class Mechanism:
@@ -561,7 +555,7 @@ class Mechanism:
             Its sparsity pattern is fixed for the model (entries that happen to
             vanish are stored as zeros).
         """
-        if wrt not in ("pi", "p"):
+        if not isinstance(wrt, str) or wrt not in ("pi", "p"):
             raise InputError(f"wrt: expected 'pi' (virtual rotations) or 'p' (Euler parameters), "
                              f"got {wrt!r}")
         if normalize and wrt != "p":
@@ -717,6 +711,9 @@ class Mechanism:
         return ep_to_rotation(self._p0[b]), self._r0[b]
 
     def _axis(self, v: Any, joint: str, arg: str) -> NDArray[np.float64]:
+        if v is None:
+            raise InputError(f"joint {joint!r}: {arg}: expected an axis (3 numbers, body frame), "
+                             "got None")
         a = self._exact(v, f"joint {joint!r}: {arg}", (3,))
         n = np.linalg.norm(a)
         if n < 1e-12:
@@ -745,7 +742,7 @@ class Mechanism:
                              "sj": self._exact(point_j, f"joint {name!r}: point_j", (3,))}
         Ai0, _ = self._pose0(bi)
         Aj0, _ = self._pose0(bj)
-        if axis_i is not None:
+        if kind in ("revolute", "universal", "cylindrical", "prismatic"):
             p["hi"] = self._axis(axis_i, name, "axis_i")
             p["hj"] = self._axis(axis_j, name, "axis_j")
             if kind == "universal":

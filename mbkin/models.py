@@ -57,6 +57,7 @@ from typing import TYPE_CHECKING, Any, Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validate import as_path
 from .errors import InputError, MbkinError, UnsupportedJointError
 
 if sys.version_info >= (3, 11):
@@ -186,7 +187,7 @@ def model_path(name_or_path: str | os.PathLike[str]) -> Path:
     MbkinError
         When neither exists; lists the shipped models.
     """
-    p = Path(name_or_path)
+    p = Path(as_path(name_or_path, "path"))
     if p.is_file():
         return p
     for cand in (MODELS_DIR / f"{name_or_path}", MODELS_DIR / f"{name_or_path}.toml"):

@@ -228,10 +228,17 @@ def ep_normalize(ep: ArrayLike) -> NDArray[np.float64]:
         A vector of norm below 1e-12.
     """
     p = as_array(ep, "ep", (4,))
-    n = np.linalg.norm(p, axis=-1, keepdims=True)
-    if np.any(n < 1e-12):
+    # scale by the largest entry before squaring, so that 1e200 or 1e-200 entries neither
+    # overflow nor underflow the norm
+    m = np.max(np.abs(p), axis=-1, keepdims=True)
+    if np.any(m == 0.0):
         raise InputError("ep: expected a non-zero 4-vector to normalise, got norm 0")
-    return p / n
+    u = p / m
+    n = np.linalg.norm(u, axis=-1, keepdims=True)
+    if np.any(m * n < 1e-12):
+        raise InputError(f"ep: expected a 4-vector of norm >= 1e-12 to normalise, got norm "
+                         f"{float(np.min(m * n)):.3g}")
+    return u / n
 
 
 def ep_from_pin(quat_xyzw: ArrayLike) -> NDArray[np.float64]:

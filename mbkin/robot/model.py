@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _kernels
-from .._validate import EP_TOLERANCE, as_array, broadcast_batch
+from .._validate import EP_TOLERANCE, as_array, as_path, broadcast_batch
 from ..errors import InputError, MbkinError
 from ..kinematics import BodyMotion, PointMotion
 from ..kinematics import angular_to_local_unchecked as _angular_to_local
@@ -75,11 +75,7 @@ def load_robot(name_or_path: str | os.PathLike[str]) -> Robot:
     UnsupportedJointError
         The model has a joint type mbkin cannot treat.
     """
-    try:
-        text = os.fspath(name_or_path)
-    except TypeError:
-        raise InputError(f"name_or_path: expected a robot name or a file path (str or os.PathLike), "
-                         f"got {type(name_or_path).__name__}") from None
+    text = as_path(name_or_path, "name_or_path")
     low = text.lower()
     if low.endswith(".urdf"):
         return _load_urdf(text)
@@ -241,6 +237,16 @@ class Robot:
         -------
         Robot
         """
+        import pinocchio as pin
+
+        if not isinstance(model, pin.Model):
+            raise InputError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
+        for arg, geom in (("visual_model", visual_model), ("collision_model", collision_model)):
+            if geom is not None and not isinstance(geom, pin.GeometryModel):
+                raise InputError(f"{arg}: expected a pinocchio.GeometryModel or None, got "
+                                 f"{type(geom).__name__}")
+        if name is not None and not isinstance(name, str):
+            raise InputError(f"name: expected a str or None, got {type(name).__name__}")
         return cls(model, visual_model, collision_model, name=name)
 
     @property
