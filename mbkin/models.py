@@ -103,6 +103,7 @@ _POINT_KEYS = {"name", "body", "position"}
 _ANALYSIS_KEYS = {"duration", "steps", "point", "order"}
 _ROBOT_SUFFIXES = {".xml": "an MJCF", ".mjcf": "an MJCF", ".urdf": "a URDF"}
 _SINE_KEYS = {"amplitude", "frequency", "phase", "offset"}
+MAX_STEPS = 10 ** 7   # the largest [analysis] steps (and `mbkin analyze --steps`)
 
 
 @dataclass(frozen=True)
@@ -204,21 +205,45 @@ def available_models() -> list[str]:
     return sorted(p.stem for p in MODELS_DIR.glob("*.toml"))
 
 
+def _short(value):
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _finite(v):
+    # a TOML integer may be beyond the float range (math.isfinite would raise OverflowError)
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
 def _vector(where, table, index, label, key, value, n):
     if (not isinstance(value, list) or len(value) != n
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        got = (f"{len(value)} value(s)" if isinstance(value, list) else type(value).__name__)
+            or not all(_is_number(v) for v in value)):
+        if isinstance(value, list) and len(value) == n:
+            bad = next(v for v in value if not _is_number(v))
+            got = f"a {type(bad).__name__} entry {_short(bad)}"
+        else:
+            got = (f"{len(value)} value(s)" if isinstance(value, list)
+                   else f"{type(value).__name__} {_short(value)}")
         raise where.error(table, index, label, key, f"expected a list of {n} numbers, got {got}"
-                          + (f" {value!r}" if isinstance(value, list) and len(value) < 10 else ""))
-    a = np.array(value, dtype=float)
-    if not np.all(np.isfinite(a)):
-        raise where.error(table, index, label, key, f"expected finite numbers, got {value!r}")
-    return a
+                          + (f" {_short(value)}" if isinstance(value, list) and len(value) < 10
+                             else ""))
+    if not all(_finite(v) for v in value):
+        raise where.error(table, index, label, key, "expected finite numbers within the float "
+                          f"range (|x| <= {np.finfo(float).max:.3g}), got {_short(value)}")
+    return np.array(value, dtype=float)
 
 
 def _number(where, table, index, label, key, value, positive=False):
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise where.error(table, index, label, key, f"expected a number, got {value!r}")
+    if not _is_number(value) or not _finite(value):
+        raise where.error(table, index, label, key, "expected a finite number, got "
+                          f"{type(value).__name__} {_short(value)}")
     if positive and value <= 0:
         raise where.error(table, index, label, key, f"expected a positive number, got {value!r}")
     return float(value)
@@ -226,8 +251,27 @@ def _number(where, table, index, label, key, value, positive=False):
 
 def _string(where, table, index, label, key, value):
     if not isinstance(value, str) or not value:
-        raise where.error(table, index, label, key, f"expected a non-empty string, got {value!r}")
+        raise where.error(table, index, label, key, "expected a non-empty string, got "
+                          f"{type(value).__name__} {_short(value)}")
     return value
+
+
+def _read(p):
+    """The decoded TOML document of the file `p` and its text; MbkinError on any failure."""
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = p.read_bytes()[:exc.start].count(b"\n") + 1
+        raise MbkinError(f"{p}:{line}: not a UTF-8 text file (byte {exc.object[exc.start]:#04x} "
+                         f"at offset {exc.start}); TOML model files are UTF-8") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MbkinError(f"{p}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise MbkinError(f"{p}: invalid model file: arrays or tables nested too deeply "
+                         "(the format nests at most 3 levels)") from None
+    return doc, text
 
 
 def _tables(where, doc, key):
@@ -346,11 +390,7 @@ def load_mechanism(path: str | os.PathLike[str],
             f"{p}: {_ROBOT_SUFFIXES[p.suffix.lower()]} robot file, not a model file (.toml): load "
             "it with mbkin.load_robot(path).mechanism(), add drivers in Python "
             "(Mechanism.add_driver) until it cannot move, then mbkin.analyze it")
-    text = p.read_text(encoding="utf-8")
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MbkinError(f"{p}: invalid TOML: {exc}") from None
+    doc, text = _read(p)
     where = _Where(p, text)
     for k in doc:
         if k not in _TOP_KEYS:
@@ -378,6 +418,12 @@ def load_mechanism(path: str | os.PathLike[str],
     for i, t in enumerate(_tables(where, doc, "joint")):
         label = t.get("name")
         kind = t.get("type")
+        if not isinstance(kind, str):
+            raise where.error("joint", i, label, "type",
+                              f"expected a joint type string (one of {', '.join(JOINT_FIELDS)}), "
+                              f"got {type(kind).__name__} {_short(kind)}")
+        if label is not None:
+            label = _string(where, "joint", i, None, "name", label)
         if kind not in JOINT_FIELDS:
             raise where.error("joint", i, label, "type",
                               f"unknown joint type {kind!r} (expected one of "
@@ -396,6 +442,7 @@ def load_mechanism(path: str | os.PathLike[str],
             b = t.get(key)
             if b is None:
                 raise where.error("joint", i, label, key, "missing (the name of a body or 'ground')")
+            b = _string(where, "joint", i, label, key, b)
             if b not in bodies:
                 raise where.error("joint", i, label, key,
                                   f"unknown body {b!r} (bodies: {', '.join(bodies)})")
@@ -432,7 +479,7 @@ def load_mechanism(path: str | os.PathLike[str],
         joints[name] = kind
 
     for i, t in enumerate(_tables(where, doc, "driver")):
-        jn = t.get("joint")
+        jn = _string(where, "driver", i, None, "joint", t.get("joint"))
         _check_keys(where, "driver", i, jn, t, _DRIVER_KEYS)
         if jn not in joints:
             raise where.error("driver", i, jn, "joint",
@@ -450,7 +497,7 @@ def load_mechanism(path: str | os.PathLike[str],
         _check_keys(where, "point", i, name, t, _POINT_KEYS)
         if name in points:
             raise where.error("point", i, name, "name", f"point {name!r} is defined twice")
-        b = t.get("body")
+        b = _string(where, "point", i, name, "body", t.get("body"))
         if b not in bodies:
             raise where.error("point", i, name, "body",
                               f"unknown body {b!r} (bodies: {', '.join(bodies)})")
@@ -469,18 +516,26 @@ def load_mechanism(path: str | os.PathLike[str],
     for key, lo in (("steps", 1), ("order", 0)):
         if key in a:
             v = a[key]
-            if not isinstance(v, int) or isinstance(v, bool) or v < lo or (key == "order" and v > 4):
+            hi = 4 if key == "order" else MAX_STEPS
+            if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
                 raise where.error("analysis", None, None, key,
-                                  f"expected an integer >= {lo}" + (" and <= 4" if key == "order"
-                                                                    else "") + f", got {v!r}")
+                                  f"expected an integer {lo} .. {hi}, got "
+                                  f"{type(v).__name__} {_short(v)}")
             analysis[key] = v
     if "point" in a:
+        _string(where, "analysis", None, None, "point", a["point"])
         if a["point"] not in points:
             raise where.error("analysis", None, None, "point",
                               f"unknown point {a['point']!r} (points: {', '.join(points)})")
         analysis["point"] = a["point"]
 
     name = doc.get("name", p.stem)
+    for key, value in (("name", name), ("description", doc.get("description", "x"))):
+        if not isinstance(value, str) or (key == "name" and not value):
+            line = next((n for n, ln in enumerate(where.lines, 1)
+                         if re.match(r"^\s*" + key + r"\s*=", ln)), None)
+            raise MbkinError(f"{p}:{line}: field '{key}': expected a string, got "
+                             f"{type(value).__name__} {_short(value)}")
     model = Model(name=str(name), description=str(doc.get("description", "")), path=p,
                   points=points, analysis=analysis)
     m.model = model
