@@ -8,19 +8,53 @@ User mistakes (:class:`~mbkin.MbkinError`) print one line and exit 2, never a tr
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from typing import Any, NoReturn
 
 from .errors import MbkinError
 
 SUBCOMMANDS = ("verify", "point", "view", "analyze", "bench")
+EXIT_INTERRUPTED = 130   # Ctrl-C (SIGINT) or SIGTERM, as a shell reports 128 + SIGINT
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error on stderr (no usage block), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt while the command runs (so it cleans up as Ctrl-C).
+
+    A SIGINT that the shell set to ignored (a background job of a script) stays ignored,
+    as the shell asked; SIGTERM stops such a job. Only in the main thread.
+    """
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
 
 
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mbkin",
         description="Multibody kinematics to jerk and snap in absolute coordinates, on Pinocchio models.",
     )
@@ -40,7 +74,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line with `argv` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run the command line with `argv` (default ``sys.argv[1:]``); returns the exit code.
+
+    0 success, 1 a failed check (``mbkin verify``), 2 a user mistake (one line on
+    stderr), 130 interrupted (Ctrl-C or SIGTERM).
+    """
+    try:
+        with _terminate_as_interrupt():
+            return _main(argv)
+    except KeyboardInterrupt:
+        name = " ".join(a for a in (sys.argv[1:2] if argv is None else list(argv)[:1]))
+        print(f"mbkin{' ' + name if name else ''}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -58,9 +106,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mbkin {args.command}: error: {exc.strerror or exc}"
               + (f": {exc.filename!r}" if exc.filename else ""), file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"mbkin {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except MemoryError:
+        print(f"mbkin {args.command}: error: not enough memory for this run; ask for fewer "
+              "samples or steps", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

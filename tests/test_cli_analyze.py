@@ -112,7 +112,8 @@ def test_python_dash_m_runs_the_same_program(tmp_path):
     (["--plot", "{dir}/out"], "(no extension)"),
     (["--duration", "inf"], "--duration: expected a finite positive time [s], got inf"),
     (["--duration", "nan"], "--duration: expected a finite positive time"),
-    (["--steps", "-3"], "--steps: expected an integer >= 1"),
+    (["--steps", "-3"], "--steps: expected an integer 1 .. 10000000, got -3"),
+    (["--steps", "1e11"], "--steps: expected an integer 1 .. 10000000, got 1e11 (too large"),
 ])
 def test_bad_options_are_refused_before_the_analysis(args, match, tmp_path, capsys):
     # before: tracebacks (IsADirectoryError, matplotlib's unsupported format), a numpy

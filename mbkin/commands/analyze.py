@@ -24,6 +24,14 @@ import time
 import warnings
 from typing import Any
 
+from . import bounded_int
+
+MAX_STEPS = 10 ** 7   # = mbkin.models.MAX_STEPS (not imported: the CLI starts without numpy)
+
+#: The largest analysis result the command builds in memory, [bytes] (positions and every
+#: derivative level of every body at every step, plus the CSV columns).
+MAX_RESULT_BYTES = 4 * 2 ** 30
+
 HELP = "kinematic analysis of a model (models/ name or .toml): CSV, plot or summary, to snap"
 
 _LEVELS = (("", "m"), ("v", "m/s"), ("a", "m/s^2"), ("jerk_", "m/s^3"), ("snap_", "m/s^4"))
@@ -36,8 +44,9 @@ def add_arguments(parser):
                         help="a .toml model file, or the name of a shipped model (e.g. fourbar)")
     parser.add_argument("--duration", type=float, metavar="T",
                         help="end time [s] (default: the model's [analysis] duration)")
-    parser.add_argument("--steps", type=int, metavar="N",
-                        help="number of time steps (default: the model's [analysis] steps)")
+    parser.add_argument("--steps", type=bounded_int(MAX_STEPS), metavar="N",
+                        help=f"number of time steps, 1 .. {MAX_STEPS} (default: the model's "
+                        "[analysis] steps)")
     parser.add_argument("--order", type=int, choices=range(0, 5), metavar="K",
                         help="derivative levels 0..4 (default 4: to snap)")
     parser.add_argument("--csv", metavar="FILE", help="write the time series to a CSV file")
@@ -155,9 +164,12 @@ def _columns(sol, model):
 def _write_csv(path, sol, model):
     import numpy as np
 
+    from .._files import atomic_write
+
     labels, cols = _columns(sol, model)
-    np.savetxt(path, np.column_stack(cols), delimiter=",", fmt="%.15g",
-               header=",".join(labels), comments="")
+    with atomic_write(path) as f:   # complete or not at all: the old file stays until then
+        np.savetxt(f, np.column_stack(cols), delimiter=",", fmt="%.15g",
+                   header=",".join(labels), comments="")
     return len(labels)
 
 
@@ -182,8 +194,13 @@ def _write_plot(path, sol, model, name):
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{model.name}: point {name!r}, world frame")
     fig.tight_layout()
-    fig.savefig(path, dpi=100, format=_plot_format(path))
-    plt.close(fig)
+    from .._files import atomic_write
+
+    try:
+        with atomic_write(path, "wb") as f:
+            fig.savefig(f, dpi=100, format=_plot_format(path))
+    finally:
+        plt.close(fig)
 
 
 def _summary(sol, model, m, elapsed, name):
@@ -236,6 +253,11 @@ def run(args):
         raise InputError(f"--point: unknown point {name!r}; named points: "
                          f"{', '.join(model.points) or '(none)'}; bodies: "
                          f"{', '.join(m.body_names)}")
+    need = (steps + 1) * m.n_bodies * (7 + 6 * order) * 8 * (3 if args.csv else 1)
+    if need > MAX_RESULT_BYTES:
+        raise InputError(f"--steps: {steps} steps of {m.n_bodies} bodies to order {order} need "
+                         f"about {need / 2 ** 30:.0f} GiB, more than the {MAX_RESULT_BYTES / 2 ** 30:.0f}"
+                         " GiB this command allows; use fewer steps")
     times = np.linspace(0.0, duration, steps + 1)
     t0 = time.perf_counter()
     bar = ProgressBar()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import positive_int
+from . import bounded_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
@@ -23,16 +23,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              ".urdf / .xml path)")
     parser.add_argument("--quick", action="store_true",
                         help="tiny sizes (T=50, chains of 10 and 100, 2000 memory samples): seconds")
-    parser.add_argument("--samples", type=positive_int, metavar="T",
+    parser.add_argument("--samples", type=bounded_int(10 ** 7), metavar="T",
                         help="trajectory samples (default 4000; --quick: 50)")
-    parser.add_argument("--sizes", type=positive_int, nargs="+", metavar="N",
+    parser.add_argument("--sizes", type=bounded_int(10 ** 6), nargs="+", metavar="N",
                         help="bodies per chain / tree (default 10 100 1000 10000)")
-    parser.add_argument("--repeat", type=positive_int, metavar="R", help="best of R (default 3)")
-    parser.add_argument("--memory-samples", type=positive_int, metavar="S",
+    parser.add_argument("--repeat", type=bounded_int(1000), metavar="R", help="best of R (default 3)")
+    parser.add_argument("--memory-samples", type=bounded_int(10 ** 8), metavar="S",
                         help="samples of the memory section (default 1000000)")
-    parser.add_argument("--chunk", type=positive_int, metavar="C",
+    parser.add_argument("--chunk", type=bounded_int(10 ** 7), metavar="C",
                         help="samples per robot.motion call in the memory section (default 50000)")
-    parser.add_argument("--pin-samples", type=positive_int, metavar="P",
+    parser.add_argument("--pin-samples", type=bounded_int(10 ** 7), metavar="P",
                         help="time the per-sample Pinocchio routes on the first P samples only "
                              "(default: 1000; --quick: all T)")
     parser.add_argument("--only", choices=_SECTIONS, nargs="+", metavar="SECTION",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import seed_int
+from . import finite_float, seed_int
 
 HELP = "position, velocity .. snap of a point fixed in a robot frame, at a random state"
 
@@ -20,7 +20,7 @@ _NAMES = ("position", "velocity", "acceleration", "jerk", "snap")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", help="example-robot-data name or .urdf / .xml path")
     parser.add_argument("frame", help="a Pinocchio frame, body or joint name")
-    parser.add_argument("--offset", nargs=3, type=float, default=(0.0, 0.0, 0.0),
+    parser.add_argument("--offset", nargs=3, type=finite_float, default=(0.0, 0.0, 0.0),
                         metavar=("X", "Y", "Z"), help="point in the frame, [m] (default: 0 0 0)")
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 

@@ -19,7 +19,9 @@ import argparse
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from . import positive_int, seed_int
+from . import bounded_int, seed_int
+
+MAX_SAMPLES = 100_000   # --samples: a second per ~1000 samples of the panda
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -33,8 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = EPILOG
     parser.add_argument("robot", nargs="?", default="panda",
                         help="example-robot-data name or .urdf / .xml path (default: panda)")
-    parser.add_argument("--samples", type=positive_int, default=20, metavar="N",
-                        help="number of random states (default: 20)")
+    parser.add_argument("--samples", type=bounded_int(MAX_SAMPLES), default=20, metavar="N",
+                        help=f"number of random states, 1 .. {MAX_SAMPLES} (default: 20)")
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 
 
