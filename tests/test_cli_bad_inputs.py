@@ -1,0 +1,79 @@
+"""Table-driven bad command lines (issue 14), run in-process through ``mbkin.cli.main``.
+
+Each case asserts exit 2, exactly one line on stderr that starts with ``mbkin`` and names
+the option or argument at fault, and no traceback; nothing is written. (The real process
+is checked by tests/test_cli_signals.py.)
+"""
+
+import pytest
+
+from mbkin.cli import main
+
+HUGE = "1" + "0" * 400
+
+COUNT_BAD = ["0", "-1", "1e11", "100000000000", "2.5", "many", "nan", "inf", "", HUGE, "0x10",
+             "1e400"]
+
+CASES = []
+for v in COUNT_BAD:
+    CASES.append((["analyze", "fourbar", "--steps", v], "--steps"))
+    CASES.append((["verify", "double_pendulum", "--samples", v], "--samples"))
+    CASES.append((["bench", "--samples", v], "--samples"))
+    CASES.append((["bench", "--sizes", "10", v], "--sizes"))
+    CASES.append((["bench", "--repeat", v], "--repeat"))
+    CASES.append((["bench", "--memory-samples", v], "--memory-samples"))
+for v in ["-1", "x", "1.5", HUGE, "nan"]:
+    CASES.append((["verify", "double_pendulum", "--seed", v], "--seed"))
+    CASES.append((["point", "double_pendulum", "link1", "--seed", v], "--seed"))
+for v in ["nan", "inf", "-inf", "x", HUGE + ".0e400"]:
+    CASES.append((["point", "double_pendulum", "link1", "--offset", "0", v, "0"], "--offset"))
+for v in ["nan", "inf", "0", "-1", "x"]:
+    CASES.append((["analyze", "fourbar", "--duration", v], "--duration"))
+for v in ["5", "-1", "x", "4.0"]:
+    CASES.append((["analyze", "fourbar", "--order", v], "--order"))
+CASES += [
+    (["analyze", "no_such_model"], "no_such_model"),
+    (["analyze", "fourbar", "--point", "nowhere"], "--point"),
+    (["analyze", "fourbar", "--plot", "out.unknownext"], "--plot"),
+    (["analyze", "fourbar", "--csv", "/"], "--csv"),
+    (["analyze", "fourbar", "--csv", "/no/such/dir/out.csv"], "--csv"),
+    (["analyze", "stewart", "--steps", "9000000"], "--steps"),
+    (["analyze", "models/fourbar.xml"], "fourbar.xml"),
+    (["verify", "no_such_robot"], "no_such_robot"),
+    (["verify", "/no/such/file.urdf"], "file.urdf"),
+    (["point", "no_such_robot", "x"], "no_such_robot"),
+    (["point", "double_pendulum", "no_such_frame"], "no_such_frame"),
+    (["point", "double_pendulum"], "frame"),
+    (["verify", "double_pendulum", "--frobnicate"], "--frobnicate"),
+    (["frobnicate"], "frobnicate"),
+    (["bench", "no_such_robot"], "no_such_robot"),
+    (["bench", "--only", "nothing"], "--only"),
+]
+
+
+@pytest.mark.parametrize("argv, word", CASES, ids=[" ".join(a)[:60] for a, _ in CASES])
+def test_bad_command_line(argv, word, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    if argv[:2] == ["analyze", "models/fourbar.xml"]:
+        from mbkin.models import MODELS_DIR
+        argv = ["analyze", str(MODELS_DIR / "fourbar.xml")]
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1, cap.err
+    assert lines[0].startswith("mbkin") and "error" in lines[0], lines[0]
+    assert word in lines[0], lines[0]
+    assert "Traceback" not in cap.err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_steps_bound_equals_the_model_bound():
+    from mbkin.commands import analyze
+    from mbkin.models import MAX_STEPS
+    assert analyze.MAX_STEPS == MAX_STEPS
+
+
+@pytest.mark.parametrize("text, value", [("3", 3), ("1e3", 1000), ("2.0", 2), ("100000000", 10 ** 8)])
+def test_counts_written_as_floats_accepted(text, value):
+    from mbkin.commands import positive_int
+    assert positive_int(text) == value
