@@ -9,6 +9,7 @@ ROBOT), constraint assembly (µs per joint, with Exudyn when installed) and memo
 from __future__ import annotations
 
 import argparse
+import sys
 
 from . import bounded_int
 
@@ -42,16 +43,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
-
     from .. import bench
 
     robots = list(bench.ROBOTS)
     if args.robot and args.robot not in robots:
         from ..robot import load_robot
 
-        load_robot(args.robot)   # an unknown name fails here, before anything is measured
-        robots.append(args.robot)
+        extra = load_robot(args.robot)   # an unknown name fails here, before anything is measured
+        if extra.bodies:
+            robots.append(args.robot)
+        else:   # ns per body-sample has no meaning without a moving body
+            print(f"mbkin bench: note: {args.robot!r} has no moving body (fixed joints only, "
+                  "0 dof): left out of the trajectory table", file=sys.stderr)
 
     def progress(msg):
         print(f"[bench] {msg}", file=sys.stderr, flush=True)

@@ -50,6 +50,13 @@ def format_table(robot: Robot, rows: Sequence[tuple[str, float, float, float, bo
     """
     lines = [f"# mbkin verify {robot.name}: {len(robot.bodies)} bodies, nq={robot.nq}, "
              f"nv={robot.nv}, {samples} samples, seed {seed}"]
+    for mj in getattr(robot, "mimic", ()):
+        lines.append(f"# note: mimic joint {mj['joint']!r} is kept independent (Pinocchio's "
+                     f"default): the file says {mj['joint']} = {mj['multiplier']:g} "
+                     f"{mj['mimicked']} + {mj['offset']:g}; the random states do not impose it")
+    if robot.nv == 0:
+        lines.append("# note: no moving body (fixed joints only, 0 dof): the fixed frames' "
+                     "placements are checked; every derivative is zero")
     if equalities:
         names = ", ".join(str(e.get("name") or e.get("kind")) for e in equalities)
         lines.append(f"# note: only the open kinematic tree is checked: the random states do not "

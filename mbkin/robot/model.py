@@ -29,12 +29,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import _kernels
 from .._validate import EP_TOLERANCE, as_array, as_path, broadcast_batch
-from ..errors import InputError, MbkinError
+from ..errors import InputError, MbkinError, UnsupportedJointError
 from ..kinematics import BodyMotion, PointMotion
 from ..kinematics import angular_to_local_unchecked as _angular_to_local
 from ..kinematics import matvec_unchecked as _matvec
 from ..kinematics import vector_derivatives_unchecked as _vector_derivatives
 from ..rotation import rotation_to_ep_unchecked as _rotation_to_ep
+from . import checks as _checks
 from . import tree as _tree
 
 if TYPE_CHECKING:
@@ -52,7 +53,7 @@ def robot_names() -> list[str]:
     return sorted(ROBOTS)
 
 
-def load_robot(name_or_path: str | os.PathLike[str]) -> Robot:
+def load_robot(name_or_path: str | os.PathLike[str], mimic: bool = False) -> Robot:
     """Load a robot: an example-robot-data name, a ``.urdf`` path or an MJCF ``.xml`` path.
 
     Parameters
@@ -61,6 +62,11 @@ def load_robot(name_or_path: str | os.PathLike[str]) -> Robot:
         ``"panda"``, ``"talos"``, ... (the free-flyer root that the loaders add is
         kept), or a file path. MJCF equality constraints are kept on the robot
         (``constraint_models``, ``equalities``).
+    mimic : bool
+        False (default, Pinocchio's): the URDF's ``<mimic>`` joints are independent
+        coordinates, listed in ``robot.mimic`` (impose ``q_j = multiplier q_i + offset``
+        in your inputs). True is refused with an explanation: Pinocchio 4.1 builds them as
+        ``JointModelMimic``, which mbkin's tree recursion does not treat.
 
     Returns
     -------
@@ -76,6 +82,14 @@ def load_robot(name_or_path: str | os.PathLike[str]) -> Robot:
         The model has a joint type mbkin cannot treat.
     """
     text = as_path(name_or_path, "name_or_path")
+    if not isinstance(mimic, (bool, np.bool_)):
+        raise InputError(f"mimic: expected True or False, got {mimic!r}")
+    if mimic:
+        raise UnsupportedJointError(
+            "mimic=True: Pinocchio 4.1 builds mimic joints (buildModelFromUrdf(..., mimic=True)) "
+            "as JointModelMimic, which mbkin's tree recursion does not treat yet; load with "
+            "mimic=False (the default): the mimic joints are then independent coordinates, "
+            "listed in robot.mimic with their multiplier and offset", joint_type="JointModelMimic")
     low = text.lower()
     if low.endswith(".urdf"):
         return _load_urdf(text)
@@ -92,13 +106,18 @@ def _load_example(name):
         raise InputError(f"unknown robot {name!r}: not an example-robot-data name nor a .urdf/.xml "
                          f"path; closest names: {', '.join(close)}")
     try:
-        wrapper = ROBOTS[name]().robot
+        loader = ROBOTS[name]()
+        wrapper = loader.robot
     except Exception as exc:  # loaders raise ImportError, ValueError, RuntimeError, ...
         raise MbkinError(f"robot {name!r}: example-robot-data cannot load it with the installed "
                          f"Pinocchio ({type(exc).__name__}: {exc})") from None
     q0 = getattr(wrapper, "q0", None)
-    return Robot(wrapper.model, wrapper.visual_model, wrapper.collision_model, name=name,
-                 q0=None if q0 is None else np.array(q0, dtype=float))
+    robot = Robot(wrapper.model, wrapper.visual_model, wrapper.collision_model, name=name,
+                  q0=None if q0 is None else np.array(q0, dtype=float))
+    urdf = getattr(loader, "df_path", None)
+    if isinstance(urdf, str) and urdf.lower().endswith(".urdf") and os.path.isfile(urdf):
+        robot.mimic = _checks.check_urdf(urdf)
+    return robot
 
 
 def _check_file(path):
@@ -110,13 +129,25 @@ def _load_urdf(path):
     import pinocchio as pin
 
     _check_file(path)
-    try:
-        model = pin.buildModelFromUrdf(path)
-    except Exception as exc:
-        raise MbkinError(f"Pinocchio cannot parse the URDF {path!r}: {exc}") from None
-    visual, collision = _geometry(pin, model, path, pin.buildGeomFromUrdf)
-    return Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
-                 source=path)
+    mimic = _checks.check_urdf(path)
+    with _checks.native_stderr() as err:   # urdfdom prints its errors on fd 2
+        try:
+            model = pin.buildModelFromUrdf(path)
+        except Exception as exc:
+            failure: Exception | None = exc
+        else:
+            failure = None
+    if failure is not None:
+        detail = err.first_error()
+        raise MbkinError(f"Pinocchio cannot parse the URDF {path!r}: {failure}"
+                         + (f" (urdfdom: {detail})" if detail else "")) from None
+    _checks.check_model(model, path)
+    with _checks.native_stderr():
+        visual, collision = _geometry(pin, model, path, pin.buildGeomFromUrdf)
+    robot = Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
+                  source=path)
+    robot.mimic = mimic
+    return robot
 
 
 def _geometry(pin, model, path, build):
@@ -142,6 +173,7 @@ def _load_mjcf(path):
         model, constraint_models = pin.buildModelAndConstraintsFromMJCF(path)[:2]
     except Exception as exc:
         raise MbkinError(f"Pinocchio cannot parse the MJCF {path!r}: {exc}") from None
+    _checks.check_model(model, path)   # placements, axes, limits (issue 14)
     visual, collision = _geometry(pin, model, path, pin.buildGeomFromMJCF)
     return Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
                  source=path, constraint_models=list(constraint_models),
@@ -196,6 +228,10 @@ class Robot:
         The same ``<equality>`` elements as plain dictionaries, from the XML
         (see :func:`parse_mjcf_equalities`): name, kind, body1, body2, anchor,
         relpose, attrib.
+    mimic : list of dict
+        The URDF's ``<mimic>`` joints, which Pinocchio's default keeps independent:
+        ``{"joint", "mimicked", "multiplier", "offset"}`` each (the joint's coordinate
+        should be ``multiplier * q[mimicked] + offset``). Empty for MJCF and hand-built models.
     """
 
     def __init__(self, model: Any, visual_model: Any = None, collision_model: Any = None,
@@ -215,6 +251,7 @@ class Robot:
         self.q0 = np.array(pin.neutral(model) if q0 is None else q0, dtype=float)
         self.constraint_models = list(constraint_models)
         self.equalities = list(equalities)
+        self.mimic: list[dict[str, Any]] = []   # the URDF's <mimic> joints (kept independent)
         self._steps, self._nslots = _tree.compile_model(model)
         self._norm_checks = _norm_checks(self._steps)
         self._packed = None  # the steps for the compiled kernel, made on first use
@@ -412,7 +449,8 @@ class Robot:
             raise InputError(f"derivatives: give them in sequence v, a, jerk, snap; got {given}")
         arrs, batch = broadcast_batch([("q", qa, 1)] + [(nm, x, 1) for nm, x in
                                                          zip(_ORDER_NAMES, derivs)])
-        self._check_norms(qa.reshape(-1, self.nq))
+        if self._norm_checks:   # (a 0-dof robot has nq = 0: reshape(-1, 0) is ambiguous)
+            self._check_norms(qa.reshape(-1, self.nq))
         return batch, arrs
 
     def _forward(self, qf, V, out=None):

@@ -287,7 +287,9 @@ def compare(robot: Robot, samples: int = 20, seed: int = 0,
 
     model = robot.model
     if points is None:
-        points = [(j, pin.SE3.Identity()) for j in range(1, model.njoints)]
+        # every joint frame; a 0-dof robot (fixed joints only) has none: its universe frame
+        points = [(j, pin.SE3.Identity()) for j in range(1, model.njoints)] or [
+            (f.parentJoint, f.placement) for f in model.frames]
     pts = Points(model, points)
     rng = np.random.default_rng(seed)
     q, *d = random_state(model, rng, (samples,))
