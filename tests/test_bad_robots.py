@@ -126,10 +126,9 @@ def _model_with(placement=None, joint=None):
     return m
 
 
-def _se3(p, R=np.eye(3)):
+def _se3(p):
     M = pin.SE3.Identity()
     M.translation = np.asarray(p, dtype=float)
-    M.rotation = np.asarray(R, dtype=float)
     return M
 
 

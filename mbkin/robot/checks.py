@@ -110,14 +110,16 @@ def check_urdf(path: str) -> list[dict[str, Any]]:
     parent_of: dict[str, tuple[str, str]] = {}   # child link -> (parent link, joint)
     mimic = []
     for j in root.iter("joint"):
-        if j.find("parent") is None or j.find("child") is None:
+        pe, ce = j.find("parent"), j.find("child")
+        if pe is None or ce is None:
             continue   # a transmission's joint reference, not a kinematic joint
         name = j.get("name", "?")
-        parent, child = j.find("parent").get("link"), j.find("child").get("link")
+        parent, child = pe.get("link"), ce.get("link")
         where = f"URDF {path!r}: joint {name!r}"
         for role, link in (("parent", parent), ("child", child)):
-            if link not in links:
+            if link is None or link not in links:
                 raise InputError(f"{where}: {role} link {link!r} is not a <link> of the file")
+        assert parent is not None and child is not None   # for mypy: checked just above
         if parent == child:
             raise InputError(f"{where}: link {child!r} is its own parent")
         if child in parent_of:
