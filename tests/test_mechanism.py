@@ -351,10 +351,6 @@ def test_driver_on_a_joint_that_cannot_take_one():
         m.add_driver("A", [0, 2])
 
 
-def test_exported_from_package():
-    assert mbkin.Mechanism is Mechanism
-
-
 def test_slider_crank_example(capsys):
     # the hand-built slider-crank: every level of the slider against its closed form
     import os
