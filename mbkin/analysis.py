@@ -703,7 +703,7 @@ class Solution:
         """
         if s_local is None:
             pts = self.points()
-            if body not in pts:
+            if not isinstance(body, str) or body not in pts:
                 raise InputError(f"s_local: missing; {body!r} is not a named point of the model"
                                  + (f" (named points: {', '.join(pts)})" if pts else ""))
             body, s_local = pts[str(body)]

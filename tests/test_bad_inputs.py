@@ -389,3 +389,32 @@ def test_float32_accepted_as_float64():
 def test_path_helpers_accept_pathlike(tmp_path):
     from mbkin._validate import as_path
     assert as_path(tmp_path, "path") == os.fspath(tmp_path)
+
+
+# --- results objects: Solution, RobotMotion ---------------------------------------------------
+
+BAD_KEYS = [("none", None), ("float", 1.5), ("bytes", b"x"), ("list", ["a"]),
+            ("array", np.array(["a"])), ("dict", {"a": 1}), ("missing", "nope"), ("bool", True),
+            ("huge", 10 ** 400)]
+
+
+@pytest.fixture(scope="module")
+def solution():
+    m = mbkin.load_mechanism("rssr")
+    return mbkin.analyze(m, np.linspace(0, 0.1, 3))
+
+
+@pytest.fixture(scope="module")
+def motion():
+    r = mbkin.load_robot("double_pendulum")
+    return r.motion(r.q0, np.zeros(r.nv))
+
+
+@pytest.mark.parametrize("label, key", BAD_KEYS, ids=[k for k, _ in BAD_KEYS])
+@pytest.mark.parametrize("what", ["sol.body", "sol.point", "mo.body", "mo.frame", "mo.point"])
+def test_result_lookup_refused(solution, motion, what, label, key):
+    call = {"sol.body": lambda: solution.body(key), "sol.point": lambda: solution.point(key),
+            "mo.body": lambda: motion.body(key), "mo.frame": lambda: motion.frame(key),
+            "mo.point": lambda: motion.point(key, (0.0, 0.0, 0.0))}[what]
+    with pytest.raises(MbkinError):
+        call()
