@@ -235,7 +235,7 @@ def ep_normalize(ep: ArrayLike) -> NDArray[np.float64]:
         raise InputError("ep: expected a non-zero 4-vector to normalise, got norm 0")
     u = p / m
     n = np.linalg.norm(u, axis=-1, keepdims=True)
-    if np.any(m * n < 1e-12):
+    if np.any(n < 1e-12 / m):   # |p| = m n < 1e-12 (m n itself may overflow)
         raise InputError(f"ep: expected a 4-vector of norm >= 1e-12 to normalise, got norm "
                          f"{float(np.min(m * n)):.3g}")
     return u / n

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import bounded_int, seed_int
 
-MAX_SAMPLES = 100_000   # --samples: a second per ~1000 samples of the panda
+MAX_SAMPLES = 10_000   # --samples: the panda takes a few minutes at this bound
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -83,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     rows = reference.compare(robot, samples=args.samples, seed=args.seed)
     # the sensitivities (robot.motion_derivatives) of one random point: extra "sens ..." rows
-    rows += reference.compare_sensitivities(robot, samples=args.samples, seed=args.seed)
+    if robot.nv:   # a 0-dof robot has no input to differentiate by
+        rows += reference.compare_sensitivities(robot, samples=args.samples, seed=args.seed)
     lines, ok = format_table(robot, rows, args.samples, args.seed,
                              reference.needs_fd_jerk(robot.model),
                              getattr(robot, "equalities", ()))
