@@ -22,6 +22,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from . import planar
+from ._kernels.threads import set_num_threads
 from .errors import (
     AssemblyError,
     InputError,
@@ -52,6 +53,7 @@ from .rotation import (
 )
 
 if TYPE_CHECKING:   # what the lazy names below are, for mypy and IDEs (not run)
+    from ._mobility import MobilityReport, mobility
     from .analysis import Solution, analyze, assemble
     from .mechanism import Joint, Mechanism
     from .models import load_mechanism
@@ -71,6 +73,8 @@ _LAZY = {
     "analyze": "analysis",
     "Solution": "analysis",
     "load_mechanism": "models",
+    "mobility": "_mobility",
+    "MobilityReport": "_mobility",
 }
 
 __all__ = [
@@ -102,6 +106,8 @@ __all__ = [
     "point_jacobian",
     "vector_jacobian",
     "planar",
+    # speed controls
+    "set_num_threads",
     # loaded on first use
     "Mechanism",
     "Joint",
@@ -109,6 +115,8 @@ __all__ = [
     "analyze",
     "Solution",
     "load_mechanism",
+    "mobility",
+    "MobilityReport",
     "Robot",
     "RobotMotion",
     "load_robot",

@@ -17,7 +17,7 @@ from typing import Any, NoReturn
 
 from .errors import MbkinError
 
-SUBCOMMANDS = ("verify", "point", "view", "analyze", "bench")
+SUBCOMMANDS = ("verify", "point", "view", "analyze", "check", "bench")
 EXIT_INTERRUPTED = 130   # Ctrl-C (SIGINT) or SIGTERM, as a shell reports 128 + SIGINT
 
 

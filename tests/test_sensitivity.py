@@ -491,7 +491,7 @@ def test_bench_prints_the_sensitivity_section():
     res = bench.run(robots=["double_pendulum"], quick=True, sections=("sensitivity",), out=buf)
     assert res["failed"] == [] and len(res["sensitivity"]) == 1
     text = buf.getvalue()
-    sec = text[text.index("== 4. sensitivities"):]
+    sec = text[text.index("== 5. sensitivities"):]
     (row,) = [ln.split() for ln in sec.splitlines() if ln.startswith("double_pendulum")]
     assert row[1:4] == ["2", "50", "joint2"]
     assert float(row[-1]) == pytest.approx(float(row[-2]) / float(row[4]), rel=1e-2)

@@ -1,0 +1,438 @@
+r"""Compiled closed-loop analysis on a dense Jacobian (private; needs numba).
+
+The twin of the dense path of :func:`mbkin.analysis.analyze` (the Python loop over time
+steps in :mod:`mbkin.analysis` with :class:`mbkin._solver.DenseFactor`, itself on the
+numpy/compiled constraint code of :mod:`mbkin.constraints`): one call runs many time
+steps, each
+
+- the Taylor predictor and :meth:`mbkin.Mechanism.integrate`;
+- Newton: chord steps on the previous step's factors while they converge fast, full
+  steps otherwise, then up to ``polish`` steps past the tolerance;
+- the mirror-branch test of :class:`mbkin.constraints.branches.BranchChecks`;
+- the Jacobian at the solution, equilibrated (rows to unit max-norm, one column scale
+  per body and unit) and LU-factorised with partial pivoting (the normal matrix
+  :math:`J_s^T J_s` for a redundant system), its reciprocal 1-norm condition number
+  estimated from the factors (Hager's method with Higham's extra vector, as LAPACK's
+  ``dgecon``), and the singularity tests of :mod:`mbkin.analysis`;
+- the derivative levels 1 .. order solved with those factors (redundant systems: every
+  row's residual checked).
+
+The constraint functions (:mod:`.closed_eval`) mirror :mod:`mbkin.constraints.primitives`
+instance by instance, on the body state and vector table kernels of :mod:`.constraints`. Any step
+that does not pass (Newton fails, a zero pivot, a singular or inconsistent system, a
+mirror branch) stops the run with its index: the caller repeats that step on the
+reference path, which raises the error with its full message (or carries on).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .closed_eval import integrate as _integrate
+from .closed_eval import jacobian as _jacobian
+from .closed_eval import residual as _residual
+from .closed_eval import rhs as _rhs
+from .closed_eval import state as _state
+
+__all__ = ["run"]
+
+_JIT: dict[str, Any] = dict(cache=True, nogil=True, error_model="numpy")
+
+
+# --- dense LU with partial pivoting, solves, condition estimate ----------------------------
+
+@njit(**_JIT)
+def _lu(M, piv):  # pragma: no cover - compiled
+    # in place PA = LU; False on a zero (or non-finite) pivot
+    n = M.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(M[k, k])
+        for i in range(k + 1, n):
+            v = abs(M[i, k])
+            if v > big:
+                big, p = v, i
+        if not (big > 0.0) or not math.isfinite(big):
+            return False
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+        inv = 1.0 / M[k, k]
+        for i in range(k + 1, n):
+            M[i, k] *= inv
+            f = M[i, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    M[i, j] -= f * M[k, j]
+    return True
+
+
+@njit(**_JIT)
+def _lu_solve(M, piv, b):  # pragma: no cover - compiled
+    # b <- M^-1 b in place
+    n = M.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= M[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= M[i, j] * b[j]
+        b[i] = s / M[i, i]
+
+
+@njit(**_JIT)
+def _lu_solve_t(M, piv, b):  # pragma: no cover - compiled
+    # b <- M^-T b in place (M^T = U^T L^T P)
+    n = M.shape[0]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= M[j, i] * b[j]
+        b[i] = s / M[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= M[j, i] * b[j]
+        b[i] = s
+    for k in range(n - 1, -1, -1):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+
+
+@njit(**_JIT)
+def _inv_norm1(M, piv, w1, w2):  # pragma: no cover - compiled
+    # Hager's estimate of ||M^-1||_1 from the factors (with Higham's alternating vector)
+    n = M.shape[0]
+    for i in range(n):
+        w1[i] = 1.0 / n
+    est = 0.0
+    jlast = -1
+    for it in range(5):
+        _lu_solve(M, piv, w1)
+        e = 0.0
+        for i in range(n):
+            e += abs(w1[i])
+        if it > 0 and e <= est:
+            break
+        est = e
+        for i in range(n):
+            w2[i] = 1.0 if w1[i] >= 0.0 else -1.0
+        _lu_solve_t(M, piv, w2)
+        j = 0
+        for i in range(n):
+            if abs(w2[i]) > abs(w2[j]):
+                j = i
+        if it > 0 and j == jlast:
+            break
+        jlast = j
+        for i in range(n):
+            w1[i] = 0.0
+        w1[j] = 1.0
+    for i in range(n):
+        w1[i] = (1.0 if i % 2 == 0 else -1.0) * (1.0 + i / max(n - 1, 1))
+    _lu_solve(M, piv, w1)
+    e = 0.0
+    for i in range(n):
+        e += abs(w1[i])
+    return max(est, 2.0 * e / (3.0 * n))
+
+
+@njit(**_JIT)
+def _factor(J, normal, F, s):  # pragma: no cover - compiled
+    # equilibrate J into slot s of F = (JS, DR, DC, LU, PIV, ANORM); False when singular
+    JS, DR, DC, LU, PIV, ANORM = F
+    m, n = J.shape
+    Js, dr, dc, M = JS[s], DR[s], DC[s], LU[s]
+    for i in range(m):
+        big = 0.0
+        for j in range(n):
+            big = max(big, abs(J[i, j]))
+        dr[i] = 1.0 / big if big > 0.0 else 1.0
+        for j in range(n):
+            Js[i, j] = J[i, j] * dr[i]
+    for j in range(n):
+        dc[j] = 0.0
+    for i in range(m):
+        for j in range(n):
+            dc[j] = max(dc[j], abs(Js[i, j]))
+    for g in range(n // 3):
+        big = max(dc[3 * g], dc[3 * g + 1], dc[3 * g + 2])
+        f = 1.0 / big if big > 0.0 else 1.0
+        dc[3 * g] = dc[3 * g + 1] = dc[3 * g + 2] = f
+    for i in range(m):
+        for j in range(n):
+            Js[i, j] *= dc[j]
+    if normal:
+        # M = Js^T Js row by row, skipping the zeros of the sparse rows (upper half, mirrored)
+        for a in range(n):
+            for b in range(n):
+                M[a, b] = 0.0
+        for i in range(m):
+            for a in range(n):
+                v = Js[i, a]
+                if v != 0.0:
+                    for b in range(a, n):
+                        M[a, b] += v * Js[i, b]
+        for a in range(n):
+            for b in range(a + 1, n):
+                M[b, a] = M[a, b]
+    else:
+        for i in range(n):
+            for j in range(n):
+                M[i, j] = Js[i, j]
+    norm = 0.0
+    for j in range(n):
+        v = 0.0
+        for i in range(n):
+            v += abs(M[i, j])
+        norm = max(norm, v)
+    ANORM[s] = norm
+    return _lu(M, PIV[s])
+
+
+@njit(**_JIT)
+def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
+    # out (n,) = J^-1 b (least squares through the normal matrix when `normal`)
+    JS, DR, DC, LU, PIV, _ = F
+    Js, dr, dc = JS[s], DR[s], DC[s]
+    m, n = Js.shape
+    if normal:
+        for j in range(n):
+            out[j] = 0.0
+        for i in range(m):          # out = Js^T (dr b), row by row
+            wi = dr[i] * b[i]
+            if wi != 0.0:
+                for j in range(n):
+                    out[j] += Js[i, j] * wi
+    else:
+        for i in range(n):
+            out[i] = dr[i] * b[i]
+    _lu_solve(LU[s], PIV[s], out)
+    for j in range(n):
+        out[j] *= dc[j]
+
+
+@njit(**_JIT)
+def _rcond(F, s, normal, w1, w2):  # pragma: no cover - compiled
+    _, _, _, LU, PIV, ANORM = F
+    n = LU.shape[1]
+    if n == 0:
+        return 1.0
+    inv = _inv_norm1(LU[s], PIV[s], w1, w2)
+    rc = 1.0 / (ANORM[s] * inv) if inv > 0.0 and ANORM[s] > 0.0 else 0.0
+    return math.sqrt(rc) if normal else rc
+
+
+@njit(inline="always")
+def _maxabs(v):  # pragma: no cover - compiled
+    out = 0.0
+    for i in range(v.shape[0]):
+        a = abs(v[i])
+        if not (a <= out):
+            out = a   # NaN propagates
+    return out
+
+
+@njit(**_JIT)
+def _flipped(nb, Bc, U, v0, A):  # pragma: no cover - compiled
+    # BranchChecks.flipped: any sign-ambiguous quantity on the other branch
+    for n in range(v0.shape[0]):
+        s0 = 1.0 if v0[n] > 0 else (-1.0 if v0[n] < 0 else 0.0)
+        if s0 == 0.0:
+            continue
+        bi, bj = Bc[0, n], Bc[1, n]
+        v = 0.0
+        for c in range(3):
+            wi = A[c, 0, bi] * U[0, 0, n] + A[c, 1, bi] * U[1, 0, n] + A[c, 2, bi] * U[2, 0, n]
+            wj = A[c, 0, bj] * U[0, 1, n] + A[c, 1, bj] * U[1, 1, n] + A[c, 2, bj] * U[2, 1, n]
+            v += wi * wj
+        if s0 * v < 0.5 * min(1.0, abs(v0[n])):
+            return True
+    return False
+
+
+@njit(**_JIT)
+def _halving(H, nh):  # pragma: no cover - compiled
+    # the last 3 full steps (rows of H, oldest first) each 0.3 .. 0.9 of the previous, aligned
+    if nh < 3:
+        return False
+    for r in range(2):
+        na = 0.0
+        nb_ = 0.0
+        ab = 0.0
+        for c in range(H.shape[1]):
+            na += H[r, c] * H[r, c]
+            nb_ += H[r + 1, c] * H[r + 1, c]
+            ab += H[r, c] * H[r + 1, c]
+        na, nb_ = math.sqrt(na), math.sqrt(nb_)
+        if not (na > 0.0 and nb_ > 0.0 and 0.3 * na <= nb_ <= 0.9 * na and ab >= 0.99 * na * nb_):
+            return False
+    return True
+
+
+@njit(**_JIT)
+def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, TF, Bc, U, v0,
+        st, F, chord, prev_rc, q, J, Q, X, RES, ITS, RC):  # pragma: no cover - compiled
+    """Time steps start .. stop-1 from q (the solution at start - 1, levels X[start - 1]).
+
+    ``polish`` steps past ``tol``, the second ones only above ``floor``;
+    ``lim`` = (singular rcond, linear rcond, drop rcond, drop ratio); ``chord``: the slot
+    of F holding the previous step's factors (-1: none). Returns (status, step, chord):
+    status 0 when every step passed (chord: the slot of the last factors), 1 when `step`
+    did not (Q, X, RES, ITS, RC filled before it).
+    """
+    m, n = J.shape
+    normal = m != n
+    x = st[6]
+    phi = np.empty(m)
+    b = np.empty(m)
+    dx = np.empty(n)
+    w = np.empty(m)
+    w1 = np.empty(n)
+    w2 = np.empty(n)
+    q1 = np.empty(7 * nb)
+    H = np.zeros((3, n))
+    fact = np.array([1.0, 2.0, 6.0, 24.0, 120.0])   # (k + 1)!
+    for step in range(start, stop):
+        t = times[step]
+        # predictor from the previous step's levels (x holds them)
+        if step > 0 and order > 0:
+            h = t - times[step - 1]
+            for bb in range(nb):
+                for c in range(6):
+                    dx[6 * bb + c] = 0.0
+                for k in range(order):
+                    c_k = h ** (k + 1) / fact[k]
+                    for c in range(6):
+                        dx[6 * bb + c] += c_k * X[step - 1, bb, k, c]
+                if order >= 2:
+                    o0, o1, o2 = X[step - 1, bb, 0, 3], X[step - 1, bb, 0, 4], X[step - 1, bb, 0, 5]
+                    a0, a1, a2 = X[step - 1, bb, 1, 3], X[step - 1, bb, 1, 4], X[step - 1, bb, 1, 5]
+                    f = h ** 3 / 12.0
+                    dx[6 * bb + 3] += f * (o1 * a2 - o2 * a1)
+                    dx[6 * bb + 4] += f * (o2 * a0 - o0 * a2)
+                    dx[6 * bb + 5] += f * (o0 * a1 - o1 * a0)
+            if h != 0.0:
+                _integrate(q, dx, nb, q1)
+                q[:] = q1
+        # Newton
+        _residual(q, t, nb, P, T, TF, st, phi)
+        norm = _maxabs(phi)
+        it = 0
+        nh = 0
+        use_chord = chord >= 0
+        last = chord
+        work = 0 if chord != 0 else 1                 # a slot that is not the chord
+        while norm > tol:
+            if it >= max_iter or not math.isfinite(norm):
+                return 1, step, chord
+            if use_chord:
+                for i in range(m):
+                    b[i] = -phi[i]
+                _fsolve(F, chord, normal, b, dx, w)
+                nh = 0
+            else:
+                _jacobian(q, nb, P, T, st, J)
+                if not _factor(J, normal, F, work):
+                    return 1, step, chord
+                for i in range(m):
+                    b[i] = -phi[i]
+                _fsolve(F, work, normal, b, dx, w)
+                for i in range(n):
+                    if not math.isfinite(dx[i]):
+                        return 1, step, chord
+                H[0] = H[1]
+                H[1] = H[2]
+                H[2] = dx
+                nh = min(nh + 1, 3)
+                last = work
+            _integrate(q, dx, nb, q1)
+            q[:] = q1
+            _residual(q, t, nb, P, T, TF, st, phi)
+            new = _maxabs(phi)
+            if use_chord and not new <= 0.25 * norm:
+                use_chord = False
+            norm = new
+            it += 1
+        if m > 0 and math.isfinite(norm):
+            g = last
+            if g < 0:
+                _jacobian(q, nb, P, T, st, J)
+                g = work if _factor(J, normal, F, work) else -1
+            if g >= 0:
+                for _ in range(polish):
+                    for i in range(m):
+                        b[i] = -phi[i]
+                    _fsolve(F, g, normal, b, dx, w)
+                    _integrate(q, dx, nb, q1)
+                    _residual(q1, t, nb, P, T, TF, st, b)
+                    new = _maxabs(b)
+                    if not new <= norm:
+                        break
+                    old = norm
+                    q[:] = q1
+                    phi[:] = b
+                    norm = new
+                    if not new <= 0.5 * old or new <= floor:
+                        break
+        _state(q, x, 0, nb, st[0], st[1], st[2], st[3], st[4])
+        if _flipped(nb, Bc, U, v0, st[0]):
+            return 1, step, chord
+        linear = _halving(H, nh)
+        # the checked factorisation at the solution, in a slot other than the chord's
+        s = 0
+        while s == chord:
+            s += 1
+        _jacobian(q, nb, P, T, st, J)
+        if not _factor(J, normal, F, s):
+            return 1, step, chord
+        rc = _rcond(F, s, normal, w1, w2)
+        if rc < lim[0] or (linear and rc < lim[1]):
+            return 1, step, chord
+        if step > 0 and prev_rc >= 0.0 and rc < lim[2] and rc < lim[3] * prev_rc:
+            return 1, step, chord
+        # derivative levels with the same factors
+        for k in range(1, order + 1):
+            _rhs(q, x, k, t, nb, P, T, TF, st, b)
+            _fsolve(F, s, normal, b, dx, w)
+            if normal:
+                worst = 0.0
+                bmax = 0.0
+                xmax = 0.0
+                for i in range(m):
+                    v = -b[i]
+                    for j in range(n):
+                        v += J[i, j] * dx[j]
+                    worst = max(worst, abs(v))
+                    bmax = max(bmax, abs(b[i]))
+                for j in range(n):
+                    xmax = max(xmax, abs(dx[j]))
+                if not worst <= 1e-8 * (1.0 + bmax + xmax):
+                    return 1, step, chord
+            for bb in range(nb):
+                for c in range(6):
+                    x[bb, k - 1, c] = dx[6 * bb + c]
+        Q[step] = q
+        for bb in range(nb):
+            for k in range(order):
+                for c in range(6):
+                    X[step, bb, k, c] = x[bb, k, c]
+        RES[step] = norm
+        ITS[step] = it
+        RC[step] = rc
+        chord = s
+        prev_rc = rc
+    return 0, stop, chord
