@@ -216,7 +216,8 @@ def test_square_singular_configuration_named():
     m = _pendulum_with_distance((2.0, 0, 0), 1.0)
     with pytest.raises(SingularConfigurationError, match="rank-deficient") as info:
         an.assemble(m)
-    assert "D.distance[0]" in info.value.constraints
+    # the message names the motion the rows leave free: the arm's turn about z
+    assert "arm: rotation about (0, 0, 1)" in str(info.value)
 
 
 def test_linear_newton_convergence_is_a_singular_root(monkeypatch):
