@@ -12,8 +12,9 @@ pass). See :mod:`mbkin.bench`.
 from __future__ import annotations
 
 import argparse
+import sys
 
-from . import positive_int
+from . import bounded_int
 
 HELP = "measure mbkin's speed and memory against Pinocchio and Exudyn, print the tables"
 
@@ -27,16 +28,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              ".urdf / .xml path)")
     parser.add_argument("--quick", action="store_true",
                         help="tiny sizes (T=50, chains of 10 and 100, 2000 memory samples): seconds")
-    parser.add_argument("--samples", type=positive_int, metavar="T",
+    parser.add_argument("--samples", type=bounded_int(10 ** 7), metavar="T",
                         help="trajectory samples (default 4000; --quick: 50)")
-    parser.add_argument("--sizes", type=positive_int, nargs="+", metavar="N",
+    parser.add_argument("--sizes", type=bounded_int(10 ** 6), nargs="+", metavar="N",
                         help="bodies per chain / tree (default 10 100 1000 10000)")
-    parser.add_argument("--repeat", type=positive_int, metavar="R", help="best of R (default 3)")
-    parser.add_argument("--memory-samples", type=positive_int, metavar="S",
+    parser.add_argument("--repeat", type=bounded_int(1000), metavar="R", help="best of R (default 3)")
+    parser.add_argument("--memory-samples", type=bounded_int(10 ** 8), metavar="S",
                         help="samples of the memory section (default 1000000)")
-    parser.add_argument("--chunk", type=positive_int, metavar="C",
+    parser.add_argument("--chunk", type=bounded_int(10 ** 7), metavar="C",
                         help="samples per robot.motion call in the memory section (default 50000)")
-    parser.add_argument("--pin-samples", type=positive_int, metavar="P",
+    parser.add_argument("--pin-samples", type=bounded_int(10 ** 7), metavar="P",
                         help="time the per-sample Pinocchio routes on the first P samples only "
                              "(default: 1000; --quick: all T)")
     parser.add_argument("--only", choices=_SECTIONS, nargs="+", metavar="SECTION",
@@ -46,16 +47,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
-
     from .. import bench
 
     robots = list(bench.ROBOTS)
     if args.robot and args.robot not in robots:
         from ..robot import load_robot
 
-        load_robot(args.robot)   # an unknown name fails here, before anything is measured
-        robots.append(args.robot)
+        extra = load_robot(args.robot)   # an unknown name fails here, before anything is measured
+        if extra.bodies:
+            robots.append(args.robot)
+        else:   # ns per body-sample has no meaning without a moving body
+            print(f"mbkin bench: note: {args.robot!r} has no moving body (fixed joints only, "
+                  "0 dof): left out of the trajectory table", file=sys.stderr)
 
     def progress(msg):
         print(f"[bench] {msg}", file=sys.stderr, flush=True)

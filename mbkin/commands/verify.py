@@ -21,7 +21,9 @@ import argparse
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from . import positive_int, seed_int
+from . import bounded_int, seed_int
+
+MAX_SAMPLES = 10_000   # --samples: the panda takes a few minutes at this bound
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -35,8 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = EPILOG
     parser.add_argument("robot", nargs="?", default="panda",
                         help="example-robot-data name or .urdf / .xml path (default: panda)")
-    parser.add_argument("--samples", type=positive_int, default=20, metavar="N",
-                        help="number of random states (default: 20)")
+    parser.add_argument("--samples", type=bounded_int(MAX_SAMPLES), default=20, metavar="N",
+                        help=f"number of random states, 1 .. {MAX_SAMPLES} (default: 20)")
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
 
 
@@ -50,6 +52,13 @@ def format_table(robot: Robot, rows: Sequence[tuple[str, float, float, float, bo
     """
     lines = [f"# mbkin verify {robot.name}: {len(robot.bodies)} bodies, nq={robot.nq}, "
              f"nv={robot.nv}, {samples} samples, seed {seed}"]
+    for mj in getattr(robot, "mimic", ()):
+        lines.append(f"# note: mimic joint {mj['joint']!r} is kept independent (Pinocchio's "
+                     f"default): the file says {mj['joint']} = {mj['multiplier']:g} "
+                     f"{mj['mimicked']} + {mj['offset']:g}; the random states do not impose it")
+    if robot.nv == 0:
+        lines.append("# note: no moving body (fixed joints only, 0 dof): the fixed frames' "
+                     "placements are checked; every derivative is zero")
     if equalities:
         names = ", ".join(str(e.get("name") or e.get("kind")) for e in equalities)
         lines.append(f"# note: only the open kinematic tree is checked: the random states do not "
@@ -74,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     rows = reference.compare(robot, samples=args.samples, seed=args.seed)
     # the sensitivities (robot.motion_derivatives) of one random point: extra "sens ..." rows
-    rows += reference.compare_sensitivities(robot, samples=args.samples, seed=args.seed)
+    if robot.nv:   # a 0-dof robot has no input to differentiate by
+        rows += reference.compare_sensitivities(robot, samples=args.samples, seed=args.seed)
     lines, ok = format_table(robot, rows, args.samples, args.seed,
                              reference.needs_fd_jerk(robot.model),
                              getattr(robot, "equalities", ()))
