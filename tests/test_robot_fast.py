@@ -183,7 +183,7 @@ def test_shapes_and_sequence_on_arrays(kernel):
         r.motion(q, v, None, j)
     with pytest.raises(mbkin.InputError, match="broadcast"):
         r.motion(q, v[:2])
-    with pytest.raises(mbkin.InputError, match=r"^q: expected a float array"):
+    with pytest.raises(mbkin.InputError, match=r"^q: expected real numbers.*got strings"):
         r.motion(np.array(["x"] * 9), v[0])
     # float32 and a 1-d q with (T, nv) velocities leave the fast route and still work
     mo = r.motion(q.astype(np.float32), v.astype(np.float32))
