@@ -574,7 +574,7 @@ def test_cli_help_metavars_and_defaults(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "--duration T trajectory duration [s] (default: the model's [analysis] duration; 4 for a robot)" in text
     assert "--point NAME [X Y Z ...]" in text and "--once" in text and "--triads" in text
-    assert "--frames N trajectory samples (default: 61)" in text
+    assert "--frames N trajectory samples, 2 .. 100000 (default: 61)" in text
     assert "DURATION" not in text and "FRAMES " not in text
 
 
@@ -884,3 +884,31 @@ def test_unbounded_floor_is_left_out_of_the_framing():
     pts = VisualCloud(robot.model, robot.visual_model).world(robot.q0)
     assert len(pts) > 100 and np.isfinite(pts).all()
     assert np.abs(pts).max() < 1.5  # [m] the leg (pelvis 1.15 m up), not the floor
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["--port", "99999"], "--port"), (["--port", "-1"], "--port"), (["--port", "http"], "--port"),
+    (["--frames", "1e11"], "--frames"), (["--frames", "1"], "--frames"),
+    (["--duration", "nan"], "--duration"), (["--scale", "1", "1", "inf", "1"], "--scale"),
+])
+def test_cli_counts_ports_and_numbers_bounded(capsys, argv, fragment):
+    code, out, err = run_cli(capsys, "fourbar", "--no-wait", *argv)
+    assert code == 2
+    assert fragment in err and len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err and out == ""
+
+
+def test_cli_port_zero_prints_the_port_served(capsys):
+    code, out, err = run_cli(capsys, "fourbar", "--port", 0, "--no-wait")
+    assert code == 0, err
+    url = out.strip().splitlines()[-1]
+    port = int(url.rsplit(":", 1)[1].split("/", 1)[0])
+    assert url.startswith("http://127.0.0.1:") and 1 <= port <= 65535
+
+
+def test_server_refuses_a_port_out_of_range():
+    from mbkin.viz import MeshcatServer
+
+    for bad in (70000, -5, 7000.5, True):
+        with pytest.raises(mbkin.InputError, match="port"):
+            MeshcatServer(port=bad)

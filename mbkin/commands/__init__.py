@@ -17,7 +17,8 @@ from collections.abc import Callable
 MAX_COUNT = 10 ** 8
 
 
-def _integer(text: str, least: int, what: str, most: int = MAX_COUNT) -> int:
+def _integer(text: str, least: int, what: str, most: int = MAX_COUNT,
+             why: str = " (too large for memory or time)") -> int:
     try:
         value = int(text)
     except ValueError:
@@ -32,8 +33,7 @@ def _integer(text: str, least: int, what: str, most: int = MAX_COUNT) -> int:
     if value < least:
         raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
     if value > most:
-        raise argparse.ArgumentTypeError(f"expected {what}, got {text} (too large for memory "
-                                         "or time)")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text}{why}")
     return value
 
 
@@ -42,10 +42,14 @@ def positive_int(text: str) -> int:
     return _integer(text, 1, f"a positive integer <= {MAX_COUNT}")
 
 
-def bounded_int(most: int, least: int = 1) -> Callable[[str], int]:
-    """argparse type: an integer in least .. most (``1e6`` accepted when it is an integer)."""
+def bounded_int(most: int, least: int = 1,
+                why: str = " (too large for memory or time)") -> Callable[[str], int]:
+    """argparse type: an integer in least .. most (``1e6`` accepted when it is an integer).
+
+    `why` follows the message of a value above `most` (a count: memory or time).
+    """
     def parse(text: str) -> int:
-        return _integer(text, least, f"an integer {least} .. {most}", most)
+        return _integer(text, least, f"an integer {least} .. {most}", most, why)
     parse.__name__ = "integer"   # argparse names the type in its messages
     return parse
 

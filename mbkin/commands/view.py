@@ -24,6 +24,10 @@ import os
 import sys
 import warnings
 
+from . import bounded_int, finite_float
+
+MAX_FRAMES = 100_000  # samples of a view's trajectory (an HTML export of 1e5 frames is ~1 GB)
+
 HELP = "show a robot or a model in meshcat (live, or as an offline HTML file)"
 
 _MODEL_SUFFIXES = (".toml",)
@@ -49,15 +53,15 @@ def add_arguments(parser):
                         help="animate the demonstration motion (a robot) or the analysis (a model)")
     parser.add_argument("--once", action="store_true",
                         help="with --animate: play once (default: loop)")
-    parser.add_argument("--duration", type=float, default=None, metavar="T",
+    parser.add_argument("--duration", type=finite_float, default=None, metavar="T",
                         help="trajectory duration [s] (default: the model's [analysis] duration; "
                         "4 for a robot)")
-    parser.add_argument("--frames", type=int, default=61, metavar="N",
-                        help="trajectory samples (default: 61)")
+    parser.add_argument("--frames", type=bounded_int(MAX_FRAMES, 2), default=61, metavar="N",
+                        help=f"trajectory samples, 2 .. {MAX_FRAMES} (default: 61)")
     parser.add_argument(
         "--scale",
         nargs=4,
-        type=float,
+        type=finite_float,
         metavar=("SV", "SA", "SJ", "SS"),
         help="arrow scales [s]^k per order (default: round values, longest arrow <= 0.2 m)",
     )
@@ -71,7 +75,9 @@ def add_arguments(parser):
         default="127.0.0.1",
         help="interface to serve on (default 127.0.0.1: this machine only)",
     )
-    parser.add_argument("--port", type=int, default=7000, help="web port (default: 7000; the next free one if taken)")
+    parser.add_argument("--port", type=bounded_int(65535, 0, why=""), default=7000,
+                        help="web port 1 .. 65535, 0 for any free one (default: 7000; the next "
+                        "free one if taken); the URL printed is the port served")
     parser.add_argument("--no-wait", action="store_true", help=argparse.SUPPRESS)  # tests
 
 

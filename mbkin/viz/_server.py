@@ -19,7 +19,7 @@ import sys
 import tempfile
 import time
 
-from ..errors import MbkinError
+from ..errors import InputError, MbkinError
 
 __all__ = ["MeshcatServer"]
 
@@ -50,6 +50,12 @@ class MeshcatServer:
 
     def __init__(self, host="127.0.0.1", port=7000, zmq_port=6000):
         self.host = str(host)
+        for name, value in (("port", port), ("zmq_port", zmq_port)):
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 65535:
+                raise InputError(f"{name}: expected an integer 0 .. 65535 (0: any free port), "
+                                 f"got {value!r}")
+        if port == 0:
+            port = _free_port(self.host)  # meshcat reports the port it was given: ask the OS first
         self.requested_port = int(port)
         self._log = tempfile.NamedTemporaryFile(
             prefix="mbkin-meshcat-", suffix=".log", delete=False
@@ -132,6 +138,15 @@ class MeshcatServer:
     def __repr__(self):
         state = "running" if self.running else "stopped"
         return f"<MeshcatServer {self.web_url} ({state})>"
+
+
+def _free_port(host: str) -> int:
+    """A port the OS has free on `host` now (bound, read, released)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
 
 
 def _main(argv=None):
