@@ -22,6 +22,8 @@ def test_readme_snippets_run(tmp_path, monkeypatch):
     assert ns["mo"].bodies.angular.shape == (ns["T"], ns["robot"].model.nv, 4, 3)
     assert ns["tip"].snap.shape == (201, 3)
     assert ns["sol"].residual.max() < 1e-10
+    rep = ns["rep"]   # the Bennett linkage: Grübler -2, one dof, three redundant rows
+    assert (rep.gruebler, rep.dof, len(rep.redundant), rep.singular) == (-2, 1, 3, False)
     html = (tmp_path / "panda.html").read_text()
     assert len(html) > 1_000_000 and "<script src" not in html
     assert np.abs(ns["snap_tip"] - ns["hand"].snap).max() < 1e-9 * np.abs(ns["snap_tip"]).max()
