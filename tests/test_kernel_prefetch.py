@@ -57,6 +57,17 @@ def test_small_jobs_do_not_wait_large_ones_do(slow_kernel):
     assert not _kernels._warming["slow"].is_alive()
 
 
+def test_small_jobs_wait_once_the_grace_period_is_over(slow_kernel, monkeypatch):
+    # a loop of small jobs must not run on numpy for as long as it starves the compiling thread
+    release, mod = slow_kernel
+    _kernels.prefetch("slow")
+    assert _kernels.compiled("slow", work=1) is None             # within the grace period
+    monkeypatch.setitem(_kernels._started, "slow", _kernels._started["slow"] - _kernels.GRACE)
+    threading.Timer(0.05, release.set).start()
+    assert _kernels.compiled("slow", work=1) is mod              # past it: waits for the kernel
+    assert mod.warmed
+
+
 def test_no_work_given_waits(slow_kernel):
     release, mod = slow_kernel
     _kernels.prefetch("slow")

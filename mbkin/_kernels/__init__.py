@@ -35,6 +35,7 @@ import contextlib
 import importlib
 import os
 import threading
+import time
 from collections.abc import Iterator
 from types import ModuleType
 
@@ -48,6 +49,8 @@ _cache: dict = {}          # name -> module or None, as found under "auto"
 _forced = ["auto"]         # the current choice (see use)
 _warming: dict = {}        # name -> the background thread of prefetch
 SMALL_WORK = 50_000        # jobs below this (some 5 ms on numpy) do not wait for a compilation
+GRACE = 1.0                # [s] ... during the first GRACE seconds of it; then they wait too
+_started: dict = {}        # name -> time.monotonic() when prefetch started its thread
 
 
 def enabled() -> bool:
@@ -88,7 +91,11 @@ def compiled(name: str, work: int | None = None) -> ModuleType | None:
         return _cache[name]
     th = _warming.get(name)
     if th is not None and th.is_alive():
-        if work is not None and work < SMALL_WORK:
+        # a caller in a tight loop of small jobs holds the GIL and starves the compiling
+        # thread (measured: 6 s of numpy calls at 1.3 ms instead of ~1 s of warm-up), so the
+        # numpy stand-in is for the first GRACE seconds only
+        if work is not None and work < SMALL_WORK and \
+                time.monotonic() - _started.get(name, 0.0) < GRACE:
             return None
         th.join()
         if name in _cache:
@@ -117,6 +124,7 @@ def prefetch(name: str) -> None:
         return
     th = threading.Thread(target=_warm, args=(name,), name=f"mbkin-compile-{name}", daemon=True)
     _warming[name] = th
+    _started[name] = time.monotonic()
     th.start()
 
 
