@@ -19,6 +19,7 @@ from .errors import MbkinError
 
 SUBCOMMANDS = ("verify", "point", "view", "analyze", "check", "bench")
 EXIT_INTERRUPTED = 130   # Ctrl-C (SIGINT) or SIGTERM, as a shell reports 128 + SIGINT
+EXIT_BROKEN_PIPE = 141   # the reader of stdout has gone (`| head`), as a shell reports 128 + SIGPIPE
 
 
 class _Parser(argparse.ArgumentParser):
@@ -77,7 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with `argv` (default ``sys.argv[1:]``); returns the exit code.
 
     0 success, 1 a failed check (``mbkin verify``), 2 a user mistake (one line on
-    stderr), 130 interrupted (Ctrl-C or SIGTERM).
+    stderr), 130 interrupted (Ctrl-C or SIGTERM), 141 stdout closed by its reader
+    (``mbkin verify | head``: nothing more is printed).
     """
     try:
         with _terminate_as_interrupt():
@@ -98,7 +100,16 @@ def _main(argv: Sequence[str] | None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args._run(args) or 0)
+        code = int(args._run(args) or 0)
+        sys.stdout.flush()  # a block-buffered pipe gets the output here: let a closed one fail here
+        return code
+    except BrokenPipeError:  # `mbkin verify | head`: the reader has gone, say nothing more
+        import os
+
+        with contextlib.suppress(OSError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # Python's exit flush must not fail again
+        return EXIT_BROKEN_PIPE
     except MbkinError as exc:
         print(f"mbkin {args.command}: error: {exc}", file=sys.stderr)
         return 2

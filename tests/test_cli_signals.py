@@ -123,3 +123,17 @@ def test_interrupt_before_the_write_keeps_the_old_file(tmp_path):
     assert proc.returncode == 130 and "Traceback" not in err, err
     assert out.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.csv", "wide.toml"]
+
+
+def test_closed_stdout_is_quiet_exit_141():
+    # `mbkin verify | head`: the reader has gone; no traceback, no "Broken pipe" line
+    import subprocess as sp
+
+    proc = sp.Popen([sys.executable, "-m", "mbkin", "verify", "double_pendulum", "--samples", "2"],
+                    stdout=sp.PIPE, stderr=sp.PIPE)
+    proc.stdout.close()             # the reader is gone before the first line
+    err = proc.stderr.read().decode()
+    code = proc.wait(timeout=120)
+    assert code == 141, err
+    assert "Traceback" not in err and "Broken pipe" not in err and "error" not in err
+    assert "Exception ignored" not in err
