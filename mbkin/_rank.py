@@ -55,12 +55,22 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["RankFactor", "RANK_TOL", "PIVOT_THRESHOLD", "equilibrate"]
+__all__ = ["RankFactor", "RANK_TOL", "PIVOT_THRESHOLD", "equilibrate", "row_scales"]
 
 RANK_TOL = 1e-9          # entries of the equilibrated matrix below this are zero (dependent)
 ZERO_ROW = 1e-13         # a row or column below this x the largest entry of J is zero
 NATURAL_ORDER = 256      # up to this many groups, eliminate in their given order
 PIVOT_THRESHOLD = 0.1    # a pivot may be chosen for its low fill down to 0.1 x the largest entry
+
+
+def row_scales(J: sp.csr_matrix) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """Row scales dr = 1 / max |J_i.| (1 for an empty row) of a CSR J, and its row counts."""
+    counts = np.diff(J.indptr)
+    rmax = np.zeros(J.shape[0])
+    nonempty = counts > 0
+    if J.nnz:
+        rmax[nonempty] = np.maximum.reduceat(np.abs(J.data), J.indptr[:-1][nonempty])
+    return 1.0 / np.where(rmax > 0, rmax, 1.0), counts
 
 
 def equilibrate(J: Any, units: ArrayLike | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -71,13 +81,8 @@ def equilibrate(J: Any, units: ArrayLike | None = None) -> tuple[NDArray[np.floa
     one unit per column).
     """
     J = sp.csr_matrix(J)
-    m, n = J.shape
-    counts = np.diff(J.indptr)
-    rmax = np.zeros(m)
-    nonempty = counts > 0
-    if J.nnz:
-        rmax[nonempty] = np.maximum.reduceat(np.abs(J.data), J.indptr[:-1][nonempty])
-    dr = 1.0 / np.where(rmax > 0, rmax, 1.0)
+    n = J.shape[1]
+    dr, counts = row_scales(J)
     cmax = np.zeros(n)
     np.maximum.at(cmax, J.indices, np.abs(J.data) * np.repeat(dr, counts))
     if units is not None:

@@ -71,6 +71,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
+from ._rank import row_scales
 from ._solver import DENSE_SOLVE_LIMIT, CompiledRun, DenseFactor, Evaluator, halving
 from ._validate import as_array, as_count, as_positive, as_scalar
 from .errors import (
@@ -127,12 +128,7 @@ class _Factor:
         J = sp.csr_matrix(J)
         m, n = J.shape
         # row scales 1 / max |J_i.|, then column scales per body and unit (_column_scales)
-        counts = np.diff(J.indptr)
-        rmax = np.zeros(m)
-        nonempty = counts > 0
-        if J.nnz:
-            rmax[nonempty] = np.maximum.reduceat(np.abs(J.data), J.indptr[:-1][nonempty])
-        dr = 1.0 / np.where(rmax > 0, rmax, 1.0)
+        dr, counts = row_scales(J)
         data = J.data * np.repeat(dr, counts)
         dc = _column_scales(J.indices, data, n)
         data *= dc[J.indices]
