@@ -26,6 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from .mechanism import integrate_poses
+
 __all__ = ["DENSE_SOLVE_LIMIT", "DenseFactor", "Evaluator", "CompiledRun", "column_scales",
            "halving"]
 
@@ -152,24 +154,7 @@ class Evaluator:
         """q (+) dx: translations added, rotations by exp(δπ'), unit Euler parameters."""
         if self.asm is None:
             return np.asarray(self.m.integrate(q, dx), dtype=float)
-        nb = self.nb
-        Q = q.reshape(nb, 7)
-        d = dx.reshape(nb, 6)
-        th = d[:, 3:]
-        a = np.sqrt(np.einsum("ni,ni->n", th, th))
-        half = 0.5 * a
-        small = a <= 1e-8
-        sinc = np.sin(half) / np.where(small, 1.0, a)
-        sinc[small] = 0.5 - a[small] ** 2 / 48.0
-        dq0, dqv = np.cos(half), sinc[:, None] * th
-        P = Q[:, 3:]
-        p = P / np.sqrt(np.einsum("ni,ni->n", P, P))[:, None]
-        p0, pv = p[:, 0], p[:, 1:]
-        out = np.empty_like(Q)
-        out[:, :3] = Q[:, :3] + d[:, :3]
-        out[:, 3] = p0 * dq0 - np.einsum("ni,ni->n", pv, dqv)
-        out[:, 4:] = p0[:, None] * dqv + dq0[:, None] * pv + np.cross(pv, dqv)
-        return out.ravel()
+        return integrate_poses(q.reshape(self.nb, 7), dx.reshape(self.nb, 6))
 
     def predict(self, q: NDArray[np.float64], x: NDArray[np.float64],
                 h: float) -> NDArray[np.float64]:

@@ -495,20 +495,7 @@ class Mechanism:
         d = as_array(dx, "dx", ())
         if d.shape != (6 * nb,):
             raise InputError(f"dx: expected shape ({6 * nb},) = 6 x {nb} bodies, got {d.shape}")
-        d = d.reshape(nb, 6)
-        th = d[:, 3:]
-        a = np.linalg.norm(th, axis=1)
-        half = 0.5 * a
-        # sin(a/2)/a with its series near 0
-        sinc = np.where(a > 1e-8, np.sin(half) / np.where(a > 1e-8, a, 1.0), 0.5 - a * a / 48.0)
-        dq0, dqv = np.cos(half), sinc[:, None] * th
-        p = Q[:, 3:] / np.linalg.norm(Q[:, 3:], axis=1, keepdims=True)
-        p0, pv = p[:, 0], p[:, 1:]
-        out = np.empty_like(Q)
-        out[:, :3] = Q[:, :3] + d[:, :3]
-        out[:, 3] = p0 * dq0 - np.einsum("ni,ni->n", pv, dqv)
-        out[:, 4:] = p0[:, None] * dqv + dq0[:, None] * pv + np.cross(pv, dqv)
-        return out.ravel()
+        return integrate_poses(Q, d.reshape(nb, 6))
 
     # --- evaluation --------------------------------------------------------------------
 
@@ -796,3 +783,24 @@ class Mechanism:
         if self._compiled is None:
             self._compiled = Assembly(self._body_names, self.n_constraints, self._specs)
         return self._compiled
+
+
+def integrate_poses(Q: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
+    r"""Unchecked :meth:`Mechanism.integrate`: poses Q (nb, 7) stepped by d (nb, 6) -> (7 nb,).
+
+    Translations added; rotations by :math:`p \otimes \exp(\delta\pi'/2)`, unit Euler
+    parameters (shared with the solver's hot path, :class:`mbkin._solver.Evaluator`).
+    """
+    th = d[:, 3:]
+    a = np.linalg.norm(th, axis=1)
+    half = 0.5 * a
+    # sin(a/2)/a with its series near 0
+    sinc = np.where(a > 1e-8, np.sin(half) / np.where(a > 1e-8, a, 1.0), 0.5 - a * a / 48.0)
+    dq0, dqv = np.cos(half), sinc[:, None] * th
+    p = Q[:, 3:] / np.linalg.norm(Q[:, 3:], axis=1, keepdims=True)
+    p0, pv = p[:, 0], p[:, 1:]
+    out = np.empty_like(Q)
+    out[:, :3] = Q[:, :3] + d[:, :3]
+    out[:, 3] = p0 * dq0 - np.einsum("ni,ni->n", pv, dqv)
+    out[:, 4:] = p0[:, None] * dqv + dq0[:, None] * pv + np.cross(pv, dqv)
+    return out.ravel()
