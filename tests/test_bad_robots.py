@@ -188,9 +188,8 @@ def test_panda_fingers_are_reported():
     assert r.mimic[0]["mimicked"] == "panda_finger_joint1"
 
 
-def test_mimic_true_is_a_clear_error(tmp_path):
-    with pytest.raises(mbkin.UnsupportedJointError, match="JointModelMimic"):
-        mbkin.load_robot(_write(tmp_path, MIMIC), mimic=True)
+def test_mimic_not_a_bool_is_refused(tmp_path):
+    # mimic=True itself is tested in tests/test_mimic.py
     with pytest.raises(InputError, match="mimic"):
         mbkin.load_robot(_write(tmp_path, MIMIC), mimic="yes")
 

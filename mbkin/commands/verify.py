@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=bounded_int(MAX_SAMPLES), default=20, metavar="N",
                         help=f"number of random states, 1 .. {MAX_SAMPLES} (default: 20)")
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="random seed (default: 0)")
+    parser.add_argument("--mimic", action="store_true",
+                        help="impose the URDF's <mimic> joints (load_robot(..., mimic=True)); "
+                             "default: independent, as Pinocchio's default")
 
 
 def format_table(robot: Robot, rows: Sequence[tuple[str, float, float, float, bool]],
@@ -52,10 +55,19 @@ def format_table(robot: Robot, rows: Sequence[tuple[str, float, float, float, bo
     """
     lines = [f"# mbkin verify {robot.name}: {len(robot.bodies)} bodies, nq={robot.nq}, "
              f"nv={robot.nv}, {samples} samples, seed {seed}"]
+    imposed = getattr(robot, "mimic_map", None) is not None
     for mj in getattr(robot, "mimic", ()):
-        lines.append(f"# note: mimic joint {mj['joint']!r} is kept independent (Pinocchio's "
-                     f"default): the file says {mj['joint']} = {mj['multiplier']:g} "
-                     f"{mj['mimicked']} + {mj['offset']:g}; the random states do not impose it")
+        o = mj["offset"]
+        rule = (f"{mj['joint']} = {mj['multiplier']:g} {mj['mimicked']} {'-' if o < 0 else '+'} "
+                f"{abs(o):g}")
+        if imposed:
+            lines.append(f"# note: mimic joint {mj['joint']!r} is imposed ({rule}): Pinocchio's "
+                         "JointModelMimic, no coordinate of its own; the reference is Pinocchio's "
+                         "mimic model")
+        else:
+            lines.append(f"# note: mimic joint {mj['joint']!r} is kept independent (Pinocchio's "
+                         f"default): the file says {rule}; the random states do not impose it "
+                         "(--mimic imposes it)")
     if robot.nv == 0:
         lines.append("# note: no moving body (fixed joints only, 0 dof): the fixed frames' "
                      "placements are checked; every derivative is zero")
@@ -80,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.samples < 1:
         raise InputError(f"--samples: expected a positive integer, got {args.samples}")
-    robot = load_robot(args.robot)
+    robot = load_robot(args.robot, mimic=bool(getattr(args, "mimic", False)))
     rows = reference.compare(robot, samples=args.samples, seed=args.seed)
     # the sensitivities (robot.motion_derivatives) of one random point: extra "sens ..." rows
     if robot.nv:   # a 0-dof robot has no input to differentiate by

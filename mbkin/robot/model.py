@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import _kernels
 from .._validate import EP_TOLERANCE, as_array, as_path, broadcast_batch
-from ..errors import InputError, MbkinError, UnsupportedJointError
+from ..errors import InputError, MbkinError
 from ..kinematics import BodyMotion, PointMotion
 from ..kinematics import angular_to_local_unchecked as _angular_to_local
 from ..kinematics import matvec_unchecked as _matvec
@@ -37,6 +37,7 @@ from ..kinematics import vector_derivatives_unchecked as _vector_derivatives
 from ..rotation import rotation_to_ep_unchecked as _rotation_to_ep
 from . import _fastpath
 from . import checks as _checks
+from . import mimic as _mimic
 from . import tree as _tree
 
 if TYPE_CHECKING:
@@ -68,8 +69,13 @@ def load_robot(name_or_path: str | os.PathLike[str], mimic: bool = False) -> Rob
     mimic : bool
         False (default, Pinocchio's): the URDF's ``<mimic>`` joints are independent
         coordinates, listed in ``robot.mimic`` (impose ``q_j = multiplier q_i + offset``
-        in your inputs). True is refused with an explanation: Pinocchio 4.1 builds them as
-        ``JointModelMimic``, which mbkin's tree recursion does not treat.
+        in your inputs). True: they are imposed, as Pinocchio's ``JointModelMimic``
+        (``buildModelFromUrdf(path, mimic=True)``; ``transformJointIntoMimic`` on an
+        example-robot-data loader's model): they have no coordinates of their own, so
+        ``nq``/``nv`` shrink, and ``robot.mimic_map`` maps the coordinates to the full
+        tree (see :mod:`mbkin.robot.mimic`). Mimic joints that Pinocchio refuses (a
+        mimic of a mimic, a mimicked joint later in the tree, a continuous joint with a
+        revolute or prismatic one, other joint types) raise UnsupportedJointError.
 
     Returns
     -------
@@ -88,27 +94,22 @@ def load_robot(name_or_path: str | os.PathLike[str], mimic: bool = False) -> Rob
     text = as_path(name_or_path, "name_or_path")
     if not isinstance(mimic, (bool, np.bool_)):
         raise InputError(f"mimic: expected True or False, got {mimic!r}")
-    if mimic:
-        raise UnsupportedJointError(
-            "mimic=True: Pinocchio 4.1 builds mimic joints (buildModelFromUrdf(..., mimic=True)) "
-            "as JointModelMimic, which mbkin's tree recursion does not treat yet; load with "
-            "mimic=False (the default): the mimic joints are then independent coordinates, "
-            "listed in robot.mimic with their multiplier and offset", joint_type="JointModelMimic")
+    mimic = bool(mimic)
     low = text.lower()
     if low.endswith(".urdf"):
-        return _load_urdf(text)
+        return _load_urdf(text, mimic)
     if low.endswith(".xml") or low.endswith(".mjcf"):
-        return _load_mjcf(text)
-    return _load_example(text)
+        return _mimic.refuse_mjcf(_load_mjcf(text)) if mimic else _load_mjcf(text)
+    return _load_example(text, mimic)
 
 
-def _load_example(name):
+def _load_example(name, mimic=False):
     from example_robot_data.robots_loader import ROBOTS
 
     if name not in ROBOTS:
         shipped = _shipped_mjcf(name)
         if shipped is not None:
-            return _load_mjcf(shipped)
+            return _mimic.refuse_mjcf(_load_mjcf(shipped)) if mimic else _load_mjcf(shipped)
         close = difflib.get_close_matches(name, ROBOTS, n=6, cutoff=0.5) or sorted(ROBOTS)[:8]
         raise InputError(f"unknown robot {name!r}: not an example-robot-data name nor a .urdf/.xml "
                          f"path; closest names: {', '.join(close)}")
@@ -119,11 +120,14 @@ def _load_example(name):
         raise MbkinError(f"robot {name!r}: example-robot-data cannot load it with the installed "
                          f"Pinocchio ({type(exc).__name__}: {exc})") from None
     q0 = getattr(wrapper, "q0", None)
-    robot = Robot(wrapper.model, wrapper.visual_model, wrapper.collision_model, name=name,
-                  q0=None if q0 is None else np.array(q0, dtype=float))
     urdf = getattr(loader, "df_path", None)
-    if isinstance(urdf, str) and urdf.lower().endswith(".urdf") and os.path.isfile(urdf):
-        robot.mimic = _checks.check_urdf(urdf)
+    tags = (_checks.check_urdf(urdf) if isinstance(urdf, str) and urdf.lower().endswith(".urdf")
+            and os.path.isfile(urdf) else [])
+    model, q0, configs = ((wrapper.model, q0, None) if not mimic else
+                          _mimic.impose(wrapper.model, tags, f"robot {name!r}", q0))
+    robot = Robot(model, wrapper.visual_model, wrapper.collision_model, name=name,
+                  q0=None if q0 is None else np.array(q0, dtype=float), configurations=configs)
+    robot.mimic = robot.mimic if robot.mimic_map is not None else tags
     return robot
 
 
@@ -142,7 +146,7 @@ def _check_file(path):
         raise InputError(f"robot file {path!r} does not exist")
 
 
-def _load_urdf(path):
+def _load_urdf(path, mimic_on=False):
     import pinocchio as pin
 
     _check_file(path)
@@ -159,11 +163,14 @@ def _load_urdf(path):
         raise MbkinError(f"Pinocchio cannot parse the URDF {path!r}: {failure}"
                          + (f" (urdfdom: {detail})" if detail else "")) from None
     _checks.check_model(model, path)
+    tags = mimic
+    if mimic_on:
+        model = _mimic.urdf_mimic_model(model, tags, path)
     with _checks.native_stderr():
         visual, collision = _geometry(pin, model, path, pin.buildGeomFromUrdf)
     robot = Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
                   source=path)
-    robot.mimic = mimic
+    robot.mimic = robot.mimic if robot.mimic_map is not None else tags
     return robot
 
 
@@ -258,9 +265,15 @@ class Robot:
         (see :func:`parse_mjcf_equalities`): name, kind, body1, body2, anchor,
         relpose, attrib.
     mimic : list of dict
-        The URDF's ``<mimic>`` joints, which Pinocchio's default keeps independent:
-        ``{"joint", "mimicked", "multiplier", "offset"}`` each (the joint's coordinate
-        should be ``multiplier * q[mimicked] + offset``). Empty for MJCF and hand-built models.
+        The URDF's ``<mimic>`` joints: ``{"joint", "mimicked", "multiplier", "offset"}``
+        each (the joint's coordinate is ``multiplier * q[mimicked] + offset``). Loaded
+        with ``mimic=False`` (Pinocchio's default) they are independent coordinates and
+        this lists every tag of the file; otherwise the model's ``JointModelMimic``
+        joints (imposed), also for a hand-built mimic model. Empty for MJCF.
+    mimic_map : mbkin.robot.mimic.MimicMap or None
+        For a model with mimic joints: the full (non-mimic) tree mbkin evaluates and
+        the map of the coordinates to it (``expand_q``, ``expand_v``, ``E``); None
+        otherwise.
     """
 
     def __init__(self, model: Any, visual_model: Any = None, collision_model: Any = None,
@@ -281,17 +294,20 @@ class Robot:
         self.q0 = np.array(pin.neutral(model) if q0 is None else q0, dtype=float)
         self.constraint_models = list(constraint_models)
         self.equalities = list(equalities)
-        self.mimic: list[dict[str, Any]] = []   # the URDF's <mimic> joints (kept independent)
+        self.mimic_map = _mimic.MimicMap(model) if _mimic.is_mimic_model(model) else None
+        self.mimic: list[dict[str, Any]] = [] if self.mimic_map is None else self.mimic_map.joints
         if configurations is None:
             configurations = {e.key(): np.array(e.data(), dtype=float)
                               for e in model.referenceConfigurations}
         self.configurations = dict(configurations)
         self._loops = None  # the loops, made from the equalities on first use (see .loops)
-        self._steps, self._nslots = _tree.compile_model(model)
-        self._norm_checks = _norm_checks(self._steps)
+        mm = self.mimic_map   # with mimic joints: the tree of the full model, q expanded first
+        self._steps, self._nslots = _tree.compile_model(model if mm is None else mm.full_model)
+        checks = _norm_checks(self._steps)
+        self._norm_checks = checks if mm is None else mm.reduced_checks(checks)
         self._packed = None  # the steps for the compiled kernel, made on first use
-        # (iq, width) of the unit-norm blocks of q, checked inside the compiled kernel
-        self._norm_blocks = np.array([(iq, w) for _, iq, w, _ in self._norm_checks],
+        # (iq, width) of the unit-norm blocks of (full) q, checked inside the compiled kernel
+        self._norm_blocks = np.array([(iq, w) for _, iq, w, _ in checks],
                                      dtype=np.int64).reshape(-1, 2)
         self._frame_cache: dict[str, tuple] = {}  # frame name -> (joint, p, R, [R | p]): _frame_entry
         self._dims = (int(model.nq), int(model.nv), len(self.bodies))  # plain ints, read per call
@@ -457,7 +473,8 @@ class Robot:
         """
         from . import mechanism as _robot_mechanism
 
-        return _robot_mechanism.build(self, held=held)
+        return _robot_mechanism.build(self if self.mimic_map is None else
+                                      self.mimic_map.full_robot(self), held=held)
 
     def motion(self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None,
                jerk: ArrayLike | None = None, snap: ArrayLike | None = None, *,
@@ -515,6 +532,8 @@ class Robot:
             V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
         else:
             batch, qf, V = fast
+        if self.mimic_map is not None:
+            qf, V = self.mimic_map.expand(qf, V)
         nb = self._dims[2]
         bufs = None if out is None else _fastpath.out_arrays(self, out, qf.shape[0], len(V))
         if kern is None:
@@ -667,6 +686,8 @@ class Robot:
 
     def _forward(self, qf, V, out=None):
         # (N, nq), [(N, nv)] * n -> pos, rot, lin, ang; the compiled kernel when numba works
+        if self.mimic_map is not None:
+            qf, V = self.mimic_map.expand(qf, V)
         kern = _kernels.compiled("tree")
         if kern is None:
             return _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V, out)

@@ -201,10 +201,11 @@ def snap(model: Any, data: Any, pts: Sequence[tuple[int, Any]], q: ArrayLike, v:
 
 def needs_fd_jerk(model: Any) -> list[str]:
     """Joints whose motion subspace depends on q, where Pinocchio's kinematic derivatives
-    disagree with a finite difference of its own acceleration (Pinocchio 4.1)."""
+    disagree with a finite difference of its own acceleration (Pinocchio 4.1), and mimic
+    joints, which its kinematic derivatives refuse."""
     def varies(jm):
         jt = JOINT_TYPES.get(jm.shortname())
-        return jt is not None and jt.varying_subspace
+        return jm.shortname() == "JointModelMimic" or (jt is not None and jt.varying_subspace)
 
     return [model.names[i] for i in range(1, model.njoints) if varies(model.joints[i])]
 
@@ -396,7 +397,8 @@ def compare_sensitivities(robot, samples: int = 20, seed: int = 0,
         add(labels[0], np.stack([ps.partial(k, WRT[k])[i] for k in range(5)]),
             np.broadcast_to(J, (5, 3, nv)))
         fd = _fd_point_partials(r2, X, frame)
-        pin.computeForwardKinematicsDerivatives(m2, d2, X[0], X[1], X[2])
+        if not fd_acc:   # (Pinocchio's kinematic derivatives refuse mimic joints)
+            pin.computeForwardKinematicsDerivatives(m2, d2, X[0], X[1], X[2])
         vq = (fd[0, 1] if fd_acc else
               np.reshape(pin.getPointVelocityDerivatives(m2, d2, jid, M, LWA)[0], (3, nv)))
         add(labels[1], ps.partial(1, "q")[i], vq)

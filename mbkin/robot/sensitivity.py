@@ -336,14 +336,20 @@ def _compute(robot, fwd, V, slot, s_body, n, rows):
     cols = _columns(robot)
     kern = kernel()
     if kern is None:
-        return partials(cols, fwd, V, slot, s_body, n, rows)
-    return partials_compiled(kern, cols, fwd, V, slot, s_body, n, rows)
+        Jd, G = partials(cols, fwd, V, slot, s_body, n, rows)
+    else:
+        Jd, G = partials_compiled(kern, cols, fwd, V, slot, s_body, n, rows)
+    mm = robot.mimic_map
+    if mm is not None:  # columns of the full tree -> of the mimic model: d/dz = d/dz_full E
+        Jd, G = Jd @ mm.E, G @ mm.E
+    return Jd, G
 
 
 def _columns(robot):
     c = getattr(robot, "_sens_columns", None)
     if c is None:
-        c = Columns(robot._steps, robot._nslots, robot.nv)
+        mm = robot.mimic_map
+        c = Columns(robot._steps, robot._nslots, robot.nv if mm is None else mm.nv_full)
         robot._sens_columns = c
     return c
 
@@ -372,6 +378,8 @@ def motion_derivatives(robot, q: ArrayLike, v: ArrayLike | None, a: ArrayLike | 
     N = int(np.prod(batch, dtype=int))
     qf = np.ascontiguousarray(arrs[0]).reshape(N, robot.nq)
     V = [np.ascontiguousarray(x).reshape(N, robot.nv) for x in arrs[1:]]
+    if robot.mimic_map is not None:  # the full tree's coordinates (see mbkin.robot.mimic)
+        qf, V = robot.mimic_map.expand(qf, V)
     fwd = _forward_all(robot, qf, V)
     nb = len(robot.bodies)
     mo = RobotMotion(robot, batch, *(x[:, :nb] for x in fwd))
