@@ -188,8 +188,8 @@ class MimicMap:
         The mimic model (``robot.model``).
     full_model : pinocchio.Model
         The same tree with every mimic joint a one-dof joint again (revolute,
-        prismatic or continuous about the mimic's axis, unaligned types), its offset
-        in the joint placement; the frames (and inertias) of `model`. mbkin's tree
+        prismatic about the mimic's axis, unaligned types; a continuous mimic is revolute),
+        its offset in the joint placement; the frames (and inertias) of `model`. mbkin's tree
         recursion runs on it.
     E : ndarray, shape (nv_full, nv)
         ``v_full = E v`` (constant).
@@ -205,20 +205,26 @@ class MimicMap:
         full.name = model.name
         q_src, v_src, v_scale, rub = [], [], [], []
         self.joints = []
+        self._plain = []   # (joint id, full joint model, continuous) per mimic joint
+        # the mimicked joint of a mimic joint: the one whose v index the mimic shares
+        owner = {int(model.joints[k].idx_v): k for k in range(1, model.njoints)
+                 if model.joints[k].shortname() != "JointModelMimic" and model.joints[k].nv}
         for i in range(1, model.njoints):
             jm = model.joints[i]
             name, place = model.names[i], model.jointPlacements[i]
             if jm.shortname() == "JointModelMimic":
                 mm = jm.extract()
                 s, o = float(mm.scaling), float(mm.offset)
-                mi = int(model.mimicked_joints[list(model.mimicking_joints).index(i)])
+                mi = owner[int(mm.idx_v)]   # (model.mimicked_joints is not in the order of
+                # model.mimicking_joints after transformJointIntoMimic: not used)
                 jm, M0 = _unmimic(pin, model, i, mm, s, int(model.joints[mi].nq))
+                self._plain.append((i, jm, int(model.joints[mi].nq) == 2))
                 self.joints.append({"joint": name, "mimicked": model.names[mi],
                                     "multiplier": s, "offset": o})
                 fj = full.joints[full.addJoint(int(model.parents[i]), jm, place * M0, name)]
-                if fj.nq == 2:
+                if model.joints[mi].nq == 2:   # the angle s atan2(sin, cos) of the mimicked joint
                     rub.append((fj.idx_q, mm.idx_q, s))
-                q_src += [mm.idx_q + c for c in range(fj.nq)]
+                q_src.append(mm.idx_q)
                 v_src.append(mm.idx_v)
                 v_scale.append(s)
                 continue
@@ -239,20 +245,26 @@ class MimicMap:
         self._v_scale = np.array(v_scale)
         self.E = np.zeros((len(v_src), self.nv))
         self.E[np.arange(len(v_src)), self._v_src] = self._v_scale
-        mimic_q = set()
+        mimic_q: set[int] = set()
         for jt in self.joints:
             fj = full.joints[full.getJointId(jt["joint"])]
             mimic_q.update(range(fj.idx_q, fj.idx_q + fj.nq))
             if fj.nq == 1:
                 self._q_scale[fj.idx_q] = jt["multiplier"]
-        # reduced q from full q: the first full index of every reduced coordinate
-        keep = np.full(self.nq, -1, dtype=np.int64)
-        for c in range(len(q_src) - 1, -1, -1):
-            if c not in mimic_q:
-                keep[q_src[c]] = c
+        # the mimic model's index of each full q entry (-1: a mimic joint's)
+        self.full_to_reduced_q = np.array([-1 if c in mimic_q else q_src[c]
+                                           for c in range(len(q_src))], dtype=np.int64)
+        # the plain (file) model's q index of every mimic-model coordinate (same joint order;
+        # a mimic joint has its mimicked joint's nq there)
+        keep, iq = np.zeros(self.nq, dtype=np.int64), 0
+        for i in range(1, model.njoints):
+            jm = model.joints[i]
+            if jm.shortname() == "JointModelMimic":
+                iq += int(model.joints[owner[int(jm.idx_v)]].nq)
+                continue
+            keep[jm.idx_q:jm.idx_q + jm.nq] = np.arange(iq, iq + jm.nq)
+            iq += jm.nq
         self._keep = keep
-        self.full_to_reduced_q = np.full(len(q_src), -1, dtype=np.int64)
-        self.full_to_reduced_q[keep] = np.arange(self.nq)
         self._unit_v = bool(np.all(self._v_scale == 1.0))
 
     @property
@@ -273,10 +285,42 @@ class MimicMap:
     def reduced_checks(self, checks: list[tuple]) -> list[tuple]:
         """The unit-norm checks of the full q (name, iq, width, kind) at mimic-model indexes.
 
-        A mimic continuous joint's (cos, sin) pair is computed, not given: dropped.
+        The mimic joints have none (a continuous mimic is revolute in the full model).
         """
         return [(nm, int(self.full_to_reduced_q[iq]), w, kind) for nm, iq, w, kind in checks
                 if self.full_to_reduced_q[iq] >= 0]
+
+    def reduce(self, robot: Any) -> tuple[Any, tuple[dict[str, Any]]]:
+        """``Robot.__reduce__`` of a mimic robot: its plain model and its mimic joints."""
+        state = {"plain": self.plain_model(), "mimic": [dict(j) for j in self.joints],
+                 "name": robot.name, "source": robot.source, "q0": robot.q0,
+                 "equalities": robot.equalities}
+        return rebuild_robot, (state,)
+
+    def plain_model(self) -> Any:
+        """The non-mimic model of the file: every mimic joint an independent joint again.
+
+        As ``buildModelFromUrdf(path)`` (the offsets in q, a continuous mimic a continuous
+        joint; unaligned joint types); :func:`mimic_model` with :attr:`joints` gives the
+        mimic model back. (A pickled mimic robot travels as this: Pinocchio 4.1
+        unpickles mimic models that crash in ``forwardKinematics``.)
+        """
+        import pinocchio as pin
+
+        m, plain = self.model, dict((i, (jm, c)) for i, jm, c in self._plain)
+        out = pin.Model()
+        out.name = m.name
+        for i in range(1, m.njoints):
+            jm = m.joints[i]
+            if i in plain:
+                jm, continuous = plain[i]
+                if continuous:
+                    jm = _continuous(pin, np.array(jm.axis, dtype=float))
+            out.addJoint(int(m.parents[i]), jm, m.jointPlacements[i], m.names[i])
+            out.inertias[i] = m.inertias[i]
+        for f in list(m.frames)[1:]:
+            out.addFrame(pin.Frame(f))
+        return out
 
     def full_robot(self, robot: Any) -> Any:
         """A Robot on :attr:`full_model` with `robot`'s name, source, equalities and loops.
@@ -295,19 +339,13 @@ class MimicMap:
         """Full coordinates (..., nq_full) of mimic-model coordinates q (..., nq).
 
         A mimic joint's full coordinate is ``multiplier * q_mimicked`` (its offset is in
-        the full model's placement); a continuous one's the (cos, sin) of that angle.
+        the full model's placement); a continuous one's is the angle ``multiplier *
+        atan2(sin, cos)`` of its mimicked joint (it is a revolute joint of the full model).
         """
         q = np.asarray(q, dtype=float)
         out = q[..., self._q_src] * self._q_scale
         for fq, rq, s in self._rub:
-            c, si = q[..., rq], q[..., rq + 1]
-            if s == 1.0:
-                out[..., fq], out[..., fq + 1] = c, si
-            elif s == -1.0:
-                out[..., fq], out[..., fq + 1] = c, -si
-            else:
-                th = s * np.arctan2(si, c)
-                out[..., fq], out[..., fq + 1] = np.cos(th), np.sin(th)
+            out[..., fq] = s * np.arctan2(q[..., rq + 1], q[..., rq])
         return out
 
     def expand_v(self, x: ArrayLike) -> NDArray[np.float64]:
@@ -318,32 +356,31 @@ class MimicMap:
             out *= self._v_scale
         return out
 
-    def reduce_q(self, q_full: ArrayLike) -> NDArray[np.float64]:
-        """Mimic-model coordinates (..., nq) of full coordinates (..., nq_full).
+    def reduce_q(self, q_plain: ArrayLike) -> NDArray[np.float64]:
+        """Mimic-model coordinates (..., nq) of the file's coordinates (..., plain nq).
 
-        The mimic joints' entries are dropped (the result is exact when q_full satisfies
-        the mimic relations, else the mimic joints take their mimicked joints' values).
+        `q_plain` is a q of :meth:`plain_model` (``buildModelFromUrdf(path)``, a loader's
+        ``q0``); the mimic joints' entries are dropped (they follow their mimicked joints).
         """
-        return np.asarray(q_full, dtype=float)[..., self._keep]
+        return np.asarray(q_plain, dtype=float)[..., self._keep]
 
-    def file_coordinates(self, q: ArrayLike) -> NDArray[np.float64]:
-        """The non-mimic file model's coordinates (``buildModelFromUrdf(path)``, offsets in q).
 
-        Equal to :meth:`expand_q` except for the mimic joints: ``multiplier q_i + offset``
-        (continuous: the (cos, sin) of that angle). For feeding the robot loaded with
-        ``mimic=False``.
-        """
-        out = self.expand_q(q)
-        for jt in self.joints:
-            fj = self.full_model.joints[self.full_model.getJointId(jt["joint"])]
-            o = jt["offset"]
-            if fj.nq == 1:
-                out[..., fj.idx_q] += o
-            else:
-                c, s = out[..., fj.idx_q].copy(), out[..., fj.idx_q + 1].copy()
-                out[..., fj.idx_q] = c * np.cos(o) - s * np.sin(o)
-                out[..., fj.idx_q + 1] = s * np.cos(o) + c * np.sin(o)
-        return out
+def _continuous(pin, axis):
+    # a continuous (unbounded revolute) joint model about `axis`: Pinocchio's Python API builds
+    # RevoluteUnboundedUnaligned without an axis, so its URDF parser makes it
+    a = " ".join(repr(float(x)) for x in axis)
+    xml = ('<robot name="c"><link name="p"/><link name="c"/><joint name="j" type="continuous">'
+           f'<parent link="p"/><child link="c"/><axis xyz="{a}"/></joint></robot>')
+    return pin.buildModelFromXML(xml).joints[1]
+
+
+def rebuild_robot(state: dict[str, Any]) -> Any:
+    """The mimic Robot of a pickled `state` (:meth:`MimicMap.reduce`)."""
+    from .model import Robot
+
+    robot = Robot(mimic_model(state["plain"], state["mimic"]), name=state["name"],
+                  source=state["source"], q0=state["q0"], equalities=state["equalities"])
+    return robot
 
 
 def _unmimic(pin, model, i, mm, s, nq_master):
@@ -374,9 +411,8 @@ def _unmimic(pin, model, i, mm, s, nq_master):
             raise UnsupportedJointError(f"mimic joint {name!r}: a helical or off-axis screw; "
                                         "mbkin maps revolute, prismatic and continuous mimics",
                                         joint=name, joint_type="JointModelMimic")
-        a = ang / np.linalg.norm(ang)
-        out = (pin.JointModelRevoluteUnboundedUnaligned(a) if nq_master == 2
-               else pin.JointModelRevoluteUnaligned(a))
+        # a continuous mimic is a revolute joint of the full model, its coordinate the angle
+        out = pin.JointModelRevoluteUnaligned(ang / np.linalg.norm(ang))
     elif np.linalg.norm(lin) > 1e-9 and nq_master == 1:
         out = pin.JointModelPrismaticUnaligned(lin / np.linalg.norm(lin))
     else:

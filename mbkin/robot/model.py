@@ -710,10 +710,10 @@ class Robot:
         return [f.name for f in self.model.frames]
 
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]:
-        # pickles the kinematics, not the meshes: see mbkin/robot/_pickle.py
+        # pickles the kinematics, not the meshes: see mbkin/robot/_pickle.py (mimic: .mimic)
         from ._pickle import reduce_robot
 
-        return reduce_robot(self)
+        return reduce_robot(self) if self.mimic_map is None else self.mimic_map.reduce(self)
 
     def __repr__(self) -> str:
         return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, bodies={len(self.bodies)}, "
