@@ -32,6 +32,7 @@ in q (along ``pin.integrate``), v, a, jerk and snap (:mod:`.sensitivity`).
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -40,9 +41,9 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputError, MbkinError, UnsupportedJointError
 
 __all__ = ["MimicMap", "check_tags", "mimic_model", "is_mimic_model", "impose",
-           "urdf_mimic_model", "refuse_mjcf"]
+           "urdf_mimic_model", "refuse_mjcf", "for_loader"]
 
-_ONE_DOF = ("revolute", "prismatic", "continuous")
+REUSE_BYTES = 8 << 20   # MimicMap.expand(reuse=True) keeps blocks up to this size per thread
 
 
 def is_mimic_model(model: Any) -> bool:
@@ -162,6 +163,25 @@ def impose(model: Any, tags: list[dict[str, Any]], where: str,
     return mm.model, None if q0 is None else mm.reduce_q(q0), configs
 
 
+def for_loader(loader: Any, name: str, mimic: bool) -> tuple[Any, Any, Any, list[dict[str, Any]]]:
+    """(model, q0, configurations or None, the file's tags) of an example-robot-data loader.
+
+    With `mimic`, the tags that apply are imposed on the loader's model (:func:`impose`).
+    """
+    import os
+
+    from . import checks as _checks
+
+    wrapper = loader.robot
+    urdf = getattr(loader, "df_path", None)
+    tags = (_checks.check_urdf(urdf) if isinstance(urdf, str) and urdf.lower().endswith(".urdf")
+            and os.path.isfile(urdf) else [])
+    q0 = getattr(wrapper, "q0", None)
+    if not mimic:
+        return wrapper.model, q0, None, tags
+    return (*impose(wrapper.model, tags, f"robot {name!r}", q0), tags)
+
+
 def refuse_mjcf(robot: Any) -> Any:
     """`robot` (an MJCF robot loaded with ``mimic=True``), or an error if it couples joints.
 
@@ -266,6 +286,10 @@ class MimicMap:
             iq += jm.nq
         self._keep = keep
         self._unit_v = bool(np.all(self._v_scale == 1.0))
+        self._q_runs = _runs(self._q_src, self._q_scale)
+        self._v_runs = _runs(self._v_src, self._v_scale)
+        self._local = threading.local()   # expand(reuse=True)'s block, per thread
+        self._q_scaled = bool(np.any(self._q_scale != 1.0))
 
     @property
     def nq_full(self) -> int:
@@ -277,10 +301,48 @@ class MimicMap:
         """``full_model.nv``."""
         return int(self.full_model.nv)
 
-    def expand(self, qf: NDArray[np.float64], V: list[NDArray[np.float64]]
+    def expand(self, qf: NDArray[np.float64], V: list[NDArray[np.float64]], reuse: bool = False
                ) -> tuple[NDArray[np.float64], list[NDArray[np.float64]]]:
-        """(q_full (N, nq_full), [v.._full (N, nv_full)]) of checked (N, nq), [(N, nv)]."""
-        return self.expand_q(qf), [self.expand_v(x) for x in V]
+        """(q_full (N, nq_full), [v.._full (N, nv_full)]) of checked (N, nq), [(N, nv)].
+
+        All in one block. ``reuse=True`` (for results that are not kept past the call, as
+        in :meth:`Robot.motion`): the block is the calling thread's, kept between calls
+        when it holds at most :data:`REUSE_BYTES` (fresh memory costs page faults: a fifth
+        of a 10^4-sample panda call otherwise).
+        """
+        N, nqf, nvf = qf.shape[0], self._q_src.size, self._v_src.size
+        if N <= 8:   # a few samples (the fast route's T = 1)
+            return self._expand_one(qf, V)
+        size = N * (nqf + len(V) * nvf)
+        buf = getattr(self._local, "buf", None) if reuse and 8 * size <= REUSE_BYTES else None
+        if buf is None or buf.size < size:
+            buf = np.empty(size)
+            if reuse and 8 * size <= REUSE_BYTES:
+                self._local.buf = buf
+        qo = buf[:N * nqf].reshape(N, nqf)
+        _copy_runs(qf, qo, self._q_runs)
+        for fq, rq, s in self._rub:
+            qo[:, fq] = s * np.arctan2(qf[:, rq + 1], qf[:, rq])
+        Vo, at = [], N * nqf
+        for x in V:
+            o = buf[at:at + N * nvf].reshape(N, nvf)
+            at += N * nvf
+            _copy_runs(x, o, self._v_runs)
+            Vo.append(o)
+        return qo, Vo
+
+    def _expand_one(self, qf, V):
+        # small batches: one gather per array (slice copies cost more per call here)
+        qo = qf.take(self._q_src, axis=1)
+        if self._q_scaled:
+            qo *= self._q_scale
+        for fq, rq, s in self._rub:
+            qo[:, fq] = s * np.arctan2(qf[:, rq + 1], qf[:, rq])
+        Vo = [x.take(self._v_src, axis=1) for x in V]
+        if not self._unit_v:
+            for o in Vo:
+                o *= self._v_scale
+        return qo, Vo
 
     def reduced_checks(self, checks: list[tuple]) -> list[tuple]:
         """The unit-norm checks of the full q (name, iq, width, kind) at mimic-model indexes.
@@ -363,6 +425,28 @@ class MimicMap:
         ``q0``); the mimic joints' entries are dropped (they follow their mimicked joints).
         """
         return np.asarray(q_plain, dtype=float)[..., self._keep]
+
+
+def _runs(src, scale):
+    # out[:, c] = x[:, src[c]] * scale[c] as slice operations: (lo, hi, src lo, scale) with
+    # scale 1 over runs of consecutive sources, one column each otherwise
+    out, c = [], 0
+    while c < len(src):
+        e = c + 1
+        if scale[c] == 1.0:
+            while e < len(src) and scale[e] == 1.0 and src[e] == src[e - 1] + 1:
+                e += 1
+        out.append((c, e, int(src[c]), float(scale[c])))
+        c = e
+    return out
+
+
+def _copy_runs(x, out, runs):
+    for lo, hi, s0, f in runs:
+        if f == 1.0:
+            out[:, lo:hi] = x[:, s0:s0 + hi - lo]
+        else:
+            np.multiply(x[:, s0], f, out=out[:, lo])
 
 
 def _continuous(pin, axis):

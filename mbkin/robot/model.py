@@ -94,7 +94,6 @@ def load_robot(name_or_path: str | os.PathLike[str], mimic: bool = False) -> Rob
     text = as_path(name_or_path, "name_or_path")
     if not isinstance(mimic, (bool, np.bool_)):
         raise InputError(f"mimic: expected True or False, got {mimic!r}")
-    mimic = bool(mimic)
     low = text.lower()
     if low.endswith(".urdf"):
         return _load_urdf(text, mimic)
@@ -119,15 +118,11 @@ def _load_example(name, mimic=False):
     except Exception as exc:  # loaders raise ImportError, ValueError, RuntimeError, ...
         raise MbkinError(f"robot {name!r}: example-robot-data cannot load it with the installed "
                          f"Pinocchio ({type(exc).__name__}: {exc})") from None
-    q0 = getattr(wrapper, "q0", None)
-    urdf = getattr(loader, "df_path", None)
-    tags = (_checks.check_urdf(urdf) if isinstance(urdf, str) and urdf.lower().endswith(".urdf")
-            and os.path.isfile(urdf) else [])
-    model, q0, configs = ((wrapper.model, q0, None) if not mimic else
-                          _mimic.impose(wrapper.model, tags, f"robot {name!r}", q0))
+    model, q0, configs, tags = _mimic.for_loader(loader, name, mimic)  # (mimic: imposed)
     robot = Robot(model, wrapper.visual_model, wrapper.collision_model, name=name,
                   q0=None if q0 is None else np.array(q0, dtype=float), configurations=configs)
-    robot.mimic = robot.mimic if robot.mimic_map is not None else tags
+    if robot.mimic_map is None:
+        robot.mimic = tags
     return robot
 
 
@@ -163,14 +158,13 @@ def _load_urdf(path, mimic_on=False):
         raise MbkinError(f"Pinocchio cannot parse the URDF {path!r}: {failure}"
                          + (f" (urdfdom: {detail})" if detail else "")) from None
     _checks.check_model(model, path)
-    tags = mimic
-    if mimic_on:
-        model = _mimic.urdf_mimic_model(model, tags, path)
+    model = _mimic.urdf_mimic_model(model, mimic, path) if mimic_on else model
     with _checks.native_stderr():
         visual, collision = _geometry(pin, model, path, pin.buildGeomFromUrdf)
     robot = Robot(model, visual, collision, name=os.path.splitext(os.path.basename(path))[0],
                   source=path)
-    robot.mimic = robot.mimic if robot.mimic_map is not None else tags
+    if robot.mimic_map is None:   # (imposed: the model's mimic joints)
+        robot.mimic = mimic
     return robot
 
 
@@ -532,8 +526,7 @@ class Robot:
             V = [np.ascontiguousarray(x).reshape(N, self.nv) for x in arrs[1:]]
         else:
             batch, qf, V = fast
-        if self.mimic_map is not None:
-            qf, V = self.mimic_map.expand(qf, V)
+        qf, V = (qf, V) if self.mimic_map is None else self.mimic_map.expand(qf, V, True)
         nb = self._dims[2]
         bufs = None if out is None else _fastpath.out_arrays(self, out, qf.shape[0], len(V))
         if kern is None:
@@ -686,8 +679,7 @@ class Robot:
 
     def _forward(self, qf, V, out=None):
         # (N, nq), [(N, nv)] * n -> pos, rot, lin, ang; the compiled kernel when numba works
-        if self.mimic_map is not None:
-            qf, V = self.mimic_map.expand(qf, V)
+        qf, V = (qf, V) if self.mimic_map is None else self.mimic_map.expand(qf, V, True)
         kern = _kernels.compiled("tree")
         if kern is None:
             return _tree.forward(self._steps, self._nslots, len(self.bodies), qf, V, out)
