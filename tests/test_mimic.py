@@ -513,3 +513,31 @@ def test_reduce_q_of_the_files_coordinates():
     panda = mbkin.load_robot("panda", mimic=True)
     q0 = np.array(ROBOTS["panda"]().robot.q0, dtype=float)
     np.testing.assert_array_equal(panda.q0, q0[:8])
+
+
+def test_large_batches_reused_block_and_threads(kernel):
+    # more than 8 samples: the slice-run expansion into the per-thread block, reused by the next
+    # call; the first call's results stay as they were, and threads do not share the block
+    from concurrent.futures import ThreadPoolExecutor
+
+    r, plain = robots()
+    rng = np.random.default_rng(13)
+    T = 40
+    q, d = random_states(r.model, rng, T, angles=(3.0, -3.0))
+    q2, d2 = random_states(r.model, rng, T)
+    first = r.motion(q, *d)
+    keep = first.bodies.linear.copy()
+    second = r.motion(q2, *d2)
+    np.testing.assert_array_equal(first.bodies.linear, keep)
+    for t in (0, 1, 17, 39):
+        qf, Vf = file_state(r.model, plain.model, q2[t], [x[t] for x in d2])
+        ref = plain.motion(qf, *Vf).bodies
+        np.testing.assert_allclose(second.bodies.linear[t], ref.linear,
+                                   atol=1e-13 * (1 + np.abs(ref.linear).max()))
+        one = r.motion(q[t], *[x[t] for x in d]).bodies
+        np.testing.assert_allclose(one.linear, keep[t], atol=1e-13 * (1 + np.abs(keep[t]).max()))
+    with ThreadPoolExecutor(4) as ex:
+        outs = list(ex.map(lambda k: r.motion(*((q, *d) if k % 2 else (q2, *d2))).bodies.linear,
+                           range(8)))
+    for k, o in enumerate(outs):
+        np.testing.assert_array_equal(o, keep if k % 2 else second.bodies.linear)

@@ -1,4 +1,4 @@
-"""``mbkin verify [ROBOT] [--samples N] [--seed S]``: mbkin against Pinocchio, every body, to snap.
+"""``mbkin verify [ROBOT] [--samples N] [--seed S] [--mimic]``: mbkin against Pinocchio, every body, to snap.
 
 Random states (q on the configuration manifold, v, a, jerk, snap standard
 normal); for every body (Pinocchio joint frame) the position and rotation, and
@@ -10,7 +10,9 @@ check ``robot.motion_derivatives`` at a random point (Pinocchio's Jacobian, J_do
 and velocity/acceleration derivatives; central differences for the jerk and snap
 partials). Exit 0 when all orders are within tolerance, 1 otherwise, 2 for a usage error.
 
-The check covers the open kinematic tree: the loop closures of an MJCF file
+``--mimic`` loads the robot with ``mimic=True`` (the URDF's mimic joints imposed); the
+reference is then Pinocchio's mimic model, with the finite-difference jerk and snap (its
+kinematic derivatives refuse mimic joints). The check covers the open kinematic tree: the loop closures of an MJCF file
 (``<equality>``, ``robot.equalities``) are not imposed on the random states, and
 a note line says so.
 """
