@@ -357,6 +357,12 @@ def test_example_robots_against_pinocchio(name, root, kernel):
     assert (r.nq, r.nv) == (ref.nq, ref.nv)
     assert plain.nv - r.nv == len(r.mimic) > 0
     assert r.q0.shape == (r.nq,)
+    # the named configurations, reduced: the file's entries of the joints that remain
+    assert sorted(r.configurations) == sorted(plain.configurations)
+    for key, qc in plain.configurations.items():
+        want = np.concatenate([qc[plain.model.joints[plain.model.getJointId(nm)].idx_q:][
+            :r.model.joints[r.model.getJointId(nm)].nq] for nm in r.bodies])
+        np.testing.assert_array_equal(r.configurations[key], want)
     data = ref.createData()
     rng = np.random.default_rng(11)
     q = np.stack([pin.integrate(ref, pin.neutral(ref), rng.uniform(-1, 1, ref.nv))
