@@ -132,6 +132,7 @@ class Closure:
         check_equalities(robot.equalities)
         loops = list(robot._loop_list())
         self.loops = tuple(lp.name for lp in loops)
+        self._loop_objs = tuple(loops)
         # only the bodies the loops join are evaluated: compact indices
         body = sorted({j - 1 for lp in loops for j in (lp.joint_i, lp.joint_j) if j > 0})
         compact = {b: k for k, b in enumerate(body)}
@@ -224,6 +225,37 @@ class Closure:
         R = np.array([np.array(data.oMi[i].rotation) for i in range(1, nb + 1)]).reshape(nb, 3, 3)
         r = np.array([np.array(data.oMi[i].translation) for i in range(1, nb + 1)]).reshape(nb, 3)
         return list(self.robot.bodies), R, r, J
+
+    def joint_points(self, q: ArrayLike) -> dict[str, list[tuple[str, NDArray[np.float64]]]]:
+        """Every body's joint points at one q (nq,), world [m]: ``{body: [(joint, (3,))]}``.
+
+        A tree joint's origin is a point of its body and of its parent body (named after
+        the joint); a loop's points are points of the two bodies it joins (named after the
+        loop). Bodies are named as in :attr:`Robot.bodies`; the world has none. Read by
+        :func:`mbkin.mobility` to tell a rotation about the line through two joint points
+        of a body as a rotation about its own axis.
+        """
+        import pinocchio as pin
+
+        qf, batch = self._configs(q, "q")
+        if batch != ():
+            raise InputError(f"q: expected one configuration (nq={self.robot.nq},), got "
+                             f"shape {np.shape(q)}")
+        model = self.robot.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, qf[0])
+        names = list(self.robot.bodies)
+        out: dict[str, list[tuple[str, NDArray[np.float64]]]] = {b: [] for b in names}
+        for i in range(1, model.njoints):
+            p = np.array(data.oMi[i].translation)
+            for b in (i, int(model.parents[i])):
+                if b > 0:
+                    out[names[b - 1]].append((model.names[i], p.copy()))
+        for lp in self._loop_objs:
+            for j, s in ((lp.joint_i, lp.point_i), (lp.joint_j, lp.point_j)):
+                if j > 0:
+                    out[names[j - 1]].append((lp.name, np.array(data.oMi[j].act(np.array(s)))))
+        return out
 
     def actuated_values(self, q: ArrayLike) -> NDArray[np.float64]:
         """The actuated coordinates of configurations q (..., nq): (..., n_act), in
