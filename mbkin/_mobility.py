@@ -287,13 +287,13 @@ class _System:
         return ext if ext > 1e-9 else 1.0
 
 
-def _factor(system, J, rows):
+def _factor(system, J, rows, tol=RANK_TOL):
     # joint rows pivot first: a driver is then dependent exactly when it cannot act
     prio = None
     if system.driver_rows is not None and system.driver_rows.size:
         prio = np.ones(len(rows))
         prio[np.isin(rows, system.driver_rows)] = 0.0
-    return RankFactor(J[rows], groups=system.groups, units=system.units, priority=prio)
+    return RankFactor(J[rows], groups=system.groups, units=system.units, priority=prio, tol=tol)
 
 
 # --- the analysis --------------------------------------------------------------------------
@@ -460,7 +460,12 @@ def _drivers_on_null_space(J, jr, dr, Fj, dof):
     if dr.size == 0 or dof == 0 or dof > FAST_DOF:
         return None
     X = Fj.null_vectors()
-    S = np.asarray(J[dr] @ X)
+    D = J[dr]
+    S = np.asarray(D @ X)
+    # an entry that is rounding against |D_k| |X_j| is zero (a driver that cannot act at a
+    # dead centre): the factorisation equilibrates each row, which would blow it up to 1
+    size = np.sqrt(np.asarray(D.multiply(D).sum(axis=1)).ravel())[:, None] * np.linalg.norm(X, axis=0)
+    S[np.abs(S) <= RANK_TOL * size] = 0.0
     F = RankFactor(sp.csr_matrix(S))
     if F.rank < dof:
         return None
@@ -552,26 +557,12 @@ def deficiency(m, J, q, t):
                        if f.startswith("undriven: ")]
             if rep.rank_driven < n:
                 return (rep.singular_rows if rep.singular else []), motions, rep.rank_driven
-        for tol in (1e-7, 1e-5, 1e-3):
-            F = rank_factor(m, J, tol)
-            if F.rank < n:
-                break
-        else:
+        system = _System(m)
+        rows, F = _near_dependencies(system, sp.csr_matrix(J), list(m.constraint_names()), n)
+        if F is None:
             return [], [], None
-        names = list(m.constraint_names())
-        dep = F.dependent_rows
-        W = F.left_null_vectors(dep[:400])
-        err = np.abs(sp.csr_matrix(J).T @ W).max(axis=0) / np.maximum(np.abs(W).max(axis=0), 1e-300)
-        near = np.flatnonzero(err > 1e3 * RANK_TOL) if W.size else np.zeros(0, int)
-        involved = {}
-        for k in (near if near.size else range(W.shape[1])):
-            w = np.abs(W[:, k])
-            for i in np.flatnonzero(w > 1e-4 * w.max()):
-                involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
-        rows = [names[i] for i in sorted(involved, key=lambda i: -involved[i])]
         motions = []
         if q is not None:
-            system = _System(m)
             qq = system.check_q(q)
             bodies = system.bodies(qq)
             L = system.size(qq, bodies[1], bodies[2])
@@ -581,3 +572,56 @@ def deficiency(m, J, q, t):
         return rows, motions, None
     except Exception:  # the message must not hide the error it explains
         return [], [], None
+
+
+def _near_dependencies(system, J, names, rank):
+    """(rows, F): the rows of the approximate dependencies of J (all rows), and the
+    rank-revealing LU that finds them: the first of looser tolerances (1e-7, 1e-5, 1e-3)
+    whose rank falls below `rank`, its dependencies that do not hold to RANK_TOL (a
+    configuration Newton left ~sqrt(tol) from a singular point); ([], None) if none does."""
+    allrows = np.arange(J.shape[0])
+    for tol in (1e-7, 1e-5, 1e-3):
+        F = _factor(system, J, allrows, tol)
+        if F.rank < rank:
+            break
+    else:
+        return [], None
+    dep = F.dependent_rows
+    W = F.left_null_vectors(dep[:400])
+    err = np.abs(J.T @ W).max(axis=0) / np.maximum(np.abs(W).max(axis=0), 1e-300)
+    near = np.flatnonzero(err > 1e3 * RANK_TOL) if W.size else np.zeros(0, int)
+    involved: dict[int, float] = {}
+    for k in (near if near.size else range(W.shape[1])):
+        w = np.abs(W[:, k])
+        for i in np.flatnonzero(w > 1e-4 * w.max()):
+            involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
+    return [names[i] for i in sorted(involved, key=lambda i: -involved[i])], F
+
+
+# --- for the messages of a closure (robot.closure: its warnings and singular errors) -------
+
+def describe_motion(m: Any, q: ArrayLike, x: ArrayLike) -> str:
+    """The report's text of a motion direction x (n,) of m at q: body by body, rotation axes
+    in world and body frames, a rod's spin as a rotation about its own axis."""
+    system = _System(m)
+    qq = system.check_q(q)
+    bodies = system.bodies(qq)
+    L = system.size(qq, *(bodies[1:] if bodies else (None, None)))
+    points = system.joint_points(qq, bodies[1], bodies[2]) if bodies else {}
+    return _describe(system, np.asarray(x, dtype=float), bodies, qq, L, points)
+
+
+def singular_rows(m: Any, q: ArrayLike, rank: int) -> list:
+    """Rows (joint and driver names) involved where all rows of m at q have a rank below
+    `rank` (the rank away from singular points): the report's singular rows when it finds q
+    singular, else the approximate dependencies of the rank-revealing LU (looser
+    tolerances). Never raises ([] when nothing is found)."""
+    try:
+        rep = mobility(m, q)
+        if rep.singular and rep.singular_rows:
+            return list(rep.singular_rows)
+        system = _System(m)
+        J, names = system.jacobian(system.check_q(q))
+        return _near_dependencies(system, J, names, rank)[0]
+    except Exception:  # the message must not hide the error it explains
+        return []

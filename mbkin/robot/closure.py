@@ -156,7 +156,7 @@ class Closure:
         self._nb = nb
         self._integrate = Integrator(model)
         self._columns = JointColumns(robot, self._body)
-        self._passive = PassiveSolver(robot, self._pass_v, self._vjoint, labels)
+        self._passive = PassiveSolver(robot, self._pass_v, self._vjoint, labels, self)
         self._reference_structure()
 
     # --- public ----------------------------------------------------------------------------
@@ -422,7 +422,7 @@ class Closure:
         r, R, Jx = self._jx(q0)
         ent = RowBlock(self._rows, 1, r, R)
         if np.abs(ent.residual).max() <= 1e-9:
-            self._passive.pinv(ent.apply(Jx))
+            self._passive.pinv(ent.apply(Jx), q=q0)
 
     def _configs(self, q, name):
         qa = as_array(q, name, ())
@@ -512,7 +512,7 @@ class Closure:
                 f"cannot close (worst rows: {', '.join(worst)}): a link too short, actuated "
                 "coordinates out of reach, or a guess too far",
                 residual_norm=float(a.max()), iterations=it, worst=worst)
-        P = self._passive.pinv(J, at)
+        P = self._passive.pinv(J, at, q=q)
         return q, ((r, R), Xg, ent, J), P
 
     def _positions(self, Qa, q0, tol, max_iter, taylor=()):

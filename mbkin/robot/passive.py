@@ -42,13 +42,14 @@ class PassiveSolver:
         The rows' names.
     """
 
-    def __init__(self, robot, pass_v, vjoint, labels):
+    def __init__(self, robot, pass_v, vjoint, labels, owner=None):
         self.model = robot.model
         self._pass_v, self._vjoint, self._labels = pass_v, vjoint, labels
+        self.owner = owner            # the Closure: its mobility report words the messages
         self.rank = None              # structural rank of the passive columns (found once)
         self.free = []                # descriptions of the free motions
 
-    def pinv(self, J, at=None, provisional=False):
+    def pinv(self, J, at=None, provisional=False, q=None):
         r"""Minimum-norm least-squares inverses of the passive columns, (S, n_pass, m).
 
         With the rank r found once (:meth:`_structure`): from the eigen-decomposition of
@@ -65,7 +66,7 @@ class PassiveSolver:
         if self.rank is None:
             U, s, Vt = np.linalg.svd(Jp, full_matrices=False)
             if not provisional:
-                self.structure(Jp[0], s[0], Vt[0])
+                self.structure(Jp[0], s[0], Vt[0], None if q is None else q[0])
             else:
                 # Newton before the structure is known (loops open at robot.q0): a loose rank
                 keep = s > 1e-6 * s[:, :1]
@@ -82,40 +83,103 @@ class PassiveSolver:
         bad = ~(wk[:, 0] >= SINGULAR_RTOL ** 2 * wmax)
         if np.any(bad) and not provisional:
             i = int(np.flatnonzero(bad)[0])
-            u = np.abs(Jp[i] @ Vk[i, :, 0])                               # the collapsing row mix
-            sel = np.flatnonzero(u >= 1e-3 * u.max()) if u.max() > 0 else np.arange(m)
-            rows = [self._labels[k] for k in sel[np.argsort(-u[sel])]]
+            rows, motion = self.singular_cause(Jp[i], Vk[i, :, 0], None if q is None else q[i])
             where = "" if at is None else f" at sample {at + i}"
             raise SingularConfigurationError(
                 f"singular configuration{where}: the loop rows lose rank on the passive "
                 f"coordinates (singular value {np.sqrt(max(wk[i, 0], 0.0) / wmax[i]):.2g} "
-                f"relative, rank {r} elsewhere); rows involved: {', '.join(rows[:12])}",
+                f"relative, rank {r} elsewhere); rows involved: {', '.join(rows[:12])}"
+                + (f"; motion the loops no longer fix: {motion}" if motion else ""),
                 constraints=rows)
         wk = np.where(wk > 0, wk, np.inf)
         return ((Vk / wk[:, None, :]) @ Vk.transpose(0, 2, 1)) @ JpT
 
-    def structure(self, Js, s, Vt):
-        # rank, redundant rows and free motions of the passive columns, once
+    def singular_cause(self, Jp, v, q):
+        """(rows involved, text of the motion that appears) where the passive columns Jp
+        (m, n_pass) lose rank along v (n_pass,) at q: the rows and the motion of the mobility
+        report (:func:`mbkin._mobility.singular_rows`, the rank-revealing LU), else (no q)
+        the rows of the collapsing left singular vector."""
+        rows, motion = [], ""
+        if q is not None and self.owner is not None:
+            from .._mobility import describe_motion, singular_rows
+
+            nv = self.model.nv
+            rows = singular_rows(self.owner, q, self.rank + nv - len(self._pass_v))
+            x = np.zeros(nv)
+            x[self._pass_v] = v
+            try:
+                motion = describe_motion(self.owner, q, x)
+            except Exception:  # the message must not hide the error it explains
+                motion = ""
+        if not rows:
+            u = np.abs(Jp @ v)                                            # the collapsing row mix
+            sel = np.flatnonzero(u >= 1e-3 * u.max()) if u.max() > 0 else np.arange(len(u))
+            rows = [self._labels[k] for k in sel[np.argsort(-u[sel])]]
+        return rows, motion
+
+    def _report(self, q):
+        # the mobility report of the closure at q (None without one: then the SVD's words)
+        if q is None or self.owner is None:
+            return None
+        try:
+            from .._mobility import mobility
+
+            return mobility(self.owner, q)
+        except Exception:  # a warning must not fail the closure it describes
+            return None
+
+    def structure(self, Js, s, Vt, q=None):
+        """Rank, redundant rows and free motions of the passive columns Js (m, n_pass), once.
+
+        With the configuration q: those of :func:`mbkin.mobility` at q (the sparse
+        rank-revealing LU of the loop rows and the input rows): the rank on the passive
+        columns is the report's rank of all rows less the inputs; the redundant rows are the
+        report's (a redundant input row is an input the loops determine); the free motions
+        are its undriven ones, told body by body. Without q: the SVD of Js.
+        """
         import scipy.linalg as sla
 
         m, npas = Js.shape
-        r = int(np.sum(s > RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
+        rep = self._report(q)
+        inputs: list = []
+        if rep is not None:
+            r = rep.rank_driven - (self.model.nv - npas)
+            labels = set(self._labels)
+            names = [nm for nm in rep.redundant if nm in labels]
+            inputs = [nm for nm in rep.redundant if nm not in labels]
+        else:
+            r = int(np.sum(s > RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
+            names = []
+            if r < m:
+                _, _, piv = sla.qr(Js.T, mode="economic", pivoting=True)
+                names = [self._labels[i] for i in sorted(piv[r:])]
         self.rank = r
+        singular = ""
+        if rep is not None and rep.singular:
+            singular = (f"; this configuration is singular (the loops lose rank here only; rows "
+                        f"involved: {', '.join(rep.singular_rows[:12])})")
         if r < m:
-            _, _, piv = sla.qr(Js.T, mode="economic", pivoting=True)
-            drop = sorted(piv[r:])
-            names = [self._labels[i] for i in drop]
+            det = (f"; the loops determine the input(s) {', '.join(inputs)} (their rows on the "
+                   "passive coordinates are dependent: inputs must agree with the loops)"
+                   if inputs else "")
             warnings.warn(
-                f"{len(drop)} redundant loop row(s) ({m} rows of rank {r} on the {npas} passive "
-                f"coordinates): {', '.join(names[:12])}{' ...' if len(names) > 12 else ''}; "
-                "solved by least squares on all rows (exact for consistent loops)",
+                f"{m - r} redundant loop row(s) ({m} rows of rank {r} on the {npas} passive "
+                f"coordinates): {', '.join(names[:12])}{' ...' if len(names) > 12 else ''}"
+                f"{det}; solved by least squares on all rows (exact for consistent loops)"
+                + ("" if r < npas else singular),
                 RedundantConstraintWarning, stacklevel=6)
         if r < npas:
-            self.free = self.describe_free(np.linalg.svd(Js)[2][r:].T)
+            if rep is not None:
+                self.free = [f[len("undriven: "):] for f in rep.free_motions
+                             if f.startswith("undriven: ")]
+                if len(self.free) < npas - r:
+                    self.free.append(f"{npas - r - len(self.free)} more, not described")
+            else:
+                self.free = self.describe_free(np.linalg.svd(Js)[2][r:].T)
             warnings.warn(
                 f"{npas - r} passive coordinate(s) left free by the loops: "
                 f"{'; '.join(self.free)}; they are given no motion (minimum norm; solve keeps "
-                "them at the guess)", FreeMotionWarning, stacklevel=6)
+                f"them at the guess){singular}", FreeMotionWarning, stacklevel=6)
 
     def describe_free(self, N):
         """One text per free motion, from a basis N (n_pass, f) of the passive null space:
