@@ -237,6 +237,22 @@ def test_solve_keeps_a_free_spin_at_the_guess():
     assert np.abs(cl.residual(q_sol)).max() <= 1e-10
 
 
+def _undriven(rep):
+    return [f[len("undriven: "):] for f in rep.free_motions if f.startswith("undriven: ")]
+
+
+def _dense_rank(A):
+    # rank of the row-equilibrated dense A by SVD (independent of mbkin._rank)
+    A = np.asarray(A, dtype=float)
+    rmax = np.abs(A).max(axis=1, initial=0.0)
+    A = A[rmax > 1e-13 * rmax.max()]
+    if not A.size:
+        return 0
+    A = A / np.abs(A).max(axis=1, keepdims=True)
+    s = np.linalg.svd(A, compute_uv=False)
+    return int(np.sum(s > 1e-8 * s[0]))
+
+
 def test_free_and_redundant_rows_are_warned_once_naming_them():
     robot = leg()
     with warnings.catch_warnings(record=True) as rec:
@@ -248,10 +264,98 @@ def test_free_and_redundant_rows_are_warned_once_naming_them():
     free = [w for w in rec if issubclass(w.category, FreeMotionWarning)]
     red = [w for w in rec if issubclass(w.category, RedundantConstraintWarning)]
     assert len(free) == 1 and len(red) == 1
-    assert "achilles_rod turning about" in str(free[0].message)
-    assert "8 redundant loop row(s)" in str(red[0].message)
-    assert "plantar_pin.revolute[" in str(red[0].message)
-    assert cl.free_motions == ["achilles_rod turning about [0.0605, 0, 0.998] (its frame)"]
+    # the messages name what the mobility report names (the same rank-revealing LU)
+    rep = mbkin.mobility(cl, robot.q0)
+    (spin,) = _undriven(rep)
+    assert cl.free_motions == [spin]
+    assert spin.startswith("achilles_rod: rotation about its own axis (0.0605, 0, 0.998)")
+    assert spin.endswith("the line through achilles_rod and achilles")
+    assert f"left free by the loops: {spin};" in str(free[0].message)
+    assert "8 redundant loop row(s) (14 rows of rank 6 on the 7 passive" in str(red[0].message)
+    assert f"coordinates): {', '.join(rep.redundant)};" in str(red[0].message)
+    # a minimal set: without the rows named, the loop rows keep their rank on the passive
+    # columns (dense SVD), and it is the rank the message states
+    Jp = cl.jacobian(robot.q0)[:, cl._pass_v]
+    keep = [i for i, n in enumerate(cl.constraint_names()) if n not in rep.redundant]
+    assert len(keep) == _dense_rank(Jp) == _dense_rank(Jp[keep]) == 6
+
+
+def test_a_redundant_loop_row_and_a_determined_input_are_named():
+    # the shipped four-bar as a robot: a planar loop in 3-D, one row of its ball is redundant
+    robot = mbkin.load_robot(str(MODELS_DIR / "fourbar.xml"))
+    from mbkin.robot.closure_demo import choose_actuated
+
+    act = choose_actuated(robot)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        cl = robot.closure(act)
+    (red,) = [w for w in rec if issubclass(w.category, RedundantConstraintWarning)]
+    rep = mbkin.mobility(cl)
+    (row,) = rep.redundant
+    assert f"1 redundant loop row(s) (3 rows of rank 2 on the 2 passive coordinates): {row};" \
+        in str(red.message)
+    Jp = cl.jacobian(robot.q0)[:, cl._pass_v]
+    keep = [i for i, n in enumerate(cl.constraint_names()) if n != row]
+    assert _dense_rank(Jp) == _dense_rank(Jp[keep]) == 2
+    # driving the tarsus as well as the knee: the achilles loop determines one of them
+    robot = leg()
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        cl = robot.closure(MOTORS + ["tarsus"])
+    (red,) = [w for w in rec if issubclass(w.category, RedundantConstraintWarning)]
+    rep = mbkin.mobility(cl, robot.q0)
+    inputs = [n for n in rep.redundant if n not in cl.constraint_names()]
+    assert inputs in (["tarsus.actuated[0]"], ["knee.actuated[0]"])
+    text = str(red.message)
+    assert text.startswith("9 redundant loop row(s) (14 rows of rank 5 on the 6 passive")
+    assert f"the loops determine the input(s) {inputs[0]} " in text
+    dnames, D = cl.driver_rows(robot.q0)
+    A = np.vstack([cl.jacobian(robot.q0), D])
+    names = cl.constraint_names() + dnames
+    keep = [i for i, n in enumerate(names) if n not in rep.redundant]
+    assert _dense_rank(A) == _dense_rank(A[keep]) == len(keep) == 5 + 5
+
+
+def test_joint_points_and_the_rod_spin_about_its_own_axis():
+    # the rod's spin is told as a rotation about the line through its two joint points,
+    # found here from Pinocchio's placement of the rod's body frame and the MJCF's points
+    # (the ball joint's pos, the connect anchor: both in the rod's body frame)
+    robot, cl = leg_closure()
+    model, data = robot.model, robot.model.createData()
+    q = robot.q0.copy()
+    for name, dq in (("hip_pitch", 0.3), ("hip_roll", -0.2), ("knee", 0.25)):
+        q[robot.model.joints[robot.model.getJointId(name)].idx_q] += dq
+    with quiet():
+        q = cl.solve(q)
+    pin.framesForwardKinematics(model, data, q)
+    M = data.oMf[model.getFrameId("achilles_rod", pin.FrameType.BODY)]
+    ball, anchor = M.act(np.array([0.02, 0.0, 0.33])), M.act(np.array([-0.02, 0.0, -0.33]))
+    pts = dict(cl.joint_points(q)["achilles_rod"])
+    assert set(pts) == {"achilles_rod", "achilles"}
+    np.testing.assert_allclose(pts["achilles_rod"], ball, atol=1e-12)
+    np.testing.assert_allclose(pts["achilles"], anchor, atol=1e-9)     # the loop, closed at q
+    # the tree joints' origins are points of the body and of its parent
+    thigh = dict(cl.joint_points(q)["hip_pitch"])
+    np.testing.assert_allclose(thigh["achilles_rod"], ball, atol=1e-12)
+    np.testing.assert_allclose(thigh["knee"], data.oMi[model.getJointId("knee")].translation,
+                               atol=1e-12)
+    rep = mbkin.mobility(cl, q)
+    (spin,) = _undriven(rep)
+    import re
+
+    found = re.fullmatch(r"achilles_rod: rotation about its own axis \(([^)]*)\) \[body "
+                         r"\(([^)]*)\)\], the line through achilles_rod and achilles", spin)
+    assert found, spin
+    world, body = (np.array([float(c) for c in g.split(",")]) for g in found.groups())
+    u = (ball - anchor) / np.linalg.norm(ball - anchor)
+    u *= np.sign(u[np.argmax(np.abs(u))])
+    ub = M.rotation.T @ u
+    ub *= np.sign(ub[np.argmax(np.abs(ub))])
+    np.testing.assert_allclose(world, u, atol=6e-3)           # 3 significant digits printed
+    np.testing.assert_allclose(body, ub, atol=6e-3)
+    assert np.abs(world - body).max() > 0.05                  # the rod is turned at this q
+    with pytest.raises(mbkin.InputError, match=r"q: expected one configuration"):
+        cl.joint_points(np.stack([q, q]))
 
 
 # --- complete -----------------------------------------------------------------------------------
@@ -525,8 +629,35 @@ def test_a_singular_configuration_raises_naming_the_rows(tmp_path):
     alpha = np.arctan2(tip[1] - P2[1], tip[0] - P2[0])
     q = np.array([t1, alpha - t1 - np.pi / 3, 2 * np.pi / 3])
     assert np.abs(cl.residual(q)).max() < 1e-12                          # closed, stretched
-    with pytest.raises(mbkin.SingularConfigurationError, match=r"rows involved: pin\.spherical"):
+    # the report finds q singular: all rows lose a rank there (dense SVD), not nearby
+    rep = mbkin.mobility(cl, q)
+    dnames, D = cl.driver_rows(q)
+    assert _dense_rank(np.vstack([cl.jacobian(q), D])) == 2 and rep.undriven == 1
+    assert rep.singular and "pin.spherical[0]" in rep.singular_rows
+    with pytest.raises(mbkin.SingularConfigurationError, match=r"rows involved: .*pin\.spherical"
+                       ) as ei:
         cl.solve(q)
+    # the error names the report's rows, and the motion the loops no longer fix: link 2
+    # turning about joint 2 (at P2), link 3 about the pinned tip, both about z
+    assert ei.value.constraints == rep.singular_rows
+    text = str(ei.value)
+    assert "rows involved: " + ", ".join(rep.singular_rows) + ";" in text
+    motion = text[text.index("motion the loops no longer fix: "):]
+    assert "2 bodies move together" in motion
+    assert f"j2: rotation about (0, 0, 1) [body (0, 0, 1)] through ({P2[0]:.3g}, {P2[1]:.3g}, 0) m" \
+        in motion
+    assert f"j3: rotation about (0, 0, 1) [body (0, 0, 1)] through ({tip[0]:.3g}, 0, 0) m " \
+        "(joint pin)" in motion
+    # near the singular point (where Newton lands, ~sqrt(tol) away) the report sees full
+    # rank; the looser rank-revealing LU names the same rows (not the planar loop's
+    # redundant out-of-plane row pin.spherical[2])
+    from mbkin._mobility import singular_rows
+
+    q_near = q.copy()
+    q_near[0] -= 1e-9
+    q_near = cl.solve(q_near)
+    assert 0 < np.abs(q_near - q).max() < 1e-3 and not mbkin.mobility(cl, q_near).singular
+    assert sorted(singular_rows(cl, q_near, 3)) == sorted(rep.singular_rows)
 
 
 # --- the demonstration motion of `mbkin view --animate` --------------------------------------

@@ -381,12 +381,16 @@ def _undriven_texts(rep):
     return [f[len("undriven: "):] for f in rep.free_motions if f.startswith("undriven: ")]
 
 
-def test_singular_assembly_names_the_rows_and_motion_of_the_report():
+@pytest.mark.parametrize("how", ["assemble", "analyze"])
+def test_singular_assembly_names_the_rows_and_motion_of_the_report(how):
     for m in (parallelogram(0.0), slider_crank_dead_centre("slider")):
         rep = mbkin.mobility(m)
         assert rep.singular and rep.singular_rows
         with pytest.raises(mbkin.SingularConfigurationError) as ei:
-            mbkin.assemble(m)
+            if how == "assemble":
+                mbkin.assemble(m)
+            else:
+                mbkin.analyze(m, np.linspace(0.0, 0.1, 5))
         assert ei.value.constraints == rep.singular_rows
         text = str(ei.value)
         assert "rows involved: " + ", ".join(rep.singular_rows) in text
@@ -400,11 +404,15 @@ def test_undriven_errors_name_the_free_motion():
     with pytest.raises(mbkin.MbkinError, match="not fully driven") as ei:
         mbkin.assemble(m)
     assert spin in str(ei.value) and "its own axis" in spin
+    with pytest.raises(mbkin.MbkinError, match="not fully driven") as ei:
+        mbkin.analyze(m, np.linspace(0.0, 0.1, 3))
+    assert spin in str(ei.value)
     rod = ball_rod()                            # 6 rows on 6 coordinates, rank 5
     (spin,) = _undriven_texts(mbkin.mobility(rod))
-    with pytest.raises(mbkin.SingularConfigurationError) as ei:
-        mbkin.assemble(rod)
-    assert spin in str(ei.value) and "rank 5 < 6" in str(ei.value)
+    for run in (lambda: mbkin.assemble(rod), lambda: mbkin.analyze(rod, [0.0, 0.1])):
+        with pytest.raises(mbkin.SingularConfigurationError) as ei:
+            run()
+        assert spin in str(ei.value) and "rank 5 < 6" in str(ei.value)
 
 
 # --- a closure in joint coordinates (robot.closure, issue 13) --------------------------------
@@ -431,5 +439,6 @@ def test_cassie_leg_closure_names_the_rod_spin():
     # the rod hangs on a ball joint at (0.02, 0, 0.33) and is pinned at (-0.02, 0, -0.33),
     # rod frame [m]: it spins about the line between them
     u = np.array([0.04, 0.0, 0.66]) / np.hypot(0.04, 0.66)
-    assert spin.startswith("achilles_rod: rotation about")
+    assert spin.startswith("achilles_rod: rotation about its own axis")     # joint_points
+    assert spin.endswith("the line through achilles_rod and achilles")
     assert "[body (" + ", ".join(f"{c:.3g}" if abs(c) >= 5e-4 else "0" for c in u) + ")]" in spin
