@@ -660,6 +660,40 @@ def test_a_singular_configuration_raises_naming_the_rows(tmp_path):
     assert sorted(singular_rows(cl, q_near, 3)) == sorted(rep.singular_rows)
 
 
+def test_a_singular_reference_pose_is_named_in_the_structure_warnings(tmp_path):
+    # the 3R arm of the test above with links 2 and 3 in line at robot.q0 (its tip pinned
+    # there): the loops lose rank at q0 only; the warnings say so with the report's rows
+    text = """<mujoco><worldbody><body name="base">
+  <body name="l1"><joint name="j1" type="hinge" axis="0 0 1"/>
+    <body name="l2" pos="1 0 0" euler="0 0 60"><joint name="j2" type="hinge" axis="0 0 1"/>
+      <body name="l3" pos="1 0 0"><joint name="j3" type="hinge" axis="0 0 1"/>
+        <geom type="sphere" size="0.02"/>
+      </body></body></body></body></worldbody></mujoco>"""
+    p = tmp_path / "arm.xml"
+    p.write_text(text)
+    robot = mbkin.load_robot(str(p))
+    tip = robot.motion(robot.q0).point("l3", [1.0, 0, 0]).position
+    robot.add_loop("spherical", "l3", [1.0, 0, 0], "universe", tip, name="pin")
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        cl = robot.closure(["j1"])
+    rep = mbkin.mobility(cl)
+    dnames, D = cl.driver_rows(robot.q0)
+    assert _dense_rank(np.vstack([cl.jacobian(robot.q0), D])) == 2          # 3 elsewhere
+    assert rep.singular and rep.singular_rows
+    note = ("this configuration is singular (the loops lose rank here only; rows involved: "
+            + ", ".join(rep.singular_rows) + ")")
+    (free,) = [str(w.message) for w in rec if issubclass(w.category, FreeMotionWarning)]
+    (red,) = [str(w.message) for w in rec if issubclass(w.category, RedundantConstraintWarning)]
+    assert note in free and note in red
+    assert "determine the input" not in red             # not an input the loops fix: singular
+    (motion,) = _undriven(rep)
+    assert f"left free by the loops: {motion};" in free
+    np.testing.assert_allclose(tip, [2.0, 3 ** 0.5, 0.0], atol=1e-12)        # P2 + 2 (cos 60, sin 60)
+    assert "j3: rotation about (0, 0, 1) [body (0, 0, 1)] through (2, 1.73, 0) m (joint pin)" \
+        in motion and "j2: rotation about (0, 0, 1) [body (0, 0, 1)] through (1, 0, 0) m" in motion
+
+
 # --- the demonstration motion of `mbkin view --animate` --------------------------------------
 
 @pytest.mark.parametrize("path", [LEG, DELTA, str(MODELS_DIR / "fourbar.xml")])

@@ -135,20 +135,24 @@ class PassiveSolver:
         rank-revealing LU of the loop rows and the input rows): the rank on the passive
         columns is the report's rank of all rows less the inputs; the redundant rows are the
         report's (a redundant input row is an input the loops determine); the free motions
-        are its undriven ones, told body by body. Without q: the SVD of Js.
+        are its undriven ones, told body by body. Without q, or when the SVD of Js finds it
+        square and regular: the SVD's rank.
         """
         import scipy.linalg as sla
 
         m, npas = Js.shape
+        r = int(np.sum(s > RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
+        if r == m == npas:            # square and regular: nothing to tell, no report needed
+            self.rank = r
+            return
         rep = self._report(q)
         inputs: list = []
         if rep is not None:
             r = rep.rank_driven - (self.model.nv - npas)
             labels = set(self._labels)
-            names = [nm for nm in rep.redundant if nm in labels]
-            inputs = [nm for nm in rep.redundant if nm not in labels]
+            names = list(rep.redundant)
+            inputs = [nm for nm in names if nm not in labels]
         else:
-            r = int(np.sum(s > RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
             names = []
             if r < m:
                 _, _, piv = sla.qr(Js.T, mode="economic", pivoting=True)
@@ -157,16 +161,17 @@ class PassiveSolver:
         singular = ""
         if rep is not None and rep.singular:
             singular = (f"; this configuration is singular (the loops lose rank here only; rows "
-                        f"involved: {', '.join(rep.singular_rows[:12])})")
+                        f"involved: {', '.join(rep.singular_rows[:12])}), so the structure "
+                        "found here holds at it only")
         if r < m:
             det = (f"; the loops determine the input(s) {', '.join(inputs)} (their rows on the "
                    "passive coordinates are dependent: inputs must agree with the loops)"
-                   if inputs else "")
+                   if inputs and not singular else "")
             warnings.warn(
                 f"{m - r} redundant loop row(s) ({m} rows of rank {r} on the {npas} passive "
                 f"coordinates): {', '.join(names[:12])}{' ...' if len(names) > 12 else ''}"
                 f"{det}; solved by least squares on all rows (exact for consistent loops)"
-                + ("" if r < npas else singular),
+                f"{singular}",
                 RedundantConstraintWarning, stacklevel=6)
         if r < npas:
             if rep is not None:
