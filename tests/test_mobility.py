@@ -371,6 +371,11 @@ def test_check_exit_codes(tmp_path):
     bad = _run_check(str(toml))
     assert bad.returncode == 1, bad.stderr
     assert "rod: rotation about its own axis (1, 0, 0)" in bad.stdout
+    # a robot: its mechanism; the rod's axis is (0.04, 0, 0.66) / |.|, its joint points' offset
+    leg = _run_check(os.path.join("models", "cassie_leg.xml"))
+    assert leg.returncode == 1, leg.stderr
+    assert "undriven: achilles_rod: rotation about its own axis (0.0605, 0, 0.998) [body " \
+        "(0.0605, 0, 0.998)], the line through achilles_rod and achilles" in leg.stdout
     missing = _run_check(str(tmp_path / "none.toml"))
     assert missing.returncode == 2 and missing.stderr.count("\n") == 1
 

@@ -25,9 +25,14 @@ Linear algebra, per sample, on the passive columns :math:`\Phi_p`: a truncated S
 configuration (redundant rows: least squares on all rows, exact when they are
 consistent, :class:`~mbkin.errors.RedundantConstraintWarning` once; coordinates
 the loops leave free, as the spin of a rod between a ball joint and a ``connect``:
-minimum norm, i.e. no motion along them, :class:`FreeMotionWarning` once, naming
-them); a configuration where a further singular value collapses is singular
-(:class:`~mbkin.SingularConfigurationError`). Samples are batched: along a
+minimum norm, i.e. no motion along them, :class:`FreeMotionWarning` once); a
+configuration where a further singular value collapses is singular
+(:class:`~mbkin.SingularConfigurationError`). The rank and the words of these
+messages are those of :func:`mbkin.mobility` on the closure (its sparse rank-revealing
+LU): the redundant rows it names (an input row among them is an actuated joint the loops
+determine), the free motions body by body ("achilles_rod: rotation about its own axis
+..., the line through achilles_rod and achilles", from :meth:`Closure.joint_points`), and
+at a singular configuration its rows involved and the motion the loops no longer fix. Samples are batched: along a
 trajectory, blocks of samples are predicted from the last solved one (to first
 order in the actuated displacement) and solved together, the block shrinking to
 one sample when a correction is not small against the predicted step, so each

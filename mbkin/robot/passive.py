@@ -2,10 +2,11 @@ r"""The linear algebra of a closure's passive coordinates (used by :mod:`.closur
 
 :class:`PassiveSolver` finds once the structure of the loop rows on the passive columns
 (their rank; the redundant rows, warned by a :class:`~mbkin.errors.RedundantConstraintWarning`;
-the free motions, warned by a :class:`FreeMotionWarning`, described
-joint by joint) and gives, sample by sample, the minimum-norm least-squares inverse of
-the passive columns at that rank, raising :class:`~mbkin.SingularConfigurationError` where
-a further singular value collapses. :func:`taylor_step` is the block predictor of
+the free motions, warned by a :class:`FreeMotionWarning`; both as the closure's
+:func:`mbkin.mobility` report finds and words them, body by body) and gives, sample by
+sample, the minimum-norm least-squares inverse of the passive columns at that rank,
+raising :class:`~mbkin.SingularConfigurationError` where a further singular value
+collapses (naming the report's rows involved and the motion that appears). :func:`taylor_step` is the block predictor of
 :meth:`Closure.complete` from the last sample's time derivatives.
 """
 
