@@ -172,7 +172,8 @@ class Closure:
 
     @property
     def free_motions(self) -> list[str]:
-        """Descriptions of the coordinates the loops leave free (found at the first solve)."""
+        """The motions the loops leave free, as :func:`mbkin.mobility` tells its undriven
+        ones (body by body; found with the structure, at robot.q0 or the first solve)."""
         return list(self._passive.free)
 
     def __repr__(self):
