@@ -692,6 +692,17 @@ def test_a_singular_reference_pose_is_named_in_the_structure_warnings(tmp_path):
     np.testing.assert_allclose(tip, [2.0, 3 ** 0.5, 0.0], atol=1e-12)        # P2 + 2 (cos 60, sin 60)
     assert "j3: rotation about (0, 0, 1) [body (0, 0, 1)] through (2, 1.73, 0) m (joint pin)" \
         in motion and "j2: rotation about (0, 0, 1) [body (0, 0, 1)] through (1, 0, 0) m" in motion
+    # the structure of q0 serves q0 only: a motion away from it finds the rank of 2 there
+    qa = robot.q0[[0]] + np.linspace(0.05, 0.3, 11)[:, None]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        q, v = cl.complete(qa, np.ones_like(qa))
+    (red,) = [str(w.message) for w in rec if issubclass(w.category, RedundantConstraintWarning)]
+    assert red.startswith("1 redundant loop row(s) (3 rows of rank 2 on the 2 passive")
+    assert cl.free_motions == [] and cl._passive.rank == 2
+    assert np.abs(cl.residual(q)).max() <= 1e-10
+    assert np.abs(np.einsum("tmv,tv->tm", cl.jacobian(q), v)).max() <= 1e-9
+    np.testing.assert_allclose(q[:, 0], qa[:, 0], atol=0)
 
 
 # --- the demonstration motion of `mbkin view --animate` --------------------------------------

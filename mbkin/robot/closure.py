@@ -32,7 +32,9 @@ messages are those of :func:`mbkin.mobility` on the closure (its sparse rank-rev
 LU): the redundant rows it names (an input row among them is an actuated joint the loops
 determine), the free motions body by body ("achilles_rod: rotation about its own axis
 ..., the line through achilles_rod and achilles", from :meth:`Closure.joint_points`), and
-at a singular configuration its rows involved and the motion the loops no longer fix. Samples are batched: along a
+at a singular configuration its rows involved and the motion the loops no longer fix.
+A structure found where the report's test finds the configuration singular (robot.q0
+with two links in line) serves that configuration only: the next one solved sets it. Samples are batched: along a
 trajectory, blocks of samples are predicted from the last solved one (to first
 order in the actuated displacement) and solved together, the block shrinking to
 one sample when a correction is not small against the predicted step, so each

@@ -64,16 +64,16 @@ class PassiveSolver:
         S, m, npas = Jp.shape
         if m == 0 or npas == 0:
             return np.zeros((S, npas, m))
-        if self.rank is None:
+        r = self.rank
+        if r is None:
             U, s, Vt = np.linalg.svd(Jp, full_matrices=False)
             if not provisional:
-                self.structure(Jp[0], s[0], Vt[0], None if q is None else q[0])
+                r = self.structure(Jp[0], s[0], Vt[0], None if q is None else q[0])
             else:
                 # Newton before the structure is known (loops open at robot.q0): a loose rank
                 keep = s > 1e-6 * s[:, :1]
                 inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
                 return (Vt.transpose(0, 2, 1) * inv[:, None, :]) @ U.transpose(0, 2, 1)
-        r = self.rank
         if r == 0:
             return np.zeros((S, npas, m))
         JpT = Jp.transpose(0, 2, 1)
@@ -130,7 +130,8 @@ class PassiveSolver:
             return None
 
     def structure(self, Js, s, Vt, q=None):
-        """Rank, redundant rows and free motions of the passive columns Js (m, n_pass), once.
+        """Rank, redundant rows and free motions of the passive columns Js (m, n_pass), once
+        (again at the next configuration when q is singular); returns the rank at q.
 
         With the configuration q: those of :func:`mbkin.mobility` at q (the sparse
         rank-revealing LU of the loop rows and the input rows): the rank on the passive
@@ -142,10 +143,11 @@ class PassiveSolver:
         import scipy.linalg as sla
 
         m, npas = Js.shape
+        self.free = []
         r = int(np.sum(s > RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
         if r == m == npas:            # square and regular: nothing to tell, no report needed
             self.rank = r
-            return
+            return r
         rep = self._report(q)
         inputs: list = []
         if rep is not None:
@@ -158,12 +160,15 @@ class PassiveSolver:
             if r < m:
                 _, _, piv = sla.qr(Js.T, mode="economic", pivoting=True)
                 names = [self._labels[i] for i in sorted(piv[r:])]
-        self.rank = r
+        # at a singular configuration (the report's test at a nearby q) the rank is lower
+        # than elsewhere: it serves this configuration only, the structure is found again at
+        # the next one solved
+        self.rank = None if rep is not None and rep.singular else r
         singular = ""
         if rep is not None and rep.singular:
             singular = (f"; this configuration is singular (the loops lose rank here only; rows "
-                        f"involved: {', '.join(rep.singular_rows[:12])}), so the structure "
-                        "found here holds at it only")
+                        f"involved: {', '.join(rep.singular_rows[:12])}): this structure serves "
+                        "it only, and is found again at the next configuration solved")
         if r < m:
             det = (f"; the loops determine the input(s) {', '.join(inputs)} (their rows on the "
                    "passive coordinates are dependent: inputs must agree with the loops)"
@@ -186,6 +191,7 @@ class PassiveSolver:
                 f"{npas - r} passive coordinate(s) left free by the loops: "
                 f"{'; '.join(self.free)}; they are given no motion (minimum norm; solve keeps "
                 f"them at the guess){singular}", FreeMotionWarning, stacklevel=6)
+        return r
 
     def describe_free(self, N):
         """One text per free motion, from a basis N (n_pass, f) of the passive null space:
