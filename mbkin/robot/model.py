@@ -289,7 +289,7 @@ class Robot:
         self.constraint_models = list(constraint_models)
         self.equalities = list(equalities)
         self.mimic_map = _mimic.MimicMap(model) if _mimic.is_mimic_model(model) else None
-        self.mimic: list[dict[str, Any]] = [] if self.mimic_map is None else self.mimic_map.joints
+        self.mimic: list[dict[str, Any]] = [dict(j) for j in getattr(self.mimic_map, "joints", ())]
         if configurations is None:
             configurations = {e.key(): np.array(e.data(), dtype=float)
                               for e in model.referenceConfigurations}
