@@ -88,3 +88,69 @@ def test_results_identical_for_one_and_two_threads(kernel):
         runs.append((b.position, b.rotation, b.linear, b.angular))
     for x, y in zip(*runs):
         np.testing.assert_array_equal(x, y)
+
+
+# --- the sensitivity kernel (robot.motion_derivatives(...).point / .body) ---------------------
+
+def _all_partials(robot, st, frame, j):
+    sens = robot.motion_derivatives(*st)
+    out = []
+    for s in (sens.point(frame, (0.02, -0.05, 0.1)), sens.body(j)):
+        out += [s.partial(k, wrt) for k in range(5) for wrt in ("q", "v", "a", "jerk", "snap")]
+    return out
+
+
+def _recorded_ranges(monkeypatch):
+    # the (lo, hi) of every call of the compiled sensitivity kernel, on whichever thread
+    from mbkin._kernels import sensitivity as ks
+
+    seen = []
+    kern = ks.partials_kernel
+
+    def record(*args):
+        seen.append(args[-2:])
+        return kern(*args)
+
+    monkeypatch.setattr(ks, "partials_kernel", record)
+    return seen
+
+
+def test_sensitivities_identical_for_one_and_two_threads(kernel, monkeypatch):
+    robot = mbkin.load_robot("talos")   # a free flyer (the Lie-group terms) and 38 columns
+    st = _pinref.random_state(robot.model, np.random.default_rng(6), batch=(301,))
+    frame, j = robot.bodies[-1], len(robot.bodies)
+    seen = _recorded_ranges(monkeypatch)
+    runs = {}
+    for n in (1, min(2, threads.max_threads())):
+        mbkin.set_num_threads(n)
+        seen.clear()
+        runs[n] = _all_partials(robot, st, frame, j)
+        if kernel == "compiled":   # the batch was cut into n ranges covering 0..301 (twice: point, body)
+            assert sorted(seen) == sorted(2 * [(301 * k // n, 301 * (k + 1) // n) for k in range(n)])
+    ref, got = runs[1], runs[min(2, threads.max_threads())]
+    assert len(ref) == len(got) == 50
+    for k, (x, y) in enumerate(zip(ref, got)):
+        assert x.shape == y.shape and np.array_equal(x, y), f"partial {k}"
+
+
+@pytest.mark.parametrize("T", [1, 2, 7])
+def test_sensitivities_identical_for_fewer_samples_than_threads(T, monkeypatch):
+    # three threads (more than the samples for T = 1, 2; uneven ranges for 7) and no minimum of
+    # work per thread, so that even these batches are split; against one thread
+    from mbkin import _kernels
+    from mbkin._kernels import pool
+
+    robot = mbkin.load_robot("talos")
+    st = _pinref.random_state(robot.model, np.random.default_rng(7 + T), batch=(T,))
+    frame, j = robot.bodies[-1], len(robot.bodies)
+    with _kernels.use("compiled"):
+        mbkin.set_num_threads(1)
+        ref = _all_partials(robot, st, frame, j)
+        monkeypatch.setattr(pool, "MIN_WORK", 1)
+        seen = _recorded_ranges(monkeypatch)
+        threads._requested[:] = [3]   # past set_num_threads' check: run_ranges caps it at T
+        got = _all_partials(robot, st, frame, j)
+    nt = min(3, T)
+    assert sorted(seen) == sorted(2 * [(T * k // nt, T * (k + 1) // nt) for k in range(nt)])
+    for k, (x, y) in enumerate(zip(ref, got)):
+        assert x.shape == y.shape and np.array_equal(x, y), f"partial {k}"

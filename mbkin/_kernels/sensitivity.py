@@ -8,6 +8,11 @@ recursion) and :math:`J_c^{(0..n)}`, then :math:`K^{(0..n-1)}`, the Lie-group
 terms of the free-flyer, spherical and planar joints, and the partials, written
 once to the outputs. ``tests/test_sensitivity.py`` compares the two on every
 joint type and order.
+
+:func:`partials` splits a large batch into contiguous ranges of samples, one per
+thread (:func:`mbkin.set_num_threads`, through :func:`.pool.run_ranges`, as the
+tree kernel does); each sample is computed by the same compiled code whatever the
+split, so the numbers do not depend on the thread count (``tests/test_threads.py``).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import pool as _pool
 from .common import BINOM as _BINOM
 from .common import leibniz_step
 
@@ -61,14 +67,16 @@ def _row_times_PT(src, s0, iv, free, PA, PC, jl, pr, ps, g, dst, d0, r, dv):  # 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
 def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, origin, e,
-                    alpha, beta, lie, Jd, G):  # pragma: no cover - compiled
-    """Fill Jd (max(n, 1), N, rows, nv) and G (n (n + 1) / 2, N, rows, nv); see the numpy twin.
+                    alpha, beta, lie, Jd, G, lo, hi):  # pragma: no cover - compiled
+    """Fill samples lo..hi-1 of Jd (max(n, 1), N, rows, nv) and G (n (n + 1) / 2, N, rows, nv);
+    see the numpy twin. Returns the number of samples filled.
 
     pos, rot, lin, ang: every slot 1..ns-1 (index slot - 1), sample-major; V (n, N, nv)
     the inputs v, a, ..; on: the columns that move `slot`; lie (nl, 3): its Lie-group
-    joints (kind, first v index, nv).
+    joints (kind, first v index, nv). Every sample is computed from its own inputs only
+    (the work arrays are rewritten before they are read), so any split of 0..N into
+    ranges gives the same numbers.
     """
-    N = s_body.shape[0]
     nv = e.shape[0]
     nn = max(n, 1)
     J = np.zeros((n + 1, 6, nv))  # J^(s); columns off the support stay zero
@@ -87,7 +95,7 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
     PA = np.zeros((max(nl, 1), n + 1, n + 1, 3, 3))  # P_r^(s) of each Lie-group joint, blocks
     PC = np.zeros((max(nl, 1), n + 1, n + 1, 3, 3))
     H = np.zeros(((n + 1) * (n + 1), 6, 6))  # H[r (n + 1) + t, row, joint column] = D^t(K P_r^T)
-    for i in range(N):
+    for i in range(lo, hi):
         b = slot - 1
         # the point: p = r_b + u, u = A_b s (body-fixed)
         for c in range(3):
@@ -225,3 +233,30 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
                         for a_ in range(rows):
                             for c in range(mj):
                                 G[idx, i, a_, iv + c] += g * H[r * (n + 1) + t, a_, c]
+    return hi - lo
+
+
+def work(N, n, rows, nv, ncols, nlie):
+    """Work of :func:`partials_kernel` on N samples in :data:`.pool.MIN_WORK`'s units (~3 ns).
+
+    Per sample and level: the columns that move the point (their direction's levels and
+    J), the outputs (rows x nv per level and input), and the Lie-group recursion.
+    """
+    return N * (n + 1) * (4 * ncols + rows * nv * (n + 2) // 4 + 16 * n * nlie)
+
+
+def partials(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, origin, e, alpha, beta,
+             lie, Jd, G):
+    """Fill Jd and G (see :func:`partials_kernel`) for every sample, split across threads.
+
+    Below :data:`.pool.MIN_WORK` (see :func:`work`) the batch runs on the calling thread;
+    above, :func:`.pool.run_ranges` gives each thread a contiguous range of samples.
+    """
+    N = s_body.shape[0]
+    args = (pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, origin, e, alpha, beta,
+            lie, Jd, G)
+    w = work(N, n, rows, e.shape[0], on.shape[0], lie.shape[0])
+    if w < _pool.MIN_WORK:
+        partials_kernel(*args, 0, N)
+    else:
+        _pool.run_ranges(lambda lo, hi: partials_kernel(*args, lo, hi), N, w)

@@ -318,7 +318,8 @@ def kernel():
 
 
 def partials_compiled(kern, cols, fwd, V, slot, s_body, n, rows):
-    """The outputs of :func:`partials` from the compiled twin `kern`."""
+    """The outputs of :func:`partials` from the compiled twin `kern` (samples split across
+    threads for a large batch: :func:`mbkin._kernels.sensitivity.partials`)."""
     pos, rot, lin, ang = (np.ascontiguousarray(x) for x in fwd)
     N, nv = s_body.shape[0], cols.nv
     on_mask = cols.support(slot)
@@ -326,9 +327,9 @@ def partials_compiled(kern, cols, fwd, V, slot, s_body, n, rows):
     lie = np.ascontiguousarray(cols.lie[on_mask[cols.lie[:, 1]]], dtype=np.int64)
     Vs = np.ascontiguousarray(np.stack(V)) if n else np.zeros((1, N, nv))
     Jd, G = empty_outputs(N, n, rows, nv)
-    kern.partials_kernel(pos, rot, lin, ang, Vs, int(n), int(slot),
-                         np.ascontiguousarray(s_body, dtype=float), int(rows), on, cols.carrier,
-                         cols.origin, cols.e, cols.alpha, cols.beta, lie, Jd, G)
+    kern.partials(pos, rot, lin, ang, Vs, int(n), int(slot),
+                  np.ascontiguousarray(s_body, dtype=float), int(rows), on, cols.carrier,
+                  cols.origin, cols.e, cols.alpha, cols.beta, lie, Jd, G)
     return Jd, G
 
 
