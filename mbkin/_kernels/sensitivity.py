@@ -27,22 +27,23 @@ from .common import leibniz_step
 
 @njit(inline="always")
 def _lie_matrix(kind, V, lvl, i, iv, MA, MC):  # pragma: no cover - compiled
-    # M = (-ad_w)^T of the joint's algebra, w = V[lvl, i, iv:iv + m] (see lie_algebra_matrix), as
+    # M = (-ad_w)^T of the joint's algebra, w = V[i, iv:iv + m] (V: input level lvl + 1; see
+    # lie_algebra_matrix), into MA[lvl], MC[lvl] as
     # 3x3 blocks: free flyer M = [[MA, 0], [MC, MA]] (MA = skew(omega), MC = skew(nu));
     # spherical MA = skew(omega); planar MA = [[0, -w, 0], [w, 0, 0], [-ny, nx, 0]]
     if kind == 3:
-        w, nx, ny = V[lvl, i, iv + 2], V[lvl, i, iv], V[lvl, i, iv + 1]
+        w, nx, ny = V[i, iv + 2], V[i, iv], V[i, iv + 1]
         MA[lvl, 0, 0], MA[lvl, 0, 1], MA[lvl, 0, 2] = 0.0, -w, 0.0
         MA[lvl, 1, 0], MA[lvl, 1, 1], MA[lvl, 1, 2] = w, 0.0, 0.0
         MA[lvl, 2, 0], MA[lvl, 2, 1], MA[lvl, 2, 2] = -ny, nx, 0.0
         return
     o = 3 if kind == 1 else 0
-    a, b, c = V[lvl, i, iv + o], V[lvl, i, iv + o + 1], V[lvl, i, iv + o + 2]
+    a, b, c = V[i, iv + o], V[i, iv + o + 1], V[i, iv + o + 2]
     MA[lvl, 0, 0], MA[lvl, 0, 1], MA[lvl, 0, 2] = 0.0, -c, b
     MA[lvl, 1, 0], MA[lvl, 1, 1], MA[lvl, 1, 2] = c, 0.0, -a
     MA[lvl, 2, 0], MA[lvl, 2, 1], MA[lvl, 2, 2] = -b, a, 0.0
     if kind == 1:
-        a, b, c = V[lvl, i, iv], V[lvl, i, iv + 1], V[lvl, i, iv + 2]
+        a, b, c = V[i, iv], V[i, iv + 1], V[i, iv + 2]
         MC[lvl, 0, 0], MC[lvl, 0, 1], MC[lvl, 0, 2] = 0.0, -c, b
         MC[lvl, 1, 0], MC[lvl, 1, 1], MC[lvl, 1, 2] = c, 0.0, -a
         MC[lvl, 2, 0], MC[lvl, 2, 1], MC[lvl, 2, 2] = -b, a, 0.0
@@ -66,14 +67,14 @@ def _row_times_PT(src, s0, iv, free, PA, PC, jl, pr, ps, g, dst, d0, r, dv):  # 
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, origin, e,
-                    alpha, beta, lie, Jd, G, lo, hi):  # pragma: no cover - compiled
+def partials_kernel(pos, rot, lin, ang, v1, v2, v3, v4, n, slot, s_body, rows, on, carrier,
+                    origin, e, alpha, beta, lie, Jd, G, lo, hi):  # pragma: no cover - compiled
     """Fill samples lo..hi-1 of Jd (max(n, 1), N, rows, nv) and G (n (n + 1) / 2, N, rows, nv);
     see the numpy twin. Returns the number of samples filled.
 
-    pos, rot, lin, ang: every slot 1..ns-1 (index slot - 1), sample-major; V (n, N, nv)
-    the inputs v, a, ..; on: the columns that move `slot`; lie (nl, 3): its Lie-group
-    joints (kind, first v index, nv). Every sample is computed from its own inputs only
+    pos, rot, lin, ang: every slot 1..ns-1 (index slot - 1), sample-major; v1 .. v4
+    (N, nv) the inputs v, a, jerk, snap (levels past n are not read); on: the columns
+    that move `slot`; lie (nl, 3): its Lie-group joints (kind, first v index, nv). Every sample is computed from its own inputs only
     (the work arrays are rewritten before they are read), so any split of 0..N into
     ranges gives the same numbers.
     """
@@ -168,7 +169,8 @@ def partials_kernel(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, o
             kind, iv = lie[jl, 0], lie[jl, 1]
             free = kind == 1
             for s in range(n):
-                _lie_matrix(kind, V, s, i, iv, MA, MC)
+                X = v1 if s == 0 else (v2 if s == 1 else (v3 if s == 2 else v4))
+                _lie_matrix(kind, X, s, i, iv, MA, MC)
                 for a_ in range(3):
                     for c in range(3):
                         PA[jl, 1, s, a_, c] = MA[s, a_, c]
@@ -249,14 +251,40 @@ def partials(pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, origin, 
              lie, Jd, G):
     """Fill Jd and G (see :func:`partials_kernel`) for every sample, split across threads.
 
+    V: the n arrays (N, nv) v, a, ..; not copied when C-contiguous float64.
+
     Below :data:`.pool.MIN_WORK` (see :func:`work`) the batch runs on the calling thread;
     above, :func:`.pool.run_ranges` gives each thread a contiguous range of samples.
     """
     N = s_body.shape[0]
-    args = (pos, rot, lin, ang, V, n, slot, s_body, rows, on, carrier, origin, e, alpha, beta,
+    vs = [_input(x) for x in V[:n]]
+    vs += [_dummy(e.shape[0])] * (4 - len(vs))
+    args = (pos, rot, lin, ang, *vs, n, slot, s_body, rows, on, carrier, origin, e, alpha, beta,
             lie, Jd, G)
     w = work(N, n, rows, e.shape[0], on.shape[0], lie.shape[0])
     if w < _pool.MIN_WORK:
         partials_kernel(*args, 0, N)
     else:
         _pool.run_ranges(lambda lo, hi: partials_kernel(*args, lo, hi), N, w)
+
+
+_F64 = np.dtype(np.float64)
+_DUMMIES: dict = {}
+
+
+def _input(x):
+    # one compiled signature: read-only C-contiguous float64 views (the kernel only reads them;
+    # a view of the caller's array, copied only when it is not C-contiguous float64)
+    if not (type(x) is np.ndarray and x.dtype is _F64 and x.ndim == 2 and x.flags.c_contiguous):
+        x = np.array(x, dtype=np.float64, order="C")
+    x = x.view()
+    x.flags.writeable = False
+    return x
+
+
+def _dummy(nv):
+    # a (1, nv) read-only array for the input levels past n (never read)
+    d = _DUMMIES.get(nv)
+    if d is None:
+        d = _DUMMIES[nv] = _input(np.zeros((1, nv)))
+    return d

@@ -325,9 +325,8 @@ def partials_compiled(kern, cols, fwd, V, slot, s_body, n, rows):
     on_mask = cols.support(slot)
     on = np.flatnonzero(on_mask).astype(np.int64)
     lie = np.ascontiguousarray(cols.lie[on_mask[cols.lie[:, 1]]], dtype=np.int64)
-    Vs = np.ascontiguousarray(np.stack(V)) if n else np.zeros((1, N, nv))
     Jd, G = empty_outputs(N, n, rows, nv)
-    kern.partials(pos, rot, lin, ang, Vs, int(n), int(slot),
+    kern.partials(pos, rot, lin, ang, V, int(n), int(slot),
                   np.ascontiguousarray(s_body, dtype=float), int(rows), on, cols.carrier,
                   cols.origin, cols.e, cols.alpha, cols.beta, lie, Jd, G)
     return Jd, G
