@@ -55,6 +55,8 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
+from . import _kernels
+
 __all__ = ["RankFactor", "RANK_TOL", "PIVOT_THRESHOLD", "equilibrate", "row_scales"]
 
 RANK_TOL = 1e-9          # entries of the equilibrated matrix below this are zero (dependent)
@@ -120,7 +122,7 @@ def _order(J, groups, ng):
 
 
 class _Front:
-    """One eliminated group: its pivot rows (U block), multipliers (L block)."""
+    """One eliminated group (a view of the flat arrays, for reading): pivot rows, multipliers."""
 
     __slots__ = ("cols", "pc", "npc", "prows", "nprows", "U", "M")
     cols: NDArray[np.intp]      # the front's columns, the group's first
@@ -130,6 +132,117 @@ class _Front:
     nprows: NDArray[np.intp]    # the other rows of the front
     U: NDArray[np.float64]      # (len(prows), len(cols)): the pivot rows on entry
     M: NDArray[np.float64]      # (len(nprows), len(prows)): block multipliers
+
+
+def _eliminate(ptr, ind, data, colpos, gcols, gstart, rorder, rstart, prio, tol, thresh):
+    """The front loop of :class:`RankFactor` (numpy reference of ``_kernels.rank.eliminate``).
+
+    On the equilibrated CSR (ptr, ind, data) (m, n): ``colpos`` (n,) the elimination
+    position of each column's group, ``gcols[gstart[p]:gstart[p + 1]]`` the columns of
+    the group eliminated p-th, ``rorder[rstart[p]:rstart[p + 1]]`` the rows whose first
+    group is the p-th. Returns the fronts as flat arrays, in elimination order:
+    ``meta`` (nf, 4) [columns, group width, pivots, other rows] per front and the
+    concatenated columns, local pivot columns, pivot rows, other rows, U blocks
+    (pivots x columns, row-major), M blocks (other rows x pivots), then the free
+    columns, the dependent rows (unsorted) and the smallest pivot.
+    """
+    m, ng = ptr.size - 1, gstart.size - 1
+    counts = np.diff(ptr)
+    pending: dict[int, list[tuple[Any, Any, Any]]] = {}
+    meta, out = [], [[] for _ in range(6)]   # cols, pc, prows, nprows, U, M
+    free_cols = []
+    dead = [np.flatnonzero(counts == 0)]
+    min_pivot = 1.0
+    for p in range(ng):
+        gc = gcols[gstart[p]:gstart[p + 1]]                # this group's columns
+        rows_o = rorder[rstart[p]:rstart[p + 1]]           # original rows starting here
+        blocks = pending.pop(p, [])
+        if rows_o.size == 0 and not blocks:
+            free_cols.append(gc)
+            continue
+        # union of the columns, this group's first
+        sel = _ranges(ptr[rows_o], ptr[rows_o + 1])
+        ucols = np.unique(np.concatenate([gc, ind[sel]] + [b[1] for b in blocks]))
+        cols = np.concatenate([gc, ucols[colpos[ucols] != p]])
+        w = gc.size
+        srt = np.argsort(cols)
+        nr = rows_o.size + sum(b[0].size for b in blocks)
+        F = np.zeros((nr, cols.size))
+        rl = np.repeat(np.arange(rows_o.size), counts[rows_o])
+        F[rl, srt[np.searchsorted(cols[srt], ind[sel])]] = data[sel]
+        rowids = np.concatenate([rows_o] + [b[0] for b in blocks])
+        k = rows_o.size
+        for brows, bcols, bvals in blocks:
+            F[k:k + brows.size][:, srt[np.searchsorted(cols[srt], bcols)]] = bvals
+            k += brows.size
+        # threshold complete pivoting on the group's block F[:, :w], the row operations
+        # applied to [F | I]: the other rows end as the Schur complement (columns w..)
+        # and minus their multipliers on the pivot rows (the identity part)
+        nc = cols.size
+        G = np.hstack([F, np.eye(nr)])
+        pr = prio[rowids]
+        ranked = pr.min() != pr.max()
+        # Markowitz cost of a pivot row: its entries outside the group (the fill it makes)
+        cost = np.count_nonzero(F[:, w:], axis=1)
+        rank_r = np.empty(nr)                         # (fill, row index), lexicographic
+        rank_r[np.lexsort((rowids, cost))] = np.arange(nr)
+        Pl: list[int] = []
+        PCl: list[int] = []
+        a = np.abs(G[:, :w])
+        for _ in range(min(w, nr)):
+            if ranked:                                # highest priority first, strictly
+                ok = a.max(axis=1) > tol
+                if not ok.any():
+                    break
+                a[pr < pr[ok].max()] = 0.0
+            amax = a.max()
+            if not amax > tol:
+                break
+            # candidates: within the threshold; the least fill, then the earliest row,
+            # then the largest entry of that row
+            cand = (a >= thresh * amax).any(axis=1)
+            i = int(np.argmin(np.where(cand, rank_r, np.inf)))
+            j = int(np.argmax(a[i]))
+            Pl.append(i)
+            PCl.append(j)
+            min_pivot = min(min_pivot, float(a[i, j]))
+            G -= np.outer(G[:, j] / G[i, j], G[i])
+            G[i] = 0.0                                # pivot row and column: done
+            G[:, j] = 0.0
+            a = np.abs(G[:, :w])
+        P, PC = np.asarray(Pl, dtype=np.intp), np.asarray(PCl, dtype=np.intp)
+        live_r = np.ones(nr, dtype=bool)
+        live_r[P] = False
+        live_c = np.ones(w, dtype=bool)
+        live_c[PC] = False
+        NP = np.flatnonzero(live_r)
+        free_cols.append(gc[live_c])
+        U = F[P]
+        # block multipliers: F[NP] = M F[P] + [0 S] (M = F_np,pc F_p,pc^-1)
+        M = -G[NP][:, nc + P]
+        S = G[NP][:, w:nc]
+        meta.append((cols.size, w, P.size, NP.size))
+        for lst, v in zip(out, (cols, PC, rowids[P], rowids[NP], U.ravel(), M.ravel())):
+            lst.append(v)
+        if NP.size == 0:
+            continue
+        rest = cols[w:]
+        big = np.abs(S).max(axis=1) > tol if rest.size else np.zeros(NP.size, bool)
+        dead.append(rowids[NP[~big]])
+        if not big.any():
+            continue
+        S = S[big]
+        keepc = np.any(S != 0.0, axis=0)
+        S, rest = S[:, keepc], rest[keepc]
+        if rest.size == 0:  # pragma: no cover - rows above tol keep a column
+            dead.append(rowids[NP[big]])
+            continue
+        parent = int(colpos[rest].min())
+        pending.setdefault(parent, []).append((rowids[NP[big]], rest, S))
+    meta_a = np.asarray(meta, dtype=np.intp).reshape(-1, 4)
+    flat = [_cat(v) if k < 4 else (np.concatenate(v) if v else np.zeros(0))
+            for k, v in enumerate(out)]
+    return (meta_a, *flat, _cat(free_cols), _cat(dead), min_pivot)
 
 
 class RankFactor:
@@ -159,6 +272,10 @@ class RankFactor:
         Row and column scales.
     min_pivot : float
         Smallest accepted pivot of the equilibrated matrix (1.0 without pivots).
+    fronts : list of _Front
+        The eliminated groups, in order (built on first access, for reading).
+    kernel : str
+        ``"compiled"`` or ``"numpy"``: which twin factored (and substitutes).
     """
 
     def __init__(self, J: Any, groups: ArrayLike | None = None, units: ArrayLike | None = None,
@@ -177,7 +294,7 @@ class RankFactor:
             cmax0 = np.zeros(n)
             np.maximum.at(cmax0, J.indices, np.abs(J.data))
             drop = np.repeat(rmax0 <= ZERO_ROW * gmax, counts0) \
-                | (cmax0 <= ZERO_ROW * gmax)[J.indices]
+                | (cmax0 <= ZERO_ROW * gmax)[J.indices] | (J.data == 0.0)
             if drop.any():
                 J.data[drop] = 0.0
                 J.eliminate_zeros()
@@ -198,139 +315,90 @@ class RankFactor:
         pos = np.empty(ng, dtype=np.intp)
         pos[order] = np.arange(ng)
         colpos = pos[groups]                                   # (n,) elimination position
-        gcols_sorted = np.argsort(colpos, kind="stable")
-        gstart = np.searchsorted(colpos[gcols_sorted], np.arange(ng + 1))
-
-        # rows by the position of their first group; empty rows are dependent at once
-        nonempty = counts > 0
+        gcols = np.argsort(colpos, kind="stable")
+        gstart = np.searchsorted(colpos[gcols], np.arange(ng + 1))
+        # rows by the position of their first group
         first = np.full(m, ng, dtype=np.intp)
         if J.nnz:
+            nonempty = counts > 0
             first[nonempty] = np.minimum.reduceat(colpos[J.indices], J.indptr[:-1][nonempty])
         rorder = np.argsort(first, kind="stable")
         rstart = np.searchsorted(first[rorder], np.arange(ng + 1))
 
-        pending: dict[int, list[tuple[Any, Any, Any]]] = {}
-        fronts = []
-        pivot_rows, pivot_cols, free_cols = [], [], []
-        dead = [np.flatnonzero(~nonempty)]
-        min_pivot = 1.0
-        ind, ptr = J.indices, J.indptr
-        for p in range(ng):
-            gc = gcols_sorted[gstart[p]:gstart[p + 1]]         # this group's columns
-            rows_o = rorder[rstart[p]:rstart[p + 1]]           # original rows starting here
-            blocks = pending.pop(p, [])
-            if rows_o.size == 0 and not blocks:
-                free_cols.append(gc)
-                continue
-            # union of the columns, this group's first
-            parts = [gc]
-            if rows_o.size:
-                sel = _ranges(ptr[rows_o], ptr[rows_o + 1])
-                parts.append(ind[sel])
-            parts += [b[1] for b in blocks]
-            ucols = np.unique(np.concatenate(parts))
-            cols = np.concatenate([gc, ucols[colpos[ucols] != p]])
-            w = gc.size
-            srt = np.argsort(cols)
-            nr = rows_o.size + sum(b[0].size for b in blocks)
-            F = np.zeros((nr, cols.size))
-            rowids = np.empty(nr, dtype=np.intp)
-            k = 0
-            if rows_o.size:
-                rl = np.repeat(np.arange(rows_o.size), counts[rows_o])
-                cl = srt[np.searchsorted(cols[srt], ind[sel])]
-                F[rl, cl] = data[sel]
-                rowids[:rows_o.size] = rows_o
-                k = rows_o.size
-            for brows, bcols, bvals in blocks:
-                cl = srt[np.searchsorted(cols[srt], bcols)]
-                F[k:k + brows.size][:, cl] = bvals
-                rowids[k:k + brows.size] = brows
-                k += brows.size
-            # threshold complete pivoting on the group's block F[:, :w]
-            A = F[:, :w].copy()
-            pr = prio[rowids]
-            ranked = pr.min() != pr.max()
-            # Markowitz cost of a pivot row: its entries outside the group (the fill it makes)
-            cost = np.count_nonzero(F[:, w:], axis=1)
-            rank_r = np.empty(nr)                         # (fill, row index), lexicographic
-            rank_r[np.lexsort((rowids, cost))] = np.arange(nr)
-            Pl: list[int] = []
-            PCl: list[int] = []
-            a = np.abs(A)
-            for _ in range(min(w, nr)):
-                if ranked:                                # highest priority first, strictly
-                    ok = a.max(axis=1) > self.tol
-                    if not ok.any():
-                        break
-                    a[pr < pr[ok].max()] = 0.0
-                amax = a.max()
-                if not amax > self.tol:
-                    break
-                # candidates: within the threshold; the least fill, then the earliest row,
-                # then the largest entry of that row
-                cand = (a >= PIVOT_THRESHOLD * amax).any(axis=1)
-                i = int(np.argmin(np.where(cand, rank_r, np.inf)))
-                j = int(np.argmax(a[i]))
-                Pl.append(i)
-                PCl.append(j)
-                min_pivot = min(min_pivot, float(a[i, j]))
-                A -= np.outer(A[:, j] / A[i, j], A[i])
-                A[i] = 0.0                                # pivot row and column: done
-                A[:, j] = 0.0
-                a = np.abs(A)
-            live_r = np.ones(nr, dtype=bool)
-            live_r[Pl] = False
-            live_c = np.ones(w, dtype=bool)
-            live_c[PCl] = False
-            P = np.asarray(Pl, dtype=np.intp)
-            PC = np.asarray(PCl, dtype=np.intp)
-            NP = np.flatnonzero(live_r)
-            free_cols.append(gc[live_c])
-            f = _Front()
-            f.cols = cols
-            f.pc = PC
-            keep = np.ones(cols.size, dtype=bool)
-            keep[PC] = False
-            f.npc = np.flatnonzero(keep)
-            f.prows = rowids[P]
-            f.nprows = rowids[NP]
-            f.U = F[P]
-            pivot_rows.append(f.prows)
-            pivot_cols.append(cols[PC])
-            if P.size and NP.size:
-                # block multipliers M = F_np,pc F_p,pc^-1 and the Schur complement
-                f.M = np.linalg.solve(f.U[:, PC].T, F[NP][:, PC].T).T
-                S = F[NP] - f.M @ f.U
-            else:
-                f.M = np.zeros((NP.size, P.size))
-                S = F[NP]
-            fronts.append(f)
-            if NP.size == 0:
-                continue
-            S = S[:, w:]
-            rest = cols[w:]
-            big = np.abs(S).max(axis=1) > self.tol if rest.size else np.zeros(NP.size, bool)
-            dead.append(rowids[NP[~big]])
-            if not big.any():
-                continue
-            S = S[big]
-            keepc = np.any(S != 0.0, axis=0)
-            S, rest = S[:, keepc], rest[keepc]
-            if rest.size == 0:  # pragma: no cover - rows above tol keep a column
-                dead.append(rowids[NP[big]])
-                continue
-            parent = int(colpos[rest].min())
-            pending.setdefault(parent, []).append((rowids[NP[big]], rest, S))
-
-        self.fronts = fronts
-        self.pivot_rows = _cat(pivot_rows).astype(np.intp)
-        self.pivot_cols = _cat(pivot_cols).astype(np.intp)
-        self.free_cols = _cat(free_cols).astype(np.intp)
-        self.dependent_rows = np.sort(_cat(dead)).astype(np.intp)
+        self._kern = _kernels.compiled("rank", J.nnz)
+        self.kernel = "numpy" if self._kern is None else "compiled"
+        run = _eliminate if self._kern is None else self._kern.eliminate
+        (self._meta, self._cols, self._pc, prows, self._nprows, self._U, self._M, free, dead,
+         min_pivot) = run(J.indptr, J.indices, data, colpos, gcols, gstart, rorder, rstart, prio,
+                          self.tol, PIVOT_THRESHOLD)
+        meta = self._meta
+        # offsets of each front's columns, pivots, other rows, U and M blocks
+        self._cp, self._pp, self._qp = (np.concatenate([[0], np.cumsum(meta[:, k])]).astype(np.intp)
+                                        for k in (0, 2, 3))
+        self._up = np.concatenate([[0], np.cumsum(meta[:, 0] * meta[:, 2])]).astype(np.intp)
+        self._mp = np.concatenate([[0], np.cumsum(meta[:, 2] * meta[:, 3])]).astype(np.intp)
+        self.pivot_rows = np.asarray(prows, dtype=np.intp)
+        self.pivot_cols = self._cols[np.repeat(self._cp[:-1], meta[:, 2]) + self._pc] \
+            .astype(np.intp)
+        self.free_cols = np.asarray(free, dtype=np.intp)
+        self.dependent_rows = np.sort(dead).astype(np.intp)
         self.rank = int(self.pivot_rows.size)
-        self.min_pivot = min_pivot
+        self.min_pivot = float(min_pivot)
         self._L: tuple[Any, Any] | None = None
+        self._fronts: list[_Front] | None = None
+
+    @property
+    def fronts(self) -> list[_Front]:
+        """The eliminated groups in order (views of the flat arrays)."""
+        if self._fronts is None:
+            self._fronts = [self._front(f) for f in range(self._meta.shape[0])]
+        return self._fronts
+
+    def _front(self, f: int) -> _Front:
+        nc, _, npv, _ = (int(v) for v in self._meta[f])
+        fr = _Front()
+        fr.cols = self._cols[self._cp[f]:self._cp[f + 1]]
+        fr.pc = self._pc[self._pp[f]:self._pp[f + 1]]
+        keep = np.ones(nc, dtype=bool)
+        keep[fr.pc] = False
+        fr.npc = np.flatnonzero(keep)
+        fr.prows = self.pivot_rows[self._pp[f]:self._pp[f + 1]]
+        fr.nprows = self._nprows[self._qp[f]:self._qp[f + 1]]
+        fr.U = self._U[self._up[f]:self._up[f + 1]].reshape(npv, nc)
+        fr.M = self._M[self._mp[f]:self._mp[f + 1]].reshape(-1, npv) if npv else \
+            np.zeros((fr.nprows.size, 0))
+        return fr
+
+    def _back(self, X, Y=None):
+        """X (n, k), zero on the pivot columns: set them by back substitution through U
+        (X_pc = U_pc^-1 (Y_prows - U X_cols), front by front from the last)."""
+        if self._kern is not None:
+            self._kern.back(self._meta, self._cp, self._pp, self._up, self._cols, self._pc,
+                            self.pivot_rows, self._U, X, Y)
+            return
+        for f in range(self._meta.shape[0] - 1, -1, -1):
+            nc, _, npv, _ = self._meta[f]
+            if npv:
+                cols = self._cols[self._cp[f]:self._cp[f + 1]]
+                pc = self._pc[self._pp[f]:self._pp[f + 1]]
+                U = self._U[self._up[f]:self._up[f + 1]].reshape(npv, nc)
+                rhs = -(U @ X[cols])
+                if Y is not None:
+                    rhs += Y[self.pivot_rows[self._pp[f]:self._pp[f + 1]]]
+                X[cols[pc]] = np.linalg.solve(U[:, pc], rhs)
+
+    def _forward(self, y):
+        """y (m, k) in place: y_nprows -= M y_prows, front by front."""
+        if self._kern is not None:
+            self._kern.forward(self._meta, self._pp, self._qp, self._mp, self.pivot_rows,
+                               self._nprows, self._M, y)
+            return
+        for f in range(self._meta.shape[0]):
+            npv, nn = self._meta[f, 2], self._meta[f, 3]
+            if npv and nn:
+                M = self._M[self._mp[f]:self._mp[f + 1]].reshape(nn, npv)
+                y[self._nprows[self._qp[f]:self._qp[f + 1]]] -= \
+                    M @ y[self.pivot_rows[self._pp[f]:self._pp[f + 1]]]
 
     # -- null spaces ------------------------------------------------------------------
 
@@ -354,10 +422,7 @@ class RankFactor:
             C = np.asarray(coefficients, dtype=float).reshape(self.free_cols.size, -1)
             X = np.zeros((n, C.shape[1]))
             X[self.free_cols] = C
-        for f in reversed(self.fronts):
-            if f.pc.size:
-                rhs = f.U[:, f.npc] @ X[f.cols[f.npc]]
-                X[f.cols[f.pc]] = -np.linalg.solve(f.U[:, f.pc], rhs)
+        self._back(X)
         return X * self.dc[:, None]
 
     def solve(self, b: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -366,17 +431,11 @@ class RankFactor:
         Returns (x, r) with r (m - rank,) the residual left on the dependent rows
         (equilibrated units): zero when b is consistent with J.
         """
-        y = np.asarray(b, dtype=float) * self.dr
-        y = y.copy()
-        for f in self.fronts:
-            if f.prows.size and f.nprows.size:
-                y[f.nprows] -= f.M @ y[f.prows]
-        x = np.zeros(self.shape[1])
-        for f in reversed(self.fronts):
-            if f.pc.size:
-                rhs = y[f.prows] - f.U[:, f.npc] @ x[f.cols[f.npc]]
-                x[f.cols[f.pc]] = np.linalg.solve(f.U[:, f.pc], rhs)
-        return x * self.dc, y[self.dependent_rows]
+        y = (np.asarray(b, dtype=float) * self.dr).reshape(-1, 1)
+        self._forward(y)
+        x = np.zeros((self.shape[1], 1))
+        self._back(x, y)
+        return x[:, 0] * self.dc, y[self.dependent_rows, 0]
 
     def left_null_vectors(self, rows: ArrayLike) -> NDArray[np.float64]:
         """For dependent rows i: w (m,) with w^T J ≈ 0, w_i = 1; shape (m, k)."""
@@ -386,12 +445,13 @@ class RankFactor:
             # time index of each pivot row; L[i, p] = multiplier of pivot p in row i
             t = np.full(m, -1, dtype=np.intp)
             t[self.pivot_rows] = np.arange(self.rank)
-            parts = [(np.repeat(f.nprows, f.prows.size), np.tile(t[f.prows], f.nprows.size),
-                      f.M.ravel()) for f in self.fronts if f.M.size]
-            ri = _cat([p[0] for p in parts])
-            ci = _cat([p[1] for p in parts])
-            vals = np.concatenate([p[2] for p in parts]) if parts else np.zeros(0)
-            Lall = sp.csr_matrix((vals, (ri, ci)), shape=(m, self.rank))
+            npv, nn = self._meta[:, 2], self._meta[:, 3]
+            fid = np.repeat(np.arange(npv.size), npv * nn)     # front of each multiplier
+            k = np.arange(self._M.size) - self._mp[fid]         # its index in the front's M
+            a, b = k // np.maximum(npv[fid], 1), k % np.maximum(npv[fid], 1)
+            ri = self._nprows[self._qp[fid] + a]
+            ci = t[self.pivot_rows[self._pp[fid] + b]]
+            Lall = sp.csr_matrix((self._M, (ri, ci)), shape=(m, self.rank))
             piv = Lall[self.pivot_rows]                        # rows in time order
             Lpp = (sp.identity(self.rank, format="csc") + piv.tocsc()).tocsc()
             self._L = (Lall, Lpp)

@@ -12,7 +12,9 @@ What lives here
 - :mod:`.sensitivity`: the twin of :func:`mbkin.robot.sensitivity.partials` (the
   partial derivatives of a point's or frame's motion);
 - :mod:`.closed`: the twin of the dense path of :func:`mbkin.analysis.analyze`
-  (many time steps per call: Newton, factors, derivative levels).
+  (many time steps per call: Newton, factors, derivative levels);
+- :mod:`.rank`: the twin of the front loop and substitutions of
+  :class:`mbkin._rank.RankFactor` (the sparse rank-revealing LU).
 
 Each compiled module mirrors a numpy function that is the tested source of truth
 (its docstring names it). This package may import numpy and, inside the kernel
@@ -42,7 +44,8 @@ from types import ModuleType
 __all__ = ["KERNELS", "compiled", "enabled", "use", "active", "prefetch"]
 
 KERNELS = {"tree": "mbkin._kernels.tree", "constraints": "mbkin._kernels.constraints",
-           "sensitivity": "mbkin._kernels.sensitivity", "closed": "mbkin._kernels.closed"}
+           "sensitivity": "mbkin._kernels.sensitivity", "closed": "mbkin._kernels.closed",
+           "rank": "mbkin._kernels.rank"}
 _CHOICES = ("auto", "compiled", "numpy")
 
 _cache: dict = {}          # name -> module or None, as found under "auto"
