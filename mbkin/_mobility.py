@@ -167,14 +167,7 @@ class _System:
             self.groups = np.repeat(np.arange(nb), 6)
             self.units = np.repeat(np.arange(2 * nb), 3)
             self.title = repr(obj)
-            # row -> bodies
-            self.row_bodies = {}
-            for j in obj.joints.values():
-                bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
-                for r in j.rows:
-                    self.row_bodies[r] = bodies
-                if j.driver_row is not None:
-                    self.row_bodies[j.driver_row] = bodies
+            self._row_bodies = None                 # row -> bodies, on first use
         else:
             self.names = list(names)
             self.joint_rows = np.arange(len(names))
@@ -188,7 +181,21 @@ class _System:
                            else None)
             self.units = None
             self.title = type(obj).__name__
-            self.row_bodies = {}
+            self._row_bodies = {}
+        self._points = None                         # (q, R, r, world points, dict) of the last call
+
+    @property
+    def row_bodies(self):
+        """{row: [body names]} of a Mechanism's joints and drivers (built on first use)."""
+        if self._row_bodies is None:
+            self._row_bodies = {}
+            for j in self.obj.joints.values():
+                bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
+                for r in j.rows:
+                    self._row_bodies[r] = bodies
+                if j.driver_row is not None:
+                    self._row_bodies[j.driver_row] = bodies
+        return self._row_bodies
 
     # rows: all rows (joints then drivers for a closure)
     def default_q(self):
@@ -263,26 +270,37 @@ class _System:
 
     def joint_points(self, q, R, r):
         """{body name: [(joint name, world point)]}"""
+        return self._joint_points(q, R, r)[1]
+
+    def _joint_points(self, q, R, r):
+        """(world points (k, 3), {body name: [(joint name, world point)]}), kept for the last q."""
+        c = self._points
+        if c is not None and c[0] is q and c[1] is R and c[2] is r:
+            return c[3], c[4]
+        out: dict = {}
+        P = np.zeros((0, 3))
         if self.is_mechanism:
-            idx = {b: k for k, b in enumerate(self.obj.body_names)}
-            out = {}
-            for j in self.obj.joints.values():
-                for b, s in ((j.body_i, j.point_i), (j.body_j, j.point_j)):
-                    if b in idx:
-                        k = idx[b]
-                        out.setdefault(b, []).append((j.name, r[k] + R[k] @ s))
-            return out
-        if hasattr(self.obj, "joint_points"):
-            return {b: [(n, np.asarray(p, float)) for n, p in v]
-                    for b, v in self.obj.joint_points(q).items()}
-        return {}
+            joints = list(self.obj.joints.values())
+            # both ends of every joint at once (Joint._params: the points without a view each)
+            b = np.array([j._bodies for j in joints], dtype=np.intp).reshape(-1)
+            S = np.array([(j._params["si"], j._params["sj"]) for j in joints]).reshape(-1, 3)
+            on = np.flatnonzero(b >= 0)                      # ground ends are not listed
+            P = r[b[on]] + np.einsum("kij,kj->ki", R[b[on]], S[on])
+            bodies = self.obj.body_names
+            for k, p in zip(on.tolist(), P):
+                out.setdefault(bodies[b[k]], []).append((joints[k // 2].name, p))
+        elif hasattr(self.obj, "joint_points"):
+            out = {b: [(n, np.asarray(p, float)) for n, p in v]
+                   for b, v in self.obj.joint_points(q).items()}
+            P = np.array([p for v in out.values() for _, p in v]).reshape(-1, 3)
+        self._points = (q, R, r, P, out)
+        return P, out
 
     def size(self, q, R=None, r=None):
         """A characteristic length of the mechanism [m]: its extent (bodies and joint points)."""
         if R is None:
             return 1.0
-        pts = [r] + [np.array([p for _, p in v]) for v in self.joint_points(q, R, r).values()]
-        P = np.concatenate([p.reshape(-1, 3) for p in pts if p.size])
+        P = np.concatenate([np.reshape(r, (-1, 3)), self._joint_points(q, R, r)[0]])
         ext = float(np.max(np.ptp(P, axis=0))) if P.shape[0] > 1 else 0.0
         return ext if ext > 1e-9 else 1.0
 

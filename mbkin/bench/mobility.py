@@ -143,8 +143,21 @@ def exudyn_fourbar_chain(n_loops, links=CHAIN_LINKS):
     return SC, mbs
 
 
-def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, progress=None):
+def _timed(f):
+    """(result, CPU seconds of this process) of f()."""
+    t0 = time.process_time()
+    out = f()
+    return out, time.process_time() - t0
+
+
+def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, repeat=3, numpy=True,
+                   progress=None):
     """Time :func:`mbkin.mobility` on chains of four-bars (and Exudyn's dense count).
+
+    CPU time of the process (``time.process_time``: the machine may be shared), per chain:
+    the first report on the fresh mechanism (it builds the Jacobian's sparse pattern once),
+    then `repeat` reports on the compiled kernels interleaved with as many on the numpy
+    reference (the best of each is kept).
 
     Parameters
     ----------
@@ -153,34 +166,59 @@ def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, progre
     exudyn : bool
         Also time ``ComputeSystemDegreeOfFreedom`` (when installed) ...
     exudyn_limit : int
-        ... on the chains of at most this many coordinates (it is dense).
+        ... on the chains of at most this many coordinates (it is dense: 18 s of CPU at
+        10^3 coordinates, 180 s at 3 x 10^3 on the machine of the README).
+    repeat : int
+        Warm reports per kernel (at least 1).
+    numpy : bool
+        Also time the numpy reference (``MBKIN_NUMBA=0``'s path).
 
     Returns
     -------
     list of dict
-        Per chain: loops, coordinates, rows, seconds and µs per joint of the report,
-        its dof / undriven / redundant counts against the expected (1, 0, 3 n), and
-        Exudyn's seconds, dof and redundant count (None where it did not run).
+        Per chain: loops, coordinates, rows, joints; CPU seconds and µs per joint of the
+        first report (``first_*``), of the best warm one on the compiled kernels (``seconds``,
+        ``us_per_joint``) and on numpy (``numpy_*``, None when not run); the report's dof /
+        undriven / redundant counts against the expected (1, 0, 3 n) on every run (``ok``);
+        Exudyn's CPU seconds, dof and redundant count (None where it did not run).
     """
+    from .. import _kernels
     from .._mobility import mobility
 
     warm = fourbar_chain(2)
-    mobility(warm, warm.q0())                 # imports and first calls outside the timings
+    for kind in ("compiled", "numpy") if numpy else ("compiled",):
+        with _kernels.use(kind):      # imports, kernel loading and first calls outside the timings
+            mobility(warm, warm.q0())
     rows = []
     for n in loops:
         n = int(n)
         if progress:
             progress(f"mobility: chain of {n} four-bars")
         m = fourbar_chain(n)
-        t0 = time.perf_counter()
-        rep = mobility(m, m.q0())
-        dt = time.perf_counter() - t0
+        q = m.q0()
         joints = 3 * n + 1
+
+        def good(rep):
+            return rep.dof == 1 and rep.undriven == 0 and len(rep.redundant) == 3 * n
+
+        with _kernels.use("compiled"):
+            rep, first = _timed(lambda: mobility(m, q))
+        ok, best, best_np = good(rep), float("inf"), float("inf")
+        for _ in range(max(1, int(repeat))):
+            with _kernels.use("compiled"):
+                rep, dt = _timed(lambda: mobility(m, q))
+            ok, best = ok and good(rep), min(best, dt)
+            if numpy:
+                with _kernels.use("numpy"):
+                    rep_np, dt = _timed(lambda: mobility(m, q))
+                ok, best_np = ok and good(rep_np), min(best_np, dt)
         row = {"loops": n, "coordinates": 6 * m.n_bodies, "rows": m.n_constraints,
-               "seconds": dt, "us_per_joint": dt / joints * 1e6,
+               "joints": joints, "first_seconds": first, "first_us_per_joint": first / joints * 1e6,
+               "seconds": best, "us_per_joint": best / joints * 1e6,
+               "numpy_seconds": best_np if numpy else None,
+               "numpy_us_per_joint": best_np / joints * 1e6 if numpy else None,
                "dof": rep.dof, "undriven": rep.undriven, "redundant": len(rep.redundant),
-               "expected_redundant": 3 * n,
-               "ok": rep.dof == 1 and rep.undriven == 0 and len(rep.redundant) == 3 * n,
+               "expected_redundant": 3 * n, "ok": ok,
                "exudyn_seconds": None, "exudyn_dof": None, "exudyn_redundant": None}
         if exudyn and 6 * m.n_bodies <= exudyn_limit:
             try:
@@ -192,9 +230,7 @@ def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, progre
                 quiet = exu.config.printToConsole
                 exu.config.printToConsole = False    # its advice on dense solvers, per call
                 try:
-                    t0 = time.perf_counter()
-                    out = mbs.ComputeSystemDegreeOfFreedom()
-                    row["exudyn_seconds"] = time.perf_counter() - t0
+                    out, row["exudyn_seconds"] = _timed(mbs.ComputeSystemDegreeOfFreedom)
                 finally:
                     exu.config.printToConsole = quiet
                 row["exudyn_dof"] = int(out["degreeOfFreedom"])
@@ -210,14 +246,18 @@ def mobility_text(rows):
     def f(v, fmt):
         return "-" if v is None else format(v, fmt)
 
-    body = [[str(r["loops"]), str(r["coordinates"]), str(r["rows"]), f(r["seconds"], ".3g"),
-             f(r["us_per_joint"], ".1f"),
+    body = [[str(r["loops"]), str(r["coordinates"]), str(r["joints"]),
+             f(r["first_seconds"], ".3g"), f(r["first_us_per_joint"], ".1f"),
+             f(r["seconds"], ".3g"), f(r["us_per_joint"], ".1f"),
+             f(r["numpy_seconds"], ".3g"), f(r["numpy_us_per_joint"], ".1f"),
              f"{r['dof']}/{r['undriven']}/{r['redundant']}" + ("" if r["ok"] else " WRONG"),
              f(r["exudyn_seconds"], ".3g"),
              "-" if r["exudyn_dof"] is None else f"{r['exudyn_dof']}/-/{r['exudyn_redundant']}"]
             for r in rows]
-    head = ["loops", "coords", "rows", "mbkin [s]", "µs/joint", "dof/undriven/redundant",
-            "exudyn [s]", "exudyn dof/-/redundant"]
+    head = ["loops", "coords", "joints", "first [s]", "µs/joint", "warm [s]", "µs/joint",
+            "numpy [s]", "µs/joint", "dof/undriven/redundant", "exudyn [s]",
+            "exudyn dof/-/redundant"]
     return ("== 6. mobility of planar chains of four-bars (1 dof, 3 redundant rows per loop); "
-            "mbkin.mobility vs Exudyn ComputeSystemDegreeOfFreedom (dense) ==\n"
-            + format_table(head, body))
+            "mbkin.mobility (CPU s; first report on the fresh mechanism, best warm report on the "
+            "compiled kernels and on the numpy reference) vs Exudyn ComputeSystemDegreeOfFreedom "
+            "(dense) ==\n" + format_table(head, body))
