@@ -146,7 +146,7 @@ def _eliminate(ptr, ind, data, colpos, gcols, gstart, rorder, rstart, prio, tol,
     (pivots x columns, row-major), M blocks (other rows x pivots), then the free
     columns, the dependent rows (unsorted) and the smallest pivot.
     """
-    m, ng = ptr.size - 1, gstart.size - 1
+    ng = gstart.size - 1
     counts = np.diff(ptr)
     pending: dict[int, list[tuple[Any, Any, Any]]] = {}
     meta, out = [], [[] for _ in range(6)]   # cols, pc, prows, nprows, U, M

@@ -214,3 +214,22 @@ def test_quick_closure_section(quick_output):
                                          float(row[8]))
     assert (rows, passive, order, samples) == (14, 7, 4, 200)
     assert math.isfinite(us) and us > 0.0
+
+
+def test_quick_mobility_section(quick_output):
+    # section 6: mbkin.mobility on chains of 10 and 83 four-bars, first / warm / numpy, Exudyn
+    _, out = quick_output
+    sec = _section(out, 6)
+    rows = {r[0]: r for r in _rows(sec, {"10", "83"})}
+    assert set(rows) == {"10", "83"}
+    for loops, r in rows.items():
+        n = int(loops)
+        assert (int(r[1]), int(r[2])) == (6 * (2 * n + 1), 3 * n + 1)   # coordinates, joints
+        assert r[9] == f"1/0/{3 * n}"                                     # dof/undriven/redundant
+        times = [float(v) for v in r[3:9]]                                # s and µs/joint, 3 runs
+        assert all(math.isfinite(v) and v > 0.0 for v in times)
+        for k in (0, 2, 4):
+            assert math.isclose(times[k + 1], times[k] / (3 * n + 1) * 1e6, rel_tol=0.01, abs_tol=0.1)
+    if HAS_EXUDYN:
+        assert rows["10"][11] == "1/-/30" and float(rows["10"][10]) > 0.0
+    assert rows["83"][10:] == ["-", "-"]

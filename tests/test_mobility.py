@@ -130,7 +130,7 @@ def rssr_with_rod():
 
 # --- known mobility ---------------------------------------------------------------------
 
-def test_planar_fourbar_of_revolutes_in_space():
+def test_planar_fourbar_of_revolutes_in_space(kernel):
     m = mbkin.load_mechanism("fourbar")
     rep = mbkin.mobility(m)
     assert (rep.gruebler, rep.dof, rep.undriven) == (-2, 1, 0)
@@ -139,7 +139,7 @@ def test_planar_fourbar_of_revolutes_in_space():
     assert len(rep.free_motions) == 1 and rep.free_motions[0].startswith("driven by A.driver[0]")
 
 
-def test_bennett_linkage():
+def test_bennett_linkage(kernel):
     m = mbkin.load_mechanism("bennett")
     rep = mbkin.mobility(m)
     assert (rep.gruebler, rep.dof, rep.undriven, len(rep.redundant)) == (-2, 1, 0, 3)
@@ -157,7 +157,7 @@ def test_bennett_linkage():
             assert np.linalg.norm(np.cross(axes[i], axes[k])) > 0.4
 
 
-def test_parallelogram_change_point_is_singular():
+def test_parallelogram_change_point_is_singular(kernel):
     rep = mbkin.mobility(parallelogram(0.0))
     assert rep.singular and rep.dof == 2 and rep.undriven == 1
     assert rep.singular_rows and set(rep.singular_bodies) <= {"crank", "coupler", "rocker"}
@@ -167,7 +167,7 @@ def test_parallelogram_change_point_is_singular():
     assert not rep2.singular and (rep2.dof, rep2.undriven, len(rep2.redundant)) == (1, 0, 3)
 
 
-def test_slider_crank_dead_centre():
+def test_slider_crank_dead_centre(kernel):
     m = slider_crank_dead_centre("slider")
     rep = mbkin.mobility(m)
     assert rep.singular and rep.undriven == 1 and rep.dof == 1
@@ -177,7 +177,7 @@ def test_slider_crank_dead_centre():
     assert not rep2.singular and rep2.undriven == 0 and rep2.dof == 1
 
 
-def test_stewart_gough():
+def test_stewart_gough(kernel):
     m = mbkin.load_mechanism("stewart")
     rep = mbkin.mobility(m)
     assert (rep.gruebler, rep.dof, rep.undriven, rep.redundant, rep.singular) == (6, 6, 0, [], False)
@@ -185,7 +185,7 @@ def test_stewart_gough():
     assert len(rep.free_motions) == 6
 
 
-def test_rod_on_two_balls_spins_and_is_named():
+def test_rod_on_two_balls_spins_and_is_named(kernel):
     m = ball_rod()
     rep = mbkin.mobility(m)
     assert (rep.gruebler, rep.dof, rep.undriven, rep.singular) == (0, 1, 1, False)
@@ -197,7 +197,7 @@ def test_rod_on_two_balls_spins_and_is_named():
     assert "[body (0, 0, 1)]" in text and "ball and socket" in text
 
 
-def test_rssr_with_a_rod_body_names_its_spin():
+def test_rssr_with_a_rod_body_names_its_spin(kernel):
     m, axis = rssr_with_rod()
     rep = mbkin.mobility(m)
     assert (rep.dof, rep.undriven, rep.singular) == (2, 1, False)
@@ -209,7 +209,7 @@ def test_rssr_with_a_rod_body_names_its_spin():
 
 
 @pytest.mark.parametrize("name", ["fourbar", "slider_crank", "rssr", "bennett", "delta"])
-def test_shipped_models_against_dense_svd(name):
+def test_shipped_models_against_dense_svd(name, kernel):
     m = mbkin.load_mechanism(name)
     rep = mbkin.mobility(m)
     _check_against_svd(m, rep.q, rep)
@@ -219,7 +219,7 @@ def test_shipped_models_against_dense_svd(name):
 # --- at scale -----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("loops", [100, 1000])
-def test_chain_of_fourbars_redundancy(loops):
+def test_chain_of_fourbars_redundancy(loops, kernel):
     m = fourbar_chain(loops)
     rep = mbkin.mobility(m, m.q0())
     assert (rep.gruebler, rep.dof, rep.undriven, rep.singular) == (1 - 3 * loops, 1, 0, False)
@@ -227,18 +227,19 @@ def test_chain_of_fourbars_redundancy(loops):
     assert rep.n_coordinates == 6 * (2 * loops + 1)
 
 
-def test_chain_of_ten_thousand_fourbars_redundancy():
+def test_chain_of_ten_thousand_fourbars_redundancy(kernel):
     m = fourbar_chain(10000)
     J = m.jacobian(m.q0())
     nb = m.n_bodies
     F = RankFactor(J, np.repeat(np.arange(nb), 6), np.repeat(np.arange(2 * nb), 3))
     assert J.shape == (5 * 30001 + 1, 6 * 20001)
     assert F.rank == 6 * nb and F.dependent_rows.size == 3 * 10000
+    assert F.kernel == kernel
 
 
 # --- the factorisation ---------------------------------------------------------------------
 
-def test_rank_factor_against_dense_svd():
+def test_rank_factor_against_dense_svd(kernel):
     rng = np.random.default_rng(7)
     for _ in range(150):
         m, n = (int(v) for v in rng.integers(1, 25, 2))
@@ -264,7 +265,55 @@ def test_rank_factor_against_dense_svd():
         assert np.abs(A @ x - b).max() <= 1e-9 * (1.0 + np.abs(b).max()) * max(1.0, np.abs(x).max())
 
 
-def test_rank_factor_prefers_priority_rows_as_pivots():
+def _random_sparse_with_dependencies(rng):
+    m, n = (int(v) for v in rng.integers(1, 30, 2))
+    A = sp.random(m, n, density=rng.uniform(0.05, 0.6), random_state=int(rng.integers(1 << 30)))
+    A = A.toarray()
+    if m > 2:
+        A[-1] = A[0] - 2.0 * A[1]                 # cancellations: exact and rounding zeros
+    return A, rng.integers(0, max(1, n // 3), n), (rng.integers(0, 2, m) if rng.random() < 0.5
+                                                  else None)
+
+
+def test_rank_factor_twins_agree_bitwise():
+    # the compiled front loop does the numpy reference's operations in the same order: the
+    # same pivots, dependent rows and free columns, the same U and M to the last bit
+    from mbkin import _kernels
+
+    rng = np.random.default_rng(11)
+    cases = [_random_sparse_with_dependencies(rng) for _ in range(200)]
+    m = fourbar_chain(100)
+    J = m.jacobian(m.q0())
+    cases.append((J, np.arange(J.shape[1]) // 6, None))
+    for A, groups, prio in cases:
+        F = {}
+        for kind in ("numpy", "compiled"):
+            with _kernels.use(kind):
+                F[kind] = RankFactor(sp.csr_matrix(A), groups=groups, priority=prio)
+                assert F[kind].kernel == kind
+        a, c = F["numpy"], F["compiled"]
+        for name in ("pivot_rows", "pivot_cols", "dependent_rows", "free_cols", "_U", "_M",
+                     "_meta"):
+            assert np.array_equal(getattr(a, name), getattr(c, name)), name
+        assert a.min_pivot == c.min_pivot
+        X = a.null_vectors()
+        if X.size:
+            assert np.abs(X - c.null_vectors()).max() <= 1e-12 * max(1.0, np.abs(X).max())
+        b = np.asarray(A @ rng.standard_normal(A.shape[1])).ravel()
+        x, x2 = a.solve(b)[0], c.solve(b)[0]
+        assert np.abs(x - x2).max() <= 1e-12 * max(1.0, np.abs(x).max())
+        W = a.left_null_vectors(a.dependent_rows)
+        assert np.abs(W - c.left_null_vectors(c.dependent_rows)).max(initial=0.0) \
+            <= 1e-12 * max(1.0, np.abs(W).max(initial=0.0))
+        fr_a, fr_c = a.fronts, c.fronts
+        assert len(fr_a) == len(fr_c) == a._meta.shape[0]
+        for f, g in zip(fr_a, fr_c):
+            assert np.array_equal(f.M, g.M) and np.array_equal(f.U, g.U)
+            assert f.U.shape == (f.prows.size, f.cols.size) and f.M.shape == (f.nprows.size, f.prows.size)
+            assert np.array_equal(np.sort(np.concatenate([f.pc, f.npc])), np.arange(f.cols.size))
+
+
+def test_rank_factor_prefers_priority_rows_as_pivots(kernel):
     # rows 0 and 2 are equal: the dependent one is the row without priority
     A = sp.csr_matrix(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0]]))
     assert RankFactor(A, priority=[0, 0, 1]).dependent_rows.tolist() == [0]
@@ -381,7 +430,7 @@ def _undriven_texts(rep):
     return [f[len("undriven: "):] for f in rep.free_motions if f.startswith("undriven: ")]
 
 
-def test_singular_assembly_names_the_rows_and_motion_of_the_report():
+def test_singular_assembly_names_the_rows_and_motion_of_the_report(kernel):
     for m in (parallelogram(0.0), slider_crank_dead_centre("slider")):
         rep = mbkin.mobility(m)
         assert rep.singular and rep.singular_rows
@@ -394,7 +443,7 @@ def test_singular_assembly_names_the_rows_and_motion_of_the_report():
             assert motion in text
 
 
-def test_undriven_errors_name_the_free_motion():
+def test_undriven_errors_name_the_free_motion(kernel):
     m, _ = rssr_with_rod()                      # 17 rows on 18 coordinates: the coupler spins
     (spin,) = _undriven_texts(mbkin.mobility(m))
     with pytest.raises(mbkin.MbkinError, match="not fully driven") as ei:

@@ -143,11 +143,19 @@ def exudyn_fourbar_chain(n_loops, links=CHAIN_LINKS):
     return SC, mbs
 
 
-def _timed(f):
-    """(result, CPU seconds of this process) of f()."""
-    t0 = time.process_time()
-    out = f()
-    return out, time.process_time() - t0
+def _timed(f, *args, kernel=None):
+    """(result, CPU seconds of this process) of f(*args), on `kernel` ("compiled"/"numpy") if given."""
+    from .. import _kernels
+
+    with _kernels.use(kernel or "auto"):
+        t0 = time.process_time()
+        out = f(*args)
+        return out, time.process_time() - t0
+
+
+def _good(rep, n):
+    """The report of a chain of n loops is right: 1 dof, fully driven, 3 n redundant rows."""
+    return rep.dof == 1 and rep.undriven == 0 and len(rep.redundant) == 3 * n
 
 
 def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, repeat=3, numpy=True,
@@ -182,13 +190,11 @@ def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, repeat
         undriven / redundant counts against the expected (1, 0, 3 n) on every run (``ok``);
         Exudyn's CPU seconds, dof and redundant count (None where it did not run).
     """
-    from .. import _kernels
     from .._mobility import mobility
 
     warm = fourbar_chain(2)
     for kind in ("compiled", "numpy") if numpy else ("compiled",):
-        with _kernels.use(kind):      # imports, kernel loading and first calls outside the timings
-            mobility(warm, warm.q0())
+        _timed(mobility, warm, warm.q0(), kernel=kind)   # imports, kernel loads: not timed
     rows = []
     for n in loops:
         n = int(n)
@@ -197,21 +203,14 @@ def mobility_bench(loops=(83, 833, 8333), exudyn=True, exudyn_limit=1100, repeat
         m = fourbar_chain(n)
         q = m.q0()
         joints = 3 * n + 1
-
-        def good(rep):
-            return rep.dof == 1 and rep.undriven == 0 and len(rep.redundant) == 3 * n
-
-        with _kernels.use("compiled"):
-            rep, first = _timed(lambda: mobility(m, q))
-        ok, best, best_np = good(rep), float("inf"), float("inf")
+        rep, first = _timed(mobility, m, q, kernel="compiled")
+        ok, best, best_np = _good(rep, n), float("inf"), float("inf")
         for _ in range(max(1, int(repeat))):
-            with _kernels.use("compiled"):
-                rep, dt = _timed(lambda: mobility(m, q))
-            ok, best = ok and good(rep), min(best, dt)
+            rep, dt = _timed(mobility, m, q, kernel="compiled")
+            ok, best = ok and _good(rep, n), min(best, dt)
             if numpy:
-                with _kernels.use("numpy"):
-                    rep_np, dt = _timed(lambda: mobility(m, q))
-                ok, best_np = ok and good(rep_np), min(best_np, dt)
+                rep_np, dt = _timed(mobility, m, q, kernel="numpy")
+                ok, best_np = ok and _good(rep_np, n), min(best_np, dt)
         row = {"loops": n, "coordinates": 6 * m.n_bodies, "rows": m.n_constraints,
                "joints": joints, "first_seconds": first, "first_us_per_joint": first / joints * 1e6,
                "seconds": best, "us_per_joint": best / joints * 1e6,
