@@ -455,7 +455,7 @@ def mobility(m: Any, q: ArrayLike | None = None, t: float = 0.0) -> MobilityRepo
 
     return MobilityReport(
         gruebler=int(n - jr.size), dof=int(dof), undriven=int(undriven),
-        redundant=[names[i] for i in dependent], free_motions=texts,
+        redundant=[names[i] for i in dependent.tolist()], free_motions=texts,
         singular=bool(singular), singular_rows=srows, singular_bodies=sbodies,
         n_coordinates=int(n), n_joint_rows=int(jr.size), n_driver_rows=int(len(dr)),
         rank_joints=int(Fj.rank), rank_driven=int(rank_driven), residual=residual,

@@ -40,9 +40,18 @@ that the tolerance is relative and a collapsing rotation column is not rescaled 
 
 Pivoting inside a front is complete (the largest entry of the whole group block),
 so the multipliers are bounded by 1 / :data:`PIVOT_THRESHOLD`; between fronts it
-is the order of elimination, as in any sparse LU. For the chains of four-bars of
-the benchmark (10^3 .. 10^5 coordinates) the fronts stay 10-30 rows wide and the
-cost is linear in the size (see ``mbkin bench``).
+is the order of elimination, as in any sparse LU. The row operations of the pivot
+search are applied to the whole front and to an identity beside it, ``[F | I]``: the
+rows left without a pivot end as the Schur complement handed to the parent group,
+and the identity part holds their block multipliers M (``F_np = M F_p + [0 S]``); a
+front keeps its pivot rows as they entered (U) and M, all fronts in flat arrays.
+
+The front loop and the substitutions have a compiled twin
+(:mod:`mbkin._kernels.rank`, chosen by :func:`mbkin._kernels.compiled`) doing the
+same operations in the same order, so the two give the same bits; the numpy code
+here is the reference. For the chains of four-bars of the benchmark (10^3 .. 10^5
+coordinates) the fronts stay 10-30 rows wide and the cost is linear in the size
+(``mbkin bench --only mobility``: some 10 µs per joint compiled, 150 on numpy).
 """
 
 from __future__ import annotations
@@ -325,6 +334,9 @@ class RankFactor:
         rorder = np.argsort(first, kind="stable")
         rstart = np.searchsorted(first[rorder], np.arange(ng + 1))
 
+        # the compiled twin; while it compiles in the background (a fresh install), small
+        # jobs run on the numpy reference, which gives the same bits
+        _kernels.prefetch("rank")
         self._kern = _kernels.compiled("rank", J.nnz)
         self.kernel = "numpy" if self._kern is None else "compiled"
         run = _eliminate if self._kern is None else self._kern.eliminate
