@@ -25,9 +25,16 @@ Linear algebra, per sample, on the passive columns :math:`\Phi_p`: a truncated S
 configuration (redundant rows: least squares on all rows, exact when they are
 consistent, :class:`~mbkin.errors.RedundantConstraintWarning` once; coordinates
 the loops leave free, as the spin of a rod between a ball joint and a ``connect``:
-minimum norm, i.e. no motion along them, :class:`FreeMotionWarning` once, naming
-them); a configuration where a further singular value collapses is singular
-(:class:`~mbkin.SingularConfigurationError`). Samples are batched: along a
+minimum norm, i.e. no motion along them, :class:`FreeMotionWarning` once); a
+configuration where a further singular value collapses is singular
+(:class:`~mbkin.SingularConfigurationError`). The rank and the words of these
+messages are those of :func:`mbkin.mobility` on the closure (its sparse rank-revealing
+LU): the redundant rows it names (an input row among them is an actuated joint the loops
+determine), the free motions body by body ("achilles_rod: rotation about its own axis
+..., the line through achilles_rod and achilles", from :meth:`Closure.joint_points`), and
+at a singular configuration its rows involved and the motion the loops no longer fix.
+A structure found where the report's test finds the configuration singular (robot.q0
+with two links in line) serves that configuration only: the next one solved sets it. Samples are batched: along a
 trajectory, blocks of samples are predicted from the last solved one (to first
 order in the actuated displacement) and solved together, the block shrinking to
 one sample when a correction is not small against the predicted step, so each
@@ -132,6 +139,7 @@ class Closure:
         check_equalities(robot.equalities)
         loops = list(robot._loop_list())
         self.loops = tuple(lp.name for lp in loops)
+        self._loop_objs = tuple(loops)
         # only the bodies the loops join are evaluated: compact indices
         body = sorted({j - 1 for lp in loops for j in (lp.joint_i, lp.joint_j) if j > 0})
         compact = {b: k for k, b in enumerate(body)}
@@ -155,7 +163,7 @@ class Closure:
         self._nb = nb
         self._integrate = Integrator(model)
         self._columns = JointColumns(robot, self._body)
-        self._passive = PassiveSolver(robot, self._pass_v, self._vjoint, labels)
+        self._passive = PassiveSolver(robot, self._pass_v, self._vjoint, labels, self)
         self._reference_structure()
 
     # --- public ----------------------------------------------------------------------------
@@ -166,7 +174,8 @@ class Closure:
 
     @property
     def free_motions(self) -> list[str]:
-        """Descriptions of the coordinates the loops leave free (found at the first solve)."""
+        """The motions the loops leave free, as :func:`mbkin.mobility` tells its undriven
+        ones (body by body; found with the structure, at robot.q0 or the first solve)."""
         return list(self._passive.free)
 
     def __repr__(self):
@@ -224,6 +233,37 @@ class Closure:
         R = np.array([np.array(data.oMi[i].rotation) for i in range(1, nb + 1)]).reshape(nb, 3, 3)
         r = np.array([np.array(data.oMi[i].translation) for i in range(1, nb + 1)]).reshape(nb, 3)
         return list(self.robot.bodies), R, r, J
+
+    def joint_points(self, q: ArrayLike) -> dict[str, list[tuple[str, NDArray[np.float64]]]]:
+        """Every body's joint points at one q (nq,), world [m]: ``{body: [(joint, (3,))]}``.
+
+        A tree joint's origin is a point of its body and of its parent body (named after
+        the joint); a loop's points are points of the two bodies it joins (named after the
+        loop). Bodies are named as in :attr:`Robot.bodies`; the world has none. Read by
+        :func:`mbkin.mobility` to tell a rotation about the line through two joint points
+        of a body as a rotation about its own axis.
+        """
+        import pinocchio as pin
+
+        qf, batch = self._configs(q, "q")
+        if batch != ():
+            raise InputError(f"q: expected one configuration (nq={self.robot.nq},), got "
+                             f"shape {np.shape(q)}")
+        model = self.robot.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, qf[0])
+        names = list(self.robot.bodies)
+        out: dict[str, list[tuple[str, NDArray[np.float64]]]] = {b: [] for b in names}
+        for i in range(1, model.njoints):
+            p = np.array(data.oMi[i].translation)
+            for b in (i, int(model.parents[i])):
+                if b > 0:
+                    out[names[b - 1]].append((model.names[i], p.copy()))
+        for lp in self._loop_objs:
+            for j, s in ((lp.joint_i, lp.point_i), (lp.joint_j, lp.point_j)):
+                if j > 0:
+                    out[names[j - 1]].append((lp.name, np.array(data.oMi[j].act(np.array(s)))))
+        return out
 
     def actuated_values(self, q: ArrayLike) -> NDArray[np.float64]:
         """The actuated coordinates of configurations q (..., nq): (..., n_act), in
@@ -390,7 +430,7 @@ class Closure:
         r, R, Jx = self._jx(q0)
         ent = RowBlock(self._rows, 1, r, R)
         if np.abs(ent.residual).max() <= 1e-9:
-            self._passive.pinv(ent.apply(Jx))
+            self._passive.pinv(ent.apply(Jx), q=q0)
 
     def _configs(self, q, name):
         qa = as_array(q, name, ())
@@ -480,7 +520,7 @@ class Closure:
                 f"cannot close (worst rows: {', '.join(worst)}): a link too short, actuated "
                 "coordinates out of reach, or a guess too far",
                 residual_norm=float(a.max()), iterations=it, worst=worst)
-        P = self._passive.pinv(J, at)
+        P = self._passive.pinv(J, at, q=q)
         return q, ((r, R), Xg, ent, J), P
 
     def _positions(self, Qa, q0, tol, max_iter, taylor=()):
