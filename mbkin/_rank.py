@@ -359,6 +359,18 @@ class RankFactor:
         self._L: tuple[Any, Any] | None = None
         self._fronts: list[_Front] | None = None
 
+    def __getstate__(self) -> dict:
+        # picklable: the kernel module is looked up again on load (same bits either way)
+        state = dict(self.__dict__)
+        state["_kern"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.kernel == "compiled":
+            self._kern = _kernels.compiled("rank")
+            self.kernel = "numpy" if self._kern is None else "compiled"
+
     @property
     def fronts(self) -> list[_Front]:
         """The eliminated groups in order (views of the flat arrays)."""

@@ -313,6 +313,18 @@ def test_rank_factor_twins_agree_bitwise():
             assert np.array_equal(np.sort(np.concatenate([f.pc, f.npc])), np.arange(f.cols.size))
 
 
+def test_rank_factor_pickles(kernel):
+    import pickle
+
+    m = fourbar_chain(3)
+    J = m.jacobian(m.q0())
+    F = RankFactor(J, np.arange(J.shape[1]) // 6)
+    G = pickle.loads(pickle.dumps(F))
+    assert G.kernel == F.kernel == kernel and G.rank == F.rank
+    b = np.asarray(J @ np.linspace(-1.0, 1.0, J.shape[1])).ravel()
+    assert np.array_equal(G.solve(b)[0], F.solve(b)[0])
+
+
 def test_rank_factor_prefers_priority_rows_as_pivots(kernel):
     # rows 0 and 2 are equal: the dependent one is the row without priority
     A = sp.csr_matrix(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0]]))
