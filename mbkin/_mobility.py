@@ -182,7 +182,7 @@ class _System:
             self.units = None
             self.title = type(obj).__name__
             self._row_bodies = {}
-        self._points = None                         # (q, R, r, world points, dict) of the last call
+        self._points = None                         # (q, R, r, joint points) of the last call
 
     @property
     def row_bodies(self):
@@ -191,10 +191,8 @@ class _System:
             self._row_bodies = {}
             for j in self.obj.joints.values():
                 bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
-                for r in j.rows:
+                for r in [*j.rows] + ([] if j.driver_row is None else [j.driver_row]):
                     self._row_bodies[r] = bodies
-                if j.driver_row is not None:
-                    self._row_bodies[j.driver_row] = bodies
         return self._row_bodies
 
     # rows: all rows (joints then drivers for a closure)
@@ -269,38 +267,33 @@ class _System:
         return T[:, :3], T[:, 3:]
 
     def joint_points(self, q, R, r):
-        """{body name: [(joint name, world point)]}"""
-        return self._joint_points(q, R, r)[1]
-
-    def _joint_points(self, q, R, r):
-        """(world points (k, 3), {body name: [(joint name, world point)]}), kept for the last q."""
+        """{body name: [(joint name, world point)]}, kept for the last (q, R, r)."""
         c = self._points
-        if c is not None and c[0] is q and c[1] is R and c[2] is r:
-            return c[3], c[4]
+        if c is not None and all(x is y for x, y in zip(c, (q, R, r))):
+            return c[3]
         out: dict = {}
-        P = np.zeros((0, 3))
         if self.is_mechanism:
-            joints = list(self.obj.joints.values())
+            joints, names = list(self.obj.joints.values()), self.obj.body_names
             # both ends of every joint at once (Joint._params: the points without a view each)
             b = np.array([j._bodies for j in joints], dtype=np.intp).reshape(-1)
             S = np.array([(j._params["si"], j._params["sj"]) for j in joints]).reshape(-1, 3)
             on = np.flatnonzero(b >= 0)                      # ground ends are not listed
             P = r[b[on]] + np.einsum("kij,kj->ki", R[b[on]], S[on])
-            bodies = self.obj.body_names
-            for k, p in zip(on.tolist(), P):
-                out.setdefault(bodies[b[k]], []).append((joints[k // 2].name, p))
+            jn, bl = [j.name for j in joints], b.tolist()
+            for k, p in zip(on.tolist(), list(P)):
+                out.setdefault(names[bl[k]], []).append((jn[k >> 1], p))
         elif hasattr(self.obj, "joint_points"):
             out = {b: [(n, np.asarray(p, float)) for n, p in v]
                    for b, v in self.obj.joint_points(q).items()}
-            P = np.array([p for v in out.values() for _, p in v]).reshape(-1, 3)
-        self._points = (q, R, r, P, out)
-        return P, out
+        self._points = (q, R, r, out)
+        return out
 
     def size(self, q, R=None, r=None):
         """A characteristic length of the mechanism [m]: its extent (bodies and joint points)."""
         if R is None:
             return 1.0
-        P = np.concatenate([np.reshape(r, (-1, 3)), self._joint_points(q, R, r)[0]])
+        pts = [p for v in self.joint_points(q, R, r).values() for _, p in v]
+        P = np.concatenate([np.reshape(r, (-1, 3)), np.reshape(pts, (-1, 3))])
         ext = float(np.max(np.ptp(P, axis=0))) if P.shape[0] > 1 else 0.0
         return ext if ext > 1e-9 else 1.0
 
