@@ -167,14 +167,7 @@ class _System:
             self.groups = np.repeat(np.arange(nb), 6)
             self.units = np.repeat(np.arange(2 * nb), 3)
             self.title = repr(obj)
-            # row -> bodies
-            self.row_bodies = {}
-            for j in obj.joints.values():
-                bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
-                for r in j.rows:
-                    self.row_bodies[r] = bodies
-                if j.driver_row is not None:
-                    self.row_bodies[j.driver_row] = bodies
+            self._row_bodies = None                 # row -> bodies, on first use
         else:
             self.names = list(names)
             self.joint_rows = np.arange(len(names))
@@ -188,7 +181,19 @@ class _System:
                            else None)
             self.units = None
             self.title = type(obj).__name__
-            self.row_bodies = {}
+            self._row_bodies = {}
+        self._points = None                         # (q, R, r, joint points) of the last call
+
+    @property
+    def row_bodies(self):
+        """{row: [body names]} of a Mechanism's joints and drivers (built on first use)."""
+        if self._row_bodies is None:
+            self._row_bodies = {}
+            for j in self.obj.joints.values():
+                bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
+                for r in [*j.rows] + ([] if j.driver_row is None else [j.driver_row]):
+                    self._row_bodies[r] = bodies
+        return self._row_bodies
 
     # rows: all rows (joints then drivers for a closure)
     def default_q(self):
@@ -262,27 +267,33 @@ class _System:
         return T[:, :3], T[:, 3:]
 
     def joint_points(self, q, R, r):
-        """{body name: [(joint name, world point)]}"""
+        """{body name: [(joint name, world point)]}, kept for the last (q, R, r)."""
+        c = self._points
+        if c is not None and all(x is y for x, y in zip(c, (q, R, r))):
+            return c[3]
+        out: dict = {}
         if self.is_mechanism:
-            idx = {b: k for k, b in enumerate(self.obj.body_names)}
-            out = {}
-            for j in self.obj.joints.values():
-                for b, s in ((j.body_i, j.point_i), (j.body_j, j.point_j)):
-                    if b in idx:
-                        k = idx[b]
-                        out.setdefault(b, []).append((j.name, r[k] + R[k] @ s))
-            return out
-        if hasattr(self.obj, "joint_points"):
-            return {b: [(n, np.asarray(p, float)) for n, p in v]
-                    for b, v in self.obj.joint_points(q).items()}
-        return {}
+            joints, names = list(self.obj.joints.values()), self.obj.body_names
+            # both ends of every joint at once (Joint._params: the points without a view each)
+            b = np.array([j._bodies for j in joints], dtype=np.intp).reshape(-1)
+            S = np.array([(j._params["si"], j._params["sj"]) for j in joints]).reshape(-1, 3)
+            on = np.flatnonzero(b >= 0)                      # ground ends are not listed
+            P = r[b[on]] + np.einsum("kij,kj->ki", R[b[on]], S[on])
+            jn, bl = [j.name for j in joints], b.tolist()
+            for k, p in zip(on.tolist(), list(P)):
+                out.setdefault(names[bl[k]], []).append((jn[k >> 1], p))
+        elif hasattr(self.obj, "joint_points"):
+            out = {b: [(n, np.asarray(p, float)) for n, p in v]
+                   for b, v in self.obj.joint_points(q).items()}
+        self._points = (q, R, r, out)
+        return out
 
     def size(self, q, R=None, r=None):
         """A characteristic length of the mechanism [m]: its extent (bodies and joint points)."""
         if R is None:
             return 1.0
-        pts = [r] + [np.array([p for _, p in v]) for v in self.joint_points(q, R, r).values()]
-        P = np.concatenate([p.reshape(-1, 3) for p in pts if p.size])
+        pts = [p for v in self.joint_points(q, R, r).values() for _, p in v]
+        P = np.concatenate([np.reshape(r, (-1, 3)), np.reshape(pts, (-1, 3))])
         ext = float(np.max(np.ptp(P, axis=0))) if P.shape[0] > 1 else 0.0
         return ext if ext > 1e-9 else 1.0
 
@@ -437,7 +448,7 @@ def mobility(m: Any, q: ArrayLike | None = None, t: float = 0.0) -> MobilityRepo
 
     return MobilityReport(
         gruebler=int(n - jr.size), dof=int(dof), undriven=int(undriven),
-        redundant=[names[i] for i in dependent], free_motions=texts,
+        redundant=[names[i] for i in dependent.tolist()], free_motions=texts,
         singular=bool(singular), singular_rows=srows, singular_bodies=sbodies,
         n_coordinates=int(n), n_joint_rows=int(jr.size), n_driver_rows=int(len(dr)),
         rank_joints=int(Fj.rank), rank_driven=int(rank_driven), residual=residual,
