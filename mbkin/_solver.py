@@ -20,6 +20,7 @@ The sparse path (:class:`mbkin.analysis._Factor`) stays for large mechanisms.
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any
 
 import numpy as np
@@ -29,7 +30,7 @@ from scipy.linalg import lapack
 from .mechanism import integrate_poses
 
 __all__ = ["DENSE_SOLVE_LIMIT", "DenseFactor", "Evaluator", "CompiledRun", "column_scales",
-           "halving"]
+           "halving", "STRUCTURE"]
 
 #: Largest number of coordinates 6 nb solved densely. Measured on driven revolute chains
 #: (analyze, compiled, CPU time per step): dense / sparse 42 / 1681 µs at 30 coordinates,
@@ -37,6 +38,14 @@ __all__ = ["DENSE_SOLVE_LIMIT", "DenseFactor", "Evaluator", "CompiledRun", "colu
 DENSE_SOLVE_LIMIT = 300
 
 _getrf, _getrs, _gecon = lapack.dgetrf, lapack.dgetrs, lapack.dgecon
+
+#: Per assembly (the evaluation engine of one version of a mechanism's model, rebuilt when
+#: the model changes): the redundancy found by the rank-revealing LU at its first assembled
+#: configuration, ``(rank, dependent rows)``, reused by later analyses whose first step
+#: passed the condition test (a full column rank: the same number of redundant rows).
+STRUCTURE: weakref.WeakKeyDictionary[Any, tuple[int, NDArray[np.int_]]] = \
+    weakref.WeakKeyDictionary()
+_PACKS: weakref.WeakKeyDictionary[Any, tuple[Any, ...]] = weakref.WeakKeyDictionary()
 
 
 def column_scales(A: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -205,7 +214,9 @@ class CompiledRun:
     """The mechanism packed for :func:`mbkin._kernels.closed.run`, with its work arrays.
 
     Build with :meth:`make` (None when the compiled kernel cannot run this mechanism: no
-    numba, a driver given as a Python callable, or not a :class:`mbkin.Mechanism`).
+    numba, a driver given as a Python callable, or not a :class:`mbkin.Mechanism`). The
+    pack is made once per assembly (the model's evaluation engine, rebuilt when the model
+    changes) and shared; the work arrays are each run's own.
     """
 
     @classmethod
@@ -219,83 +230,29 @@ class CompiledRun:
         if kern is None:
             return None
         asm = m._assembly()
-        from .models import SineMotion
+        pack = _PACKS.get(asm)
+        if pack is None:
+            pack = _pack(m, asm)
+            _PACKS[asm] = pack
+        if pack[0] is None:
+            return None
+        return cls(kern, pack)
 
-        for P in asm.prims:
-            if not all(isinstance(f, SineMotion) for _, f, _ in getattr(P, "callables", ())):
-                return None
-        return cls(kern, m, asm, order)
-
-    def __init__(self, kern: Any, m: Any, asm: Any, order: int) -> None:
+    def __init__(self, kern: Any, pack: tuple[Any, ...]) -> None:
         self.kern = kern
-        nb = self.nb = asm.nb
-        rows, n = asm.m, 6 * nb
-        kind, row, bi, bj, slot, scal, tf, coefs, sines = [], [], [], [], [], [], [], [], []
-        ncoef = 0
-        for P in asm.prims:
-            N = P.n
-            kind.append(np.full(N, _KIND[type(P).__name__], dtype=np.int64))
-            row.append(P.row.astype(np.int64))
-            bi.append(P.bi.astype(np.int64))
-            bj.append(P.bj.astype(np.int64))
-            sl = np.full((N, 3), -1, dtype=np.int64)
-            for k, f in enumerate(P.fields):
-                sl[:, k] = P.sl[f].start + np.arange(N)
-            slot.append(sl)
-            sc = np.zeros(N)
-            if type(P).__name__ == "Dot2":
-                sc = np.asarray(P.offset, dtype=float)
-            elif type(P).__name__ == "Distance":
-                sc = np.asarray(P.length, dtype=float) ** 2
-            scal.append(sc)
-            if hasattr(P, "coef"):
-                tf.append(ncoef + np.arange(N, dtype=np.int64))
-                coefs.append(P.coef)
-                sn = np.zeros((N, 4))
-                for k, f, _ in P.callables:
-                    sn[k] = (f.amplitude, f.omega, f.phase, f.offset)
-                sines.append(sn)
-                ncoef += N
-            else:
-                tf.append(np.full(N, -1, dtype=np.int64))
-        def cat(a, dt):
-            return np.concatenate(a).astype(dt) if a else np.zeros(0, dt)
-
-        self.P = (cat(kind, np.int64), cat(row, np.int64), cat(bi, np.int64),
-                  cat(bj, np.int64),
-                  np.concatenate(slot) if slot else np.zeros((0, 3), np.int64),
-                  cat(scal, float), cat(tf, np.int64))
-        deg = max([c.shape[1] for c in coefs], default=1)
-        coef = np.zeros((max(ncoef, 1), deg))
-        r0 = 0
-        for c in coefs:
-            coef[r0:r0 + c.shape[0], :c.shape[1]] = c
-            r0 += c.shape[0]
-        self.TF = (coef, np.concatenate(sines) if sines else np.zeros((1, 4)))
-        tab = asm.table
-        self.T = (np.ascontiguousarray(tab.body, dtype=np.int64),
-                  np.ascontiguousarray(tab.vec, dtype=float), int(tab.p0))
-        checks = m._branches._checks
-        C = len(checks)
-        self.Bc = np.array([[nb if e[2] < 0 else e[2] for e in checks],
-                            [nb if e[3] < 0 else e[3] for e in checks]],
-                           dtype=np.int64).reshape(2, C)
-        U = np.zeros((3, 2, C))
-        for k, e in enumerate(checks):
-            U[:, 0, k], U[:, 1, k] = e[4], e[5]
-        self.U = U
-        self.v0 = np.array([e[6] for e in checks], dtype=float)
-        M = tab.body.shape[0]
+        nb, rows, M, self.P, self.T, self.TF, self.Bc, self.U, self.v0 = pack
+        self.nb = nb
+        n = 6 * nb
         A = np.zeros((3, 3, nb + 1))
         A[:, :, nb] = np.eye(3)
-        p = np.zeros((4, nb + 1))
-        p[0, nb] = 1.0
-        n2 = np.ones(nb + 1)
-        self.st = (A, p, n2, np.zeros((4, 3, nb + 1)), np.zeros((4, 3, nb + 1)),
-                   np.zeros((5, 3, M)), np.zeros((nb, 4, 6)))
+        self.st = (A, np.zeros((4, nb + 1)), np.ones(nb + 1), np.zeros((5, 3, nb + 1)),
+                   np.zeros((4, 3, nb + 1)), np.zeros((5, 3, M)), np.zeros((5, 3, M)))
+        self.st[1][0, nb] = 1.0
         self.F = (np.zeros((2, rows, n)), np.ones((2, rows)), np.ones((2, n)),
                   np.zeros((2, n, n)), np.zeros((2, n), dtype=np.int64), np.zeros(2))
         self.J = np.zeros((rows, n))
+        self.x = np.zeros((nb, 4, 6))
+        self.hint = np.full(1, -1, dtype=np.int64)
         self.normal = rows != n
         self.chord = -1
 
@@ -316,6 +273,74 @@ class CompiledRun:
         status, step, chord = self.kern.run(
             times, start, stop, order, tol, max_iter, polish, floor, lim, self.nb, self.P, self.T,
             self.TF, self.Bc, self.U, self.v0, self.st, self.F, self.chord,
-            -1.0 if prev_rc is None else float(prev_rc), qw, self.J, Q, X, res, its, rcs)
+            -1.0 if prev_rc is None else float(prev_rc), qw, self.J, self.x, self.hint, Q, X,
+            res, its, rcs)
         self.chord = int(chord)
         return int(status), int(step)
+
+
+def _pack(m: Any, asm: Any) -> tuple[Any, ...]:
+    """(nb, rows, slots, P, T, TF, Bc, U, v0) of :func:`mbkin._kernels.closed.run` for the
+    assembly `asm` of mechanism `m`, or (None,) when a driver is not a SineMotion."""
+    from .models import SineMotion
+
+    for P in asm.prims:
+        if not all(isinstance(f, SineMotion) for _, f, _ in getattr(P, "callables", ())):
+            return (None,)
+    nb = asm.nb
+    kind, row, bi, bj, slot, scal, tf, coefs, sines = [], [], [], [], [], [], [], [], []
+    ncoef = 0
+    for P in asm.prims:
+        N = P.n
+        kind.append(np.full(N, _KIND[type(P).__name__], dtype=np.int64))
+        row.append(P.row.astype(np.int64))
+        bi.append(P.bi.astype(np.int64))
+        bj.append(P.bj.astype(np.int64))
+        sl = np.full((N, 3), -1, dtype=np.int64)
+        for k, f in enumerate(P.fields):
+            sl[:, k] = P.sl[f].start + np.arange(N)
+        slot.append(sl)
+        sc = np.zeros(N)
+        if type(P).__name__ == "Dot2":
+            sc = np.asarray(P.offset, dtype=float)
+        elif type(P).__name__ == "Distance":
+            sc = np.asarray(P.length, dtype=float) ** 2
+        scal.append(sc)
+        if hasattr(P, "coef"):
+            tf.append(ncoef + np.arange(N, dtype=np.int64))
+            coefs.append(P.coef)
+            sn = np.zeros((N, 4))
+            for k, f, _ in P.callables:
+                sn[k] = (f.amplitude, f.omega, f.phase, f.offset)
+            sines.append(sn)
+            ncoef += N
+        else:
+            tf.append(np.full(N, -1, dtype=np.int64))
+
+    def cat(a: list[Any], dt: Any) -> NDArray[Any]:
+        return np.concatenate(a).astype(dt) if a else np.zeros(0, dt)
+
+    Pk = (cat(kind, np.int64), cat(row, np.int64), cat(bi, np.int64), cat(bj, np.int64),
+          np.concatenate(slot) if slot else np.zeros((0, 3), np.int64), cat(scal, float),
+          cat(tf, np.int64))
+    deg = max([c.shape[1] for c in coefs], default=1)
+    coef = np.zeros((max(ncoef, 1), deg))
+    r0 = 0
+    for c in coefs:
+        coef[r0:r0 + c.shape[0], :c.shape[1]] = c
+        r0 += c.shape[0]
+    TF = (coef, np.concatenate(sines) if sines else np.zeros((1, 4)))
+    tab = asm.table
+    T = (np.ascontiguousarray(tab.body, dtype=np.int64), np.ascontiguousarray(tab.vec, dtype=float),
+         int(tab.p0))
+    checks = m._branches._checks
+    C = len(checks)
+    Bc = np.array([[nb if e[2] < 0 else e[2] for e in checks],
+                   [nb if e[3] < 0 else e[3] for e in checks]], dtype=np.int64).reshape(2, C)
+    U = np.zeros((3, 2, C))
+    for k, e in enumerate(checks):
+        U[:, 0, k], U[:, 1, k] = e[4], e[5]
+    v0 = np.array([e[6] for e in checks], dtype=float)
+    for a in (*Pk, *TF, T[0], T[1], Bc, U, v0):
+        a.flags.writeable = False
+    return (nb, asm.m, tab.body.shape[0], Pk, T, TF, Bc, U, v0)

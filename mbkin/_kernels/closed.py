@@ -32,11 +32,11 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from .closed_eval import complete as _complete
 from .closed_eval import integrate as _integrate
 from .closed_eval import jacobian as _jacobian
 from .closed_eval import residual as _residual
 from .closed_eval import rhs as _rhs
-from .closed_eval import state as _state
 
 __all__ = ["run"]
 
@@ -113,13 +113,21 @@ def _lu_solve_t(M, piv, b):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _inv_norm1(M, piv, w1, w2):  # pragma: no cover - compiled
-    # Hager's estimate of ||M^-1||_1 from the factors (with Higham's alternating vector)
+def _inv_norm1(M, piv, w1, w2, hint):  # pragma: no cover - compiled
+    # Hager's estimate of ||M^-1||_1 from the factors (with Higham's alternating vector),
+    # started from the column e_j of hint[0] (the maximising column of the previous
+    # call: one iteration when it still maximises) or, without one, from e / n; the
+    # maximising column found goes back to hint[0]
     n = M.shape[0]
+    jlast = hint[0]
+    warm = 0 <= jlast < n
     for i in range(n):
-        w1[i] = 1.0 / n
+        w1[i] = 0.0 if warm else 1.0 / n
+    if warm:
+        w1[jlast] = 1.0
+    else:
+        jlast = -1
     est = 0.0
-    jlast = -1
     for it in range(5):
         _lu_solve(M, piv, w1)
         e = 0.0
@@ -135,12 +143,13 @@ def _inv_norm1(M, piv, w1, w2):  # pragma: no cover - compiled
         for i in range(n):
             if abs(w2[i]) > abs(w2[j]):
                 j = i
-        if it > 0 and j == jlast:
+        if (it > 0 or warm) and j == jlast:
             break
         jlast = j
         for i in range(n):
             w1[i] = 0.0
         w1[j] = 1.0
+    hint[0] = jlast
     for i in range(n):
         w1[i] = (1.0 if i % 2 == 0 else -1.0) * (1.0 + i / max(n - 1, 1))
     _lu_solve(M, piv, w1)
@@ -226,12 +235,12 @@ def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _rcond(F, s, normal, w1, w2):  # pragma: no cover - compiled
+def _rcond(F, s, normal, w1, w2, hint):  # pragma: no cover - compiled
     _, _, _, LU, PIV, ANORM = F
     n = LU.shape[1]
     if n == 0:
         return 1.0
-    inv = _inv_norm1(LU[s], PIV[s], w1, w2)
+    inv = _inv_norm1(LU[s], PIV[s], w1, w2, hint)
     rc = 1.0 / (ANORM[s] * inv) if inv > 0.0 and ANORM[s] > 0.0 else 0.0
     return math.sqrt(rc) if normal else rc
 
@@ -283,20 +292,76 @@ def _halving(H, nh):  # pragma: no cover - compiled
     return True
 
 
+@njit(inline="always")
+def _predict(times, step, order, nb, Q, X, q, dx, q1):  # pragma: no cover - compiled
+    # the starting guess at times[step] from the solved steps before it, into q
+    t = times[step]
+    h = t - times[step - 1]
+    if h == 0.0:
+        return
+    if order == 0:
+        # no derivative levels: Lagrange extrapolation through the last (up to) 4
+        # solutions, the Euler parameters normalised (integrate normalises the others)
+        npts = min(step, 4)
+        for i in range(q.shape[0]):
+            q[i] = 0.0
+        for a in range(npts):
+            ta = times[step - 1 - a]
+            w = 1.0
+            for c in range(npts):
+                if c != a:
+                    tc = times[step - 1 - c]
+                    w *= (t - tc) / (ta - tc)
+            for i in range(q.shape[0]):
+                q[i] += w * Q[step - 1 - a, i]
+        for bb in range(nb):
+            e = 0.0
+            for c in range(3, 7):
+                e += q[7 * bb + c] * q[7 * bb + c]
+            if not e > 0.0:
+                for c in range(7):
+                    q[7 * bb + c] = Q[step - 1, 7 * bb + c]
+                continue
+            f = 1.0 / math.sqrt(e)
+            for c in range(3, 7):
+                q[7 * bb + c] *= f
+        return
+    # Taylor from the previous step's levels, the rotation vector with the second Magnus
+    # term h^3/12 (w' x w'_dot) of A' = A L
+    fact = (1.0, 2.0, 6.0, 24.0, 120.0)   # (k + 1)!
+    for bb in range(nb):
+        for c in range(6):
+            dx[6 * bb + c] = 0.0
+        c_k = 1.0
+        for k in range(order):
+            c_k *= h / (k + 1)
+            for c in range(6):
+                dx[6 * bb + c] += c_k * X[step - 1, bb, k, c]
+        if order >= 2:
+            o0, o1, o2 = X[step - 1, bb, 0, 3], X[step - 1, bb, 0, 4], X[step - 1, bb, 0, 5]
+            a0, a1, a2 = X[step - 1, bb, 1, 3], X[step - 1, bb, 1, 4], X[step - 1, bb, 1, 5]
+            f = h ** 3 / 12.0
+            dx[6 * bb + 3] += f * (o1 * a2 - o2 * a1)
+            dx[6 * bb + 4] += f * (o2 * a0 - o0 * a2)
+            dx[6 * bb + 5] += f * (o0 * a1 - o1 * a0)
+    _integrate(q, dx, nb, q1)
+    q[:] = q1
+
+
 @njit(**_JIT)
 def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, TF, Bc, U, v0,
-        st, F, chord, prev_rc, q, J, Q, X, RES, ITS, RC):  # pragma: no cover - compiled
+        st, F, chord, prev_rc, q, J, x, hint, Q, X, RES, ITS, RC):  # pragma: no cover - compiled
     """Time steps start .. stop-1 from q (the solution at start - 1, levels X[start - 1]).
 
     ``polish`` steps past ``tol``, the second ones only above ``floor``;
     ``lim`` = (singular rcond, linear rcond, drop rcond, drop ratio); ``chord``: the slot
-    of F holding the previous step's factors (-1: none). Returns (status, step, chord):
-    status 0 when every step passed (chord: the slot of the last factors), 1 when `step`
-    did not (Q, X, RES, ITS, RC filled before it).
+    of F holding the previous step's factors (-1: none); ``x`` (nb, 4, 6) work levels;
+    ``hint`` (1,): the condition estimate's starting column. Returns (status, step,
+    chord): status 0 when every step passed (chord: the slot of the last factors), 1
+    when `step` did not (Q, X, RES, ITS, RC filled before it).
     """
     m, n = J.shape
     normal = m != n
-    x = st[6]
     phi = np.empty(m)
     b = np.empty(m)
     dx = np.empty(n)
@@ -304,32 +369,15 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
     w1 = np.empty(n)
     w2 = np.empty(n)
     q1 = np.empty(7 * nb)
+    z = np.empty(5, dtype=np.complex128)
     H = np.zeros((3, n))
-    fact = np.array([1.0, 2.0, 6.0, 24.0, 120.0])   # (k + 1)!
     for step in range(start, stop):
         t = times[step]
-        # predictor from the previous step's levels (x holds them)
-        if step > 0 and order > 0:
-            h = t - times[step - 1]
-            for bb in range(nb):
-                for c in range(6):
-                    dx[6 * bb + c] = 0.0
-                for k in range(order):
-                    c_k = h ** (k + 1) / fact[k]
-                    for c in range(6):
-                        dx[6 * bb + c] += c_k * X[step - 1, bb, k, c]
-                if order >= 2:
-                    o0, o1, o2 = X[step - 1, bb, 0, 3], X[step - 1, bb, 0, 4], X[step - 1, bb, 0, 5]
-                    a0, a1, a2 = X[step - 1, bb, 1, 3], X[step - 1, bb, 1, 4], X[step - 1, bb, 1, 5]
-                    f = h ** 3 / 12.0
-                    dx[6 * bb + 3] += f * (o1 * a2 - o2 * a1)
-                    dx[6 * bb + 4] += f * (o2 * a0 - o0 * a2)
-                    dx[6 * bb + 5] += f * (o0 * a1 - o1 * a0)
-            if h != 0.0:
-                _integrate(q, dx, nb, q1)
-                q[:] = q1
-        # Newton
+        if step > 0:
+            _predict(times, step, order, nb, Q, X, q, dx, q1)
+        # Newton; `fresh`: the state in st is that of q (the last residual was at q)
         _residual(q, t, nb, P, T, TF, st, phi)
+        fresh = True
         norm = _maxabs(phi)
         it = 0
         nh = 0
@@ -345,7 +393,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
                 _fsolve(F, chord, normal, b, dx, w)
                 nh = 0
             else:
-                _jacobian(q, nb, P, T, st, J)
+                _jacobian(nb, P, T, st, J)
                 if not _factor(J, normal, F, work):
                     return 1, step, chord
                 for i in range(m):
@@ -370,7 +418,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
         if m > 0 and math.isfinite(norm):
             g = last
             if g < 0:
-                _jacobian(q, nb, P, T, st, J)
+                _jacobian(nb, P, T, st, J)
                 g = work if _factor(J, normal, F, work) else -1
             if g >= 0:
                 for _ in range(polish):
@@ -381,6 +429,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
                     _residual(q1, t, nb, P, T, TF, st, b)
                     new = _maxabs(b)
                     if not new <= norm:
+                        fresh = False
                         break
                     old = norm
                     q[:] = q1
@@ -388,7 +437,8 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
                     norm = new
                     if not new <= 0.5 * old or new <= floor:
                         break
-        _state(q, x, 0, nb, st[0], st[1], st[2], st[3], st[4])
+        if not fresh:
+            _residual(q, t, nb, P, T, TF, st, b)
         if _flipped(nb, Bc, U, v0, st[0]):
             return 1, step, chord
         linear = _halving(H, nh)
@@ -396,17 +446,17 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
         s = 0
         while s == chord:
             s += 1
-        _jacobian(q, nb, P, T, st, J)
+        _jacobian(nb, P, T, st, J)
         if not _factor(J, normal, F, s):
             return 1, step, chord
-        rc = _rcond(F, s, normal, w1, w2)
+        rc = _rcond(F, s, normal, w1, w2, hint)
         if rc < lim[0] or (linear and rc < lim[1]):
             return 1, step, chord
         if step > 0 and prev_rc >= 0.0 and rc < lim[2] and rc < lim[3] * prev_rc:
             return 1, step, chord
-        # derivative levels with the same factors
+        # derivative levels with the same factors, each level of the state evaluated once
         for k in range(1, order + 1):
-            _rhs(q, x, k, t, nb, P, T, TF, st, b)
+            _rhs(k, x, t, nb, P, T, TF, st, z, b)
             _fsolve(F, s, normal, b, dx, w)
             if normal:
                 worst = 0.0
@@ -422,9 +472,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
                     xmax = max(xmax, abs(dx[j]))
                 if not worst <= 1e-8 * (1.0 + bmax + xmax):
                     return 1, step, chord
-            for bb in range(nb):
-                for c in range(6):
-                    x[bb, k - 1, c] = dx[6 * bb + c]
+            _complete(k, dx, nb, T, st, x)
         Q[step] = q
         for bb in range(nb):
             for k in range(order):

@@ -1,23 +1,33 @@
 r"""The constraint functions of the compiled closed-loop analysis (private; needs numba).
 
 Instance by instance, the twins of :mod:`mbkin.constraints.primitives` (residual, the
-Jacobian in π' written into a dense array, the right-hand sides of order 1 .. 4) on the
-body state and vector table kernels of :mod:`.constraints`, and of
-:meth:`mbkin.Mechanism.integrate`. Used by :mod:`.closed`; the mechanism arrives packed by
-:class:`mbkin._solver.CompiledRun`:
+Jacobian in π' written into a dense array, the right-hand sides of order 1 .. 4) and of
+:meth:`mbkin.Mechanism.integrate`, on one body state per configuration:
+
+- :func:`residual` computes the state at q (rotations, positions, the table's level 0)
+  and Φ(q, t); :func:`jacobian` reads that state (no second evaluation);
+- the derivative levels reuse it: :func:`rhs` adds level k of the table without the
+  unknowns of level k (the term of the world angular level k-1 that depends on
+  :math:`\omega'^{(k-1)}`, and :math:`r^{(k)}`), and once :math:`x^{(k)}` is solved,
+  :func:`complete` adds those terms, so that each level is evaluated once per step
+  (the numpy reference recomputes the rotations and all lower levels at every order).
+
+The mechanism arrives packed by :class:`mbkin._solver.CompiledRun`:
 
 - ``P = (kind, row, bi, bj, slot, scal, tf)``: per primitive instance its kind (0 point,
   1 dot-1, 2 dot-2, 3 distance, 4 angle), first row, bodies (nb: the ground), table
   slots of its fields (in the order of the primitive's ``fields``), scalar (dot-2
   offset, squared distance) and time function (-1: none);
-- ``T = (body, vec, p0)``: the vector table;
+- ``T = (body, vec, p0)``: the vector table (slots >= p0 are points);
 - ``TF = (coef, sine)``: the time functions, polynomial coefficients and sine terms;
-- ``st = (A, p, n2, S, W, L, x)``: work arrays of the body state, table levels and the
-  derivative levels being solved.
+- ``st = (A, p, n2, S, W, L, U)``: the body state (rotations (3, 3, nb + 1), Euler
+  parameters, their squared norms, position levels S (5, 3, nb + 1), world angular levels
+  W (4, 3, nb + 1); column nb the ground, zero but A = I) and the table levels
+  (5, 3, M), L with and U without the points' r.
 
 As for :mod:`.common`: numba's cache of :func:`mbkin._kernels.closed.run` is keyed on
-``closed.py`` only; after editing this module (or :mod:`.constraints`), delete the
-``__pycache__`` of ``mbkin/_kernels`` so that it recompiles.
+``closed.py`` only; after editing this module, delete the ``__pycache__`` of
+``mbkin/_kernels`` so that it recompiles.
 """
 
 from __future__ import annotations
@@ -25,13 +35,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 from numba import njit
 
-from .common import BINOM
-from .constraints import _bodies, _evaluate
+from .common import BINOM, ep_rotation
 
-__all__ = ["residual", "jacobian", "rhs", "integrate", "state"]
+__all__ = ["residual", "jacobian", "rhs", "complete", "integrate"]
 
 POINT, DOT1, DOT2, DISTANCE, ANGLE = 0, 1, 2, 3, 4
 
@@ -61,23 +69,35 @@ def _poly(TF, j, t, k):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _state(q, x, order, nb, A, p, n2, S, W):  # pragma: no cover - compiled
-    # body state for order (0: residual/Jacobian); W levels >= nw zeroed (nw as BodyState)
-    nw = max(order - 1, 0) if order <= 2 else order
-    for k in range(nw, W.shape[0]):
-        for c in range(3):
-            for b in range(nb):
-                W[k, c, b] = 0.0
-    _bodies(q.reshape((nb, 7)), x, order, nw, A, p, n2, S, W)
-
-
-@njit(**_JIT)
 def _residual(q, t, nb, P, T, TF, st, out):  # pragma: no cover - compiled
-    kind, row, bi, bj, slot, scal, tf = P
+    # the body state at q (rotations A, normalised; positions S[0]) and table level 0 (U[0]
+    # the vectors A v, L[0] the same with + r for points), then Phi(q, t) into `out`
     tbody, tvec, p0 = T
-    A, p, n2, S, W, L, x = st
-    _state(q, x, 0, nb, A, p, n2, S, W)
-    _evaluate(A, W[:1], S, tbody, tvec, p0, 0, 1, L)
+    A, p, n2, S, W, L, U = st
+    for b in range(nb):
+        e0, e1, e2, e3 = q[7 * b + 3], q[7 * b + 4], q[7 * b + 5], q[7 * b + 6]
+        p[0, b], p[1, b], p[2, b], p[3, b] = e0, e1, e2, e3
+        s = e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3
+        n2[b] = s
+        f = 1.0 / math.sqrt(s)
+        R = ep_rotation(e0 * f, e1 * f, e2 * f, e3 * f)
+        for r in range(3):
+            for c in range(3):
+                A[r, c, b] = R[3 * r + c]
+            S[0, r, b] = q[7 * b + r]
+    for m in range(tbody.shape[0]):
+        b = tbody[m]
+        v0, v1, v2 = tvec[0, m], tvec[1, m], tvec[2, m]
+        for c in range(3):
+            u = A[c, 0, b] * v0 + A[c, 1, b] * v1 + A[c, 2, b] * v2
+            U[0, c, m] = u
+            L[0, c, m] = u + S[0, c, b] if m >= p0 else u
+    _residual_levels(t, P, TF, L, out)
+
+
+@njit(inline="always")
+def _residual_levels(t, P, TF, L, out):  # pragma: no cover - compiled
+    kind, row, bi, bj, slot, scal, tf = P
     for n in range(kind.shape[0]):
         r, s0, s1, s2 = row[n], slot[n, 0], slot[n, 1], slot[n, 2]
         kd = kind[n]
@@ -126,14 +146,13 @@ def _put_trans(J, r, b, nb, f, v0, v1, v2):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _jacobian(q, nb, P, T, st, J):  # pragma: no cover - compiled
-    # Phi_pi at q into J (m, 6 nb); the entries outside the pattern are never written
+def _jacobian(nb, P, T, st, J):  # pragma: no cover - compiled
+    # Phi_pi into J (m, 6 nb) at the state of the last _residual; entries outside the
+    # pattern are never written
     kind, row, bi, bj, slot, scal, tf = P
     tbody, tvec, p0 = T
-    A, p, n2, S, W, L, x = st
-    _state(q, x, 0, nb, A, p, n2, S, W)
-    _evaluate(A, W[:1], S, tbody, tvec, p0, 0, 0, L)   # points without r: the offsets A s'
-    V = L[0]
+    A, p, n2, S, W, L, U = st
+    V = U[0]            # A v: points without r, the offsets A s'
     r0 = S[0]
     for n in range(kind.shape[0]):
         r, s0, s1, s2 = row[n], slot[n, 0], slot[n, 1], slot[n, 2]
@@ -199,14 +218,42 @@ def _dot_k(L, sa, sb, k):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _rhs(q, x, k, t, nb, P, T, TF, st, out):  # pragma: no cover - compiled
+def _rhs(k, x, t, nb, P, T, TF, st, z, out):  # pragma: no cover - compiled
+    # rhs_k into `out`, the levels below k complete (_residual, then _complete for 1 .. k-1):
+    # first level k of the table without the unknowns x^(k) (r^(k), omega'^(k-1)), that is
+    # the world angular level k-1 by its known part only (A (w' x w'_dot) at k = 3,
+    # A (2 w' x w'_ddot + w' x (w' x w'_dot)) at k = 4, zero below) and no r^(k) on points
     kind, row, bi, bj, slot, scal, tf = P
     tbody, tvec, p0 = T
-    A, p, n2, S, W, L, _ = st
-    _state(q, x, k, nb, A, p, n2, S, W)
-    nw = max(k - 1, 0) if k <= 2 else k
-    _evaluate(A, W[:nw], S, tbody, tvec, p0, k, k, L)
-    z = np.empty(5, dtype=np.complex128)
+    A, p, n2, S, W, L, U = st
+    j = k - 1
+    for b in range(nb):
+        g0 = g1 = g2 = 0.0
+        if j >= 2:
+            w0, w1, w2 = x[b, 0, 3], x[b, 0, 4], x[b, 0, 5]
+            a0, a1, a2 = x[b, 1, 3], x[b, 1, 4], x[b, 1, 5]
+            c0, c1, c2 = w1 * a2 - w2 * a1, w2 * a0 - w0 * a2, w0 * a1 - w1 * a0   # w' x w'_dot
+            if j == 2:
+                g0, g1, g2 = c0, c1, c2
+            else:
+                d0, d1, d2 = x[b, 2, 3], x[b, 2, 4], x[b, 2, 5]
+                g0 = 2.0 * (w1 * d2 - w2 * d1) + (w1 * c2 - w2 * c1)
+                g1 = 2.0 * (w2 * d0 - w0 * d2) + (w2 * c0 - w0 * c2)
+                g2 = 2.0 * (w0 * d1 - w1 * d0) + (w0 * c1 - w1 * c0)
+        for c in range(3):
+            W[j, c, b] = A[c, 0, b] * g0 + A[c, 1, b] * g1 + A[c, 2, b] * g2
+    for m in range(tbody.shape[0]):
+        b = tbody[m]
+        u0 = u1 = u2 = 0.0
+        for i in range(k):      # sum_i C(k-1, i) w^(i) x u^(k-1-i)
+            f = BINOM[j, i]
+            w0, w1, w2 = W[i, 0, b], W[i, 1, b], W[i, 2, b]
+            v0, v1, v2 = U[j - i, 0, m], U[j - i, 1, m], U[j - i, 2, m]
+            u0 += f * (w1 * v2 - w2 * v1)
+            u1 += f * (w2 * v0 - w0 * v2)
+            u2 += f * (w0 * v1 - w1 * v0)
+        U[k, 0, m], U[k, 1, m], U[k, 2, m] = u0, u1, u2
+        L[k, 0, m], L[k, 1, m], L[k, 2, m] = u0, u1, u2
     for n in range(kind.shape[0]):
         r, s0, s1, s2 = row[n], slot[n, 0], slot[n, 1], slot[n, 2]
         kd = kind[n]
@@ -252,6 +299,39 @@ def _rhs(q, x, k, t, nb, P, T, TF, st, out):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
+def _complete(k, dx, nb, T, st, x):  # pragma: no cover - compiled
+    # level k solved, dx = x^(k) (6 nb,): into x[:, k-1], S[k] = r^(k); the world angular
+    # level k-1 completed by its unknown part w_u = A omega'^(k-1), and table level k by
+    # the term w_u x u (points: + r^(k))
+    tbody, tvec, p0 = T
+    A, p, n2, S, W, L, U = st
+    j = k - 1
+    for b in range(nb):
+        for c in range(6):
+            x[b, j, c] = dx[6 * b + c]
+        o0, o1, o2 = dx[6 * b + 3], dx[6 * b + 4], dx[6 * b + 5]
+        for c in range(3):
+            S[k, c, b] = dx[6 * b + c]
+            W[j, c, b] += A[c, 0, b] * o0 + A[c, 1, b] * o1 + A[c, 2, b] * o2
+    for m in range(tbody.shape[0]):
+        b = tbody[m]
+        if b == nb:
+            continue
+        o0, o1, o2 = dx[6 * b + 3], dx[6 * b + 4], dx[6 * b + 5]
+        w0 = A[0, 0, b] * o0 + A[0, 1, b] * o1 + A[0, 2, b] * o2
+        w1 = A[1, 0, b] * o0 + A[1, 1, b] * o1 + A[1, 2, b] * o2
+        w2 = A[2, 0, b] * o0 + A[2, 1, b] * o1 + A[2, 2, b] * o2
+        v0, v1, v2 = U[0, 0, m], U[0, 1, m], U[0, 2, m]
+        u0 = U[k, 0, m] + (w1 * v2 - w2 * v1)
+        u1 = U[k, 1, m] + (w2 * v0 - w0 * v2)
+        u2 = U[k, 2, m] + (w0 * v1 - w1 * v0)
+        U[k, 0, m], U[k, 1, m], U[k, 2, m] = u0, u1, u2
+        if m >= p0:
+            u0, u1, u2 = u0 + S[k, 0, b], u1 + S[k, 1, b], u2 + S[k, 2, b]
+        L[k, 0, m], L[k, 1, m], L[k, 2, m] = u0, u1, u2
+
+
+@njit(**_JIT)
 def _integrate(q, dx, nb, out):  # pragma: no cover - compiled
     # Mechanism.integrate: r += dr, p <- p/|p| (x) exp(dpi'/2)
     for b in range(nb):
@@ -272,4 +352,4 @@ def _integrate(q, dx, nb, out):  # pragma: no cover - compiled
         out[7 * b + 6] = e0 * d3 + d0 * e3 + (e1 * d2 - e2 * d1)
 
 
-residual, jacobian, rhs, integrate, state = _residual, _jacobian, _rhs, _integrate, _state
+residual, jacobian, rhs, complete, integrate = _residual, _jacobian, _rhs, _complete, _integrate
