@@ -165,21 +165,47 @@ class Evaluator:
             return np.asarray(self.m.integrate(q, dx), dtype=float)
         return integrate_poses(q.reshape(self.nb, 7), dx.reshape(self.nb, 6))
 
-    def predict(self, q: NDArray[np.float64], x: NDArray[np.float64],
-                h: float) -> NDArray[np.float64]:
-        """Taylor predictor over a time step h from q and its levels x (nb, n, 6).
+    def predict(self, times: NDArray[np.float64], i: int, Q: NDArray[np.float64],
+                X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The starting guess (7 nb,) at ``times[i]`` from the steps solved before it.
 
-        r += sum_k h^(k+1)/(k+1)! r^(k+1); the rotation vector from the omega_local levels,
-        with the second Magnus term h^3/12 (w' x w'_dot) of A' = A L.
+        Q (T, 7 nb) and X (T, nb, order, 6): the positions and levels of the steps < i.
+        With levels (order n >= 1), Taylor from step i - 1: r += sum_k h^(k+1)/(k+1)!
+        r^(k+1), and one order more from the backward difference of the top level over
+        steps i - 2, i - 1; the rotation vector alike from the omega_local levels, with
+        the second Magnus term h^3/12 (w' x w'_dot) of A' = A L. Without levels (order
+        0): Lagrange extrapolation through the last (up to) four positions, each body's
+        Euler parameters normalised.
         """
-        n = x.shape[1]
-        if n == 0 or h == 0.0:
+        t, n = float(times[i]), X.shape[2]
+        h = t - float(times[i - 1])
+        if h == 0.0:
+            return Q[i - 1].copy()
+        if n == 0:
+            k = min(i, 4)
+            ts = [float(times[i - 1 - a]) for a in range(k)]
+            q = np.zeros(Q.shape[1])
+            for a in range(k):
+                w = 1.0
+                for c in range(k):
+                    if c != a:
+                        w *= (t - ts[c]) / (ts[a] - ts[c])
+                q += w * Q[i - 1 - a]
+            P = q.reshape(self.nb, 7)
+            e = np.sqrt((P[:, 3:] ** 2).sum(axis=1))
+            good = e > 0.0
+            P[good, 3:] /= e[good, None]
+            P[~good] = Q[i - 1].reshape(self.nb, 7)[~good]
             return q
-        c = np.array([h ** (k + 1) / math.factorial(k + 1) for k in range(n)])
+        x = X[i - 1]
+        c = np.cumprod(h / np.arange(1.0, n + 1.0))          # h^(k+1) / (k+1)!
         dx = np.einsum("k,bkc->bc", c, x)   # (nb, 6) [dr, dpi']
+        if i >= 2:
+            hp = float(times[i - 1] - times[i - 2])
+            dx += c[-1] * (h / (n + 1) / hp) * (x[:, n - 1] - X[i - 2][:, n - 1])
         if n >= 2:
             dx[:, 3:] += h ** 3 / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
-        return self.integrate(q, dx.ravel())
+        return self.integrate(Q[i - 1], dx.ravel())
 
     def flipped(self, q: NDArray[np.float64]) -> list[tuple[str, str]]:
         """:meth:`mbkin.Mechanism.flipped_joints` at q."""
@@ -249,7 +275,8 @@ class CompiledRun:
                    np.zeros((4, 3, nb + 1)), np.zeros((5, 3, M)), np.zeros((5, 3, M)))
         self.st[1][0, nb] = 1.0
         self.F = (np.zeros((2, rows, n)), np.ones((2, rows)), np.ones((2, n)),
-                  np.zeros((2, n, n)), np.zeros((2, n), dtype=np.int64), np.zeros(2))
+                  np.zeros((2, n, n)), np.zeros((2, n), dtype=np.int64), np.zeros(2),
+                  np.zeros((rows, n), dtype=np.int64), np.zeros(rows, dtype=np.int64))
         self.J = np.zeros((rows, n))
         self.x = np.zeros((nb, 4, 6))
         self.hint = np.full(1, -1, dtype=np.int64)

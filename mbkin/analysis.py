@@ -282,21 +282,24 @@ class _Solver:
     def structure(self, J, t, stacklevel=4, q=None, reuse=False):
         """Once, at the first assembled configuration: find the redundant rows of J (more
         rows than coordinates; the sparse rank-revealing LU), warn naming them, raise when J is
-        rank-deficient.
+        rank-deficient. J: the Jacobian (m, 6 nb) at the configuration q, or a function
+        returning it (called only when needed).
 
         With `reuse` (J already passed the condition test: full column rank), the rows
         found by an earlier analysis of the same model (:data:`mbkin._solver.STRUCTURE`)
         are taken again instead of a new rank-revealing LU (some 0.9 ms on the four-bar)."""
-        m, n = J.shape
+        m, n = self.nrows, self.n
         self.structured = True
+        if not callable(J):
+            J = (lambda J=J: J)
         if m > n:
             asm = self.ev.asm
             found = STRUCTURE.get(asm) if reuse and asm is not None else None
             if found is None:
-                found = _rank_revealing(J, self.m)
+                found = _rank_revealing(J(), self.m)
             rank, drop = found
             if rank < n:
-                raise self._singular(J, t, rank, q=q)
+                raise self._singular(J(), t, rank, q=q)
             if asm is not None:
                 STRUCTURE[asm] = (rank, drop)
             self.redundant = drop
@@ -547,8 +550,10 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
             progress: Progress | None = None) -> Solution:
     r"""Kinematic analysis over time: positions, then velocity, acceleration, jerk and snap.
 
-    At each time the position is found by Newton, warm-started by a Taylor predictor from
-    the previous step (positions and ``order`` derivative levels); the Jacobian at the
+    At each time the position is found by Newton, warm-started by a predictor from the
+    steps before: Taylor from the previous step's position and ``order`` derivative levels,
+    plus one order from the backward difference of the top level; at order 0, Lagrange
+    extrapolation through the last four positions. The Jacobian at the
     converged configuration is factorised once and gives every derivative level
     :math:`\Phi_\pi x^{(k)} = \text{rhs}_k`, k = 1 .. `order`. While it converges fast,
     Newton reuses the previous step's factorisation (chord iterations), so a step costs
@@ -631,8 +636,8 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
                                  POLISH_STEPS, POLISH_FLOOR * solver.tol, limits, q,
                                  rcs[i - 1] if i else None, Q, X, res, its, rcs)
             if j > 0 and not solver.structured:   # the redundancy check and its warning
-                solver.structure(solver.ev.jacobian(Q[0]), float(t_arr[0]), stacklevel=3, q=Q[0],
-                                 reuse=True)
+                solver.structure(lambda: solver.ev.jacobian(Q[0]), float(t_arr[0]),
+                                 stacklevel=3, q=Q[0], reuse=True)
             if progress is not None:
                 for k in range(i, j):
                     progress(k + 1, T)
@@ -644,7 +649,7 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
                 continue
         t = float(t_arr[i])
         if i:
-            q = solver.ev.predict(q, x, t - float(t_arr[i - 1]))
+            q = solver.ev.predict(t_arr, i, Q, X)
         q, it, J, F, res[i] = _solve_position(solver, q, t, F, solver.rcond if i else None)
         x = solver.derivatives(q, J, F, t, order)
         Q[i], X[i], its[i], rcs[i] = q, x, it, solver.rcond

@@ -161,40 +161,51 @@ def _inv_norm1(M, piv, w1, w2, hint):  # pragma: no cover - compiled
 
 @njit(**_JIT)
 def _factor(J, normal, F, s):  # pragma: no cover - compiled
-    # equilibrate J into slot s of F = (JS, DR, DC, LU, PIV, ANORM); False when singular
-    JS, DR, DC, LU, PIV, ANORM = F
+    # equilibrate J into slot s of F = (JS, DR, DC, LU, PIV, ANORM, NZ, CNT); False when
+    # singular. Each row's non-zero columns (NZ, CNT: a row of a joint touches at most two
+    # bodies) are found once and drive the column scales and the normal matrix.
+    JS, DR, DC, LU, PIV, ANORM, NZ, CNT = F
     m, n = J.shape
     Js, dr, dc, M = JS[s], DR[s], DC[s], LU[s]
-    for i in range(m):
-        big = 0.0
-        for j in range(n):
-            big = max(big, abs(J[i, j]))
-        dr[i] = 1.0 / big if big > 0.0 else 1.0
-        for j in range(n):
-            Js[i, j] = J[i, j] * dr[i]
     for j in range(n):
         dc[j] = 0.0
     for i in range(m):
+        big = 0.0
+        c = 0
         for j in range(n):
-            dc[j] = max(dc[j], abs(Js[i, j]))
+            v = abs(J[i, j])
+            if v != 0.0:
+                NZ[i, c] = j
+                c += 1
+                if not v <= big:
+                    big = v     # NaN propagates (the LU then refuses it)
+        CNT[i] = c
+        f = 1.0 / big if big > 0.0 else 1.0
+        dr[i] = f
+        for a in range(c):
+            j = NZ[i, a]
+            dc[j] = max(dc[j], abs(J[i, j]) * f)
     for g in range(n // 3):
         big = max(dc[3 * g], dc[3 * g + 1], dc[3 * g + 2])
         f = 1.0 / big if big > 0.0 else 1.0
         dc[3 * g] = dc[3 * g + 1] = dc[3 * g + 2] = f
     for i in range(m):
+        f = dr[i]
         for j in range(n):
-            Js[i, j] *= dc[j]
+            Js[i, j] = J[i, j] * f * dc[j]
     if normal:
-        # M = Js^T Js row by row, skipping the zeros of the sparse rows (upper half, mirrored)
+        # M = Js^T Js over each row's non-zeros (upper half, mirrored)
         for a in range(n):
             for b in range(n):
                 M[a, b] = 0.0
         for i in range(m):
-            for a in range(n):
-                v = Js[i, a]
-                if v != 0.0:
-                    for b in range(a, n):
-                        M[a, b] += v * Js[i, b]
+            c = CNT[i]
+            for a in range(c):
+                ja = NZ[i, a]
+                v = Js[i, ja]
+                for b in range(a, c):
+                    jb = NZ[i, b]
+                    M[ja, jb] += v * Js[i, jb]
         for a in range(n):
             for b in range(a + 1, n):
                 M[b, a] = M[a, b]
@@ -215,7 +226,7 @@ def _factor(J, normal, F, s):  # pragma: no cover - compiled
 @njit(**_JIT)
 def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
     # out (n,) = J^-1 b (least squares through the normal matrix when `normal`)
-    JS, DR, DC, LU, PIV, _ = F
+    JS, DR, DC, LU, PIV = F[0], F[1], F[2], F[3], F[4]
     Js, dr, dc = JS[s], DR[s], DC[s]
     m, n = Js.shape
     if normal:
@@ -236,7 +247,7 @@ def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
 
 @njit(**_JIT)
 def _rcond(F, s, normal, w1, w2, hint):  # pragma: no cover - compiled
-    _, _, _, LU, PIV, ANORM = F
+    LU, PIV, ANORM = F[3], F[4], F[5]
     n = LU.shape[1]
     if n == 0:
         return 1.0
@@ -326,9 +337,11 @@ def _predict(times, step, order, nb, Q, X, q, dx, q1):  # pragma: no cover - com
             for c in range(3, 7):
                 q[7 * bb + c] *= f
         return
-    # Taylor from the previous step's levels, the rotation vector with the second Magnus
+    # Taylor from the previous step's levels, one order more from the backward difference
+    # of the top level over the last two steps; the rotation vector with the second Magnus
     # term h^3/12 (w' x w'_dot) of A' = A L
-    fact = (1.0, 2.0, 6.0, 24.0, 120.0)   # (k + 1)!
+    top = order - 1
+    hp = times[step - 1] - times[step - 2] if step >= 2 else 0.0
     for bb in range(nb):
         for c in range(6):
             dx[6 * bb + c] = 0.0
@@ -337,6 +350,10 @@ def _predict(times, step, order, nb, Q, X, q, dx, q1):  # pragma: no cover - com
             c_k *= h / (k + 1)
             for c in range(6):
                 dx[6 * bb + c] += c_k * X[step - 1, bb, k, c]
+        if hp > 0.0:
+            c_k *= h / (order + 1) / hp
+            for c in range(6):
+                dx[6 * bb + c] += c_k * (X[step - 1, bb, top, c] - X[step - 2, bb, top, c])
         if order >= 2:
             o0, o1, o2 = X[step - 1, bb, 0, 3], X[step - 1, bb, 0, 4], X[step - 1, bb, 0, 5]
             a0, a1, a2 = X[step - 1, bb, 1, 3], X[step - 1, bb, 1, 4], X[step - 1, bb, 1, 5]
