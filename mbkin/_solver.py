@@ -182,12 +182,12 @@ class Evaluator:
         if h == 0.0:
             return Q[i - 1].copy()
         if n == 0:
-            k = min(i, 4)
-            ts = [float(times[i - 1 - a]) for a in range(k)]
+            npts = min(i, 4)
+            ts = [float(times[i - 1 - a]) for a in range(npts)]
             q = np.zeros(Q.shape[1])
-            for a in range(k):
+            for a in range(npts):
                 w = 1.0
-                for c in range(k):
+                for c in range(npts):
                     if c != a:
                         w *= (t - ts[c]) / (ts[a] - ts[c])
                 q += w * Q[i - 1 - a]
@@ -198,13 +198,13 @@ class Evaluator:
             P[~good] = Q[i - 1].reshape(self.nb, 7)[~good]
             return q
         x = X[i - 1]
-        c = np.cumprod(h / np.arange(1.0, n + 1.0))          # h^(k+1) / (k+1)!
-        dx = np.einsum("k,bkc->bc", c, x)   # (nb, 6) [dr, dpi']
+        ck = np.cumprod(h / np.arange(1.0, n + 1.0))          # h^(k+1) / (k+1)!
+        dx = np.einsum("k,bkc->bc", ck, x)   # (nb, 6) [dr, dpi']
         if i >= 2:
             hp = float(times[i - 1] - times[i - 2])
-            dx += c[-1] * (h / (n + 1) / hp) * (x[:, n - 1] - X[i - 2][:, n - 1])
+            dx += ck[-1] * (h / (n + 1) / hp) * (x[:, n - 1] - X[i - 2][:, n - 1])
         if n >= 2:
-            dx[:, 3:] += h ** 3 / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
+            dx[:, 3:] += h * h * h / 12.0 * np.cross(x[:, 0, 3:], x[:, 1, 3:])
         return self.integrate(Q[i - 1], dx.ravel())
 
     def flipped(self, q: NDArray[np.float64]) -> list[tuple[str, str]]:
@@ -276,7 +276,7 @@ class CompiledRun:
         self.st[1][0, nb] = 1.0
         self.F = (np.zeros((2, rows, n)), np.ones((2, rows)), np.ones((2, n)),
                   np.zeros((2, n, n)), np.zeros((2, n), dtype=np.int64), np.zeros(2),
-                  np.zeros((rows, n), dtype=np.int64), np.zeros(rows, dtype=np.int64))
+                  np.zeros((2, rows, n), dtype=np.int64), np.zeros((2, rows), dtype=np.int64))
         self.J = np.zeros((rows, n))
         self.x = np.zeros((nb, 4, 6))
         self.hint = np.full(1, -1, dtype=np.int64)

@@ -290,16 +290,15 @@ class _Solver:
         are taken again instead of a new rank-revealing LU (some 0.9 ms on the four-bar)."""
         m, n = self.nrows, self.n
         self.structured = True
-        if not callable(J):
-            J = (lambda J=J: J)
         if m > n:
+            jac = J if callable(J) else (lambda: J)
             asm = self.ev.asm
             found = STRUCTURE.get(asm) if reuse and asm is not None else None
             if found is None:
-                found = _rank_revealing(J(), self.m)
+                found = _rank_revealing(jac(), self.m)
             rank, drop = found
             if rank < n:
-                raise self._singular(J(), t, rank, q=q)
+                raise self._singular(jac(), t, rank, q=q)
             if asm is not None:
                 STRUCTURE[asm] = (rank, drop)
             self.redundant = drop

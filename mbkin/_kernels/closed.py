@@ -164,9 +164,9 @@ def _factor(J, normal, F, s):  # pragma: no cover - compiled
     # equilibrate J into slot s of F = (JS, DR, DC, LU, PIV, ANORM, NZ, CNT); False when
     # singular. Each row's non-zero columns (NZ, CNT: a row of a joint touches at most two
     # bodies) are found once and drive the column scales and the normal matrix.
-    JS, DR, DC, LU, PIV, ANORM, NZ, CNT = F
+    JS, DR, DC, LU, PIV, ANORM, NZS, CNTS = F
     m, n = J.shape
-    Js, dr, dc, M = JS[s], DR[s], DC[s], LU[s]
+    Js, dr, dc, M, NZ, CNT = JS[s], DR[s], DC[s], LU[s], NZS[s], CNTS[s]
     for j in range(n):
         dc[j] = 0.0
     for i in range(m):
@@ -226,16 +226,17 @@ def _factor(J, normal, F, s):  # pragma: no cover - compiled
 @njit(**_JIT)
 def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
     # out (n,) = J^-1 b (least squares through the normal matrix when `normal`)
-    JS, DR, DC, LU, PIV = F[0], F[1], F[2], F[3], F[4]
+    JS, DR, DC, LU, PIV, NZ, CNT = F[0], F[1], F[2], F[3], F[4], F[6], F[7]
     Js, dr, dc = JS[s], DR[s], DC[s]
     m, n = Js.shape
     if normal:
         for j in range(n):
             out[j] = 0.0
-        for i in range(m):          # out = Js^T (dr b), row by row
+        for i in range(m):          # out = Js^T (dr b), over each row's non-zeros
             wi = dr[i] * b[i]
             if wi != 0.0:
-                for j in range(n):
+                for a in range(CNT[s, i]):
+                    j = NZ[s, i, a]
                     out[j] += Js[i, j] * wi
     else:
         for i in range(n):
@@ -243,6 +244,26 @@ def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
     _lu_solve(LU[s], PIV[s], out)
     for j in range(n):
         out[j] *= dc[j]
+
+
+@njit(**_JIT)
+def _consistent(F, s, J, b, dx):  # pragma: no cover - compiled
+    # every row of J dx = b within 1e-8 (1 + max |b| + max |dx|) (redundant systems)
+    NZ, CNT = F[6][s], F[7][s]
+    m, n = J.shape
+    worst = 0.0
+    bmax = 0.0
+    xmax = 0.0
+    for i in range(m):
+        v = -b[i]
+        for a in range(CNT[i]):
+            j = NZ[i, a]
+            v += J[i, j] * dx[j]
+        worst = max(worst, abs(v))
+        bmax = max(bmax, abs(b[i]))
+    for j in range(n):
+        xmax = max(xmax, abs(dx[j]))
+    return worst <= 1e-8 * (1.0 + bmax + xmax)
 
 
 @njit(**_JIT)
@@ -357,7 +378,7 @@ def _predict(times, step, order, nb, Q, X, q, dx, q1):  # pragma: no cover - com
         if order >= 2:
             o0, o1, o2 = X[step - 1, bb, 0, 3], X[step - 1, bb, 0, 4], X[step - 1, bb, 0, 5]
             a0, a1, a2 = X[step - 1, bb, 1, 3], X[step - 1, bb, 1, 4], X[step - 1, bb, 1, 5]
-            f = h ** 3 / 12.0
+            f = h * h * h / 12.0
             dx[6 * bb + 3] += f * (o1 * a2 - o2 * a1)
             dx[6 * bb + 4] += f * (o2 * a0 - o0 * a2)
             dx[6 * bb + 5] += f * (o0 * a1 - o1 * a0)
@@ -475,20 +496,8 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
         for k in range(1, order + 1):
             _rhs(k, x, t, nb, P, T, TF, st, z, b)
             _fsolve(F, s, normal, b, dx, w)
-            if normal:
-                worst = 0.0
-                bmax = 0.0
-                xmax = 0.0
-                for i in range(m):
-                    v = -b[i]
-                    for j in range(n):
-                        v += J[i, j] * dx[j]
-                    worst = max(worst, abs(v))
-                    bmax = max(bmax, abs(b[i]))
-                for j in range(n):
-                    xmax = max(xmax, abs(dx[j]))
-                if not worst <= 1e-8 * (1.0 + bmax + xmax):
-                    return 1, step, chord
+            if normal and not _consistent(F, s, J, b, dx):
+                return 1, step, chord
             _complete(k, dx, nb, T, st, x)
         Q[step] = q
         for bb in range(nb):

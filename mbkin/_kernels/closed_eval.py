@@ -54,15 +54,20 @@ def _poly(TF, j, t, k):  # pragma: no cover - compiled
     out = 0.0
     if j < 0:
         return out
+    tp = 1.0                    # t^(d - k), by products (no pow call)
     for d in range(k, coef.shape[1]):
         fac = 1.0
         for i in range(k):
             fac *= d - i
-        out += coef[j, d] * fac * t ** (d - k)
+        out += coef[j, d] * fac * tp
+        tp *= t
     a = sine[j, 0]
     if a != 0.0 or sine[j, 3] != 0.0:
         w = sine[j, 1]
-        out += a * w ** k * math.sin(w * t + sine[j, 2] + 0.5 * k * math.pi)
+        wk = 1.0
+        for _ in range(k):
+            wk *= w
+        out += a * wk * math.sin(w * t + sine[j, 2] + 0.5 * k * math.pi)
         if k == 0:
             out += sine[j, 3]
     return out
@@ -288,13 +293,14 @@ def _rhs(k, x, t, nb, P, T, TF, st, z, out):  # pragma: no cover - compiled
             if k == 1:
                 g = y1
             elif k == 2:
-                g = z[2] / z[0] - y1 ** 2
+                g = z[2] / z[0] - y1 * y1
             elif k == 3:
                 y2 = z[2] / z[0]
-                g = z[3] / z[0] - 3 * y1 * y2 + 2 * y1 ** 3
+                g = z[3] / z[0] - 3 * y1 * y2 + 2 * (y1 * y1) * y1
             else:
                 y2, y3 = z[2] / z[0], z[3] / z[0]
-                g = (z[4] / z[0] - 4 * y1 * y3 - 3 * y2 ** 2 + 12 * y1 ** 2 * y2 - 6 * y1 ** 4)
+                y11 = y1 * y1   # products, not complex powers (numba's go through exp and log)
+                g = (z[4] / z[0] - 4 * y1 * y3 - 3 * (y2 * y2) + 12 * y11 * y2 - 6 * (y11 * y11))
             out[r] = -g.imag + _poly(TF, tf[n], t, k)
 
 

@@ -21,6 +21,7 @@ its console output is silenced for the run.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import warnings
 from collections.abc import Callable
@@ -335,48 +336,65 @@ def _angle_err(theta, times):
 def fourbar_rows(steps: int = 200, duration: float = 1.0, repeat: int = 3,
                  exudyn: bool = True) -> list[dict[str, Any]]:
     """Rows of table 4: µs per time step, and the largest error of the rocker angle against
-    Freudenstein's closed form over the steps (``dtheta``, [rad])."""
+    Freudenstein's closed form over the steps (``dtheta``, [rad]).
+
+    The solvers are timed in turns, `repeat` rounds of each (mbkin order 0, order 4, the
+    floor, Exudyn, then again), the best round of each kept: on a shared machine a burst
+    of load then hits all of them alike rather than whichever ran during it.
+    """
     from ..analysis import analyze
     from ..models import load_mechanism
 
     b = _bench()
     m = load_mechanism("fourbar")
     times = np.linspace(0.0, duration, int(steps) + 1)[1:]   # the load steps' times
-    rows = []
+    rows: list[dict[str, Any]] = []
+    runs: list[Callable[[], Any]] = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")   # the four-bar's redundant rows (warned once)
         for order in (0, 4):
             sol = analyze(m, times, order=order)
-            dt = b.best_time(lambda order=order: analyze(m, times, order=order),
-                             repeat=repeat)
+            runs.append(functools.partial(analyze, m, times, order=order))
             rows.append({"solver": f"mbkin analyze, order {order}", "steps": len(times), "levels":
                          "position" if order == 0 else "position .. snap",
-                         "us": dt / len(times) * 1e6,
                          "dtheta": _angle_err(_rocker_angle_from_q(sol.q), times)})
     qf, its = numpy_fourbar(m.q0(), times)
-    dt = b.best_time(lambda: numpy_fourbar(m.q0(), times), repeat=repeat)
+    runs.append(lambda: numpy_fourbar(m.q0(), times))
     rows.append({"solver": "plain numpy dense Newton (floor)", "levels": "position",
-                 "us": dt / len(times) * 1e6, "iterations": its / len(times),
+                 "iterations": its / len(times),
                  "dtheta": _angle_err(_rocker_angle_from_q(qf), times)})
-    if not exudyn:
-        return rows
-    try:
-        import exudyn as exu
-    except ImportError:
-        rows.append({"solver": "Exudyn SolveStatic (planar)", "levels": "position", "us": None,
-                     "dtheta": None, "note": "not installed (pip install 'mbkin[bench]')"})
-        return rows
-    with _quiet(exu):
-        check, history = exudyn_fourbar(steps, duration, record=True)
-        ok = check()
-        err = None
-        if ok:
-            t_s, th_s = history()
-            sel = t_s > 0   # the sensor's rows at the load steps (and the start)
-            err = _angle_err(th_s[sel], t_s[sel])
-        solve, _ = exudyn_fourbar(steps, duration)
-        dt = b.best_time(solve, repeat=repeat)
-    rows.append({"solver": "Exudyn SolveStatic (planar)", "levels": "position",
-                 "us": dt / len(times) * 1e6 if ok else None, "dtheta": err,
-                 "note": None if ok else "did not converge"})
+    exu: Any = None
+    ex_row: dict[str, Any] | None = None
+    if exudyn:
+        try:
+            import exudyn as exu
+        except ImportError:
+            ex_row = {"solver": "Exudyn SolveStatic (planar)", "levels": "position", "us": None,
+                      "dtheta": None, "note": "not installed (pip install 'mbkin[bench]')"}
+    quiet = _quiet(exu) if exu is not None else contextlib.nullcontext()
+    with quiet, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if exu is not None:
+            check, history = exudyn_fourbar(steps, duration, record=True)
+            ok = check()
+            err = None
+            if ok:
+                t_s, th_s = history()
+                sel = t_s > 0   # the sensor's rows at the load steps (and the start)
+                err = _angle_err(th_s[sel], t_s[sel])
+            solve, _ = exudyn_fourbar(steps, duration)
+            ex_row = {"solver": "Exudyn SolveStatic (planar)", "levels": "position",
+                      "dtheta": err, "note": None if ok else "did not converge"}
+            if ok:
+                rows.append(ex_row)
+                runs.append(solve)
+        best = [math.inf] * len(runs)
+        for _ in range(max(1, int(repeat))):
+            for k, fn in enumerate(runs):
+                best[k] = min(best[k], b.best_time(fn, repeat=1))
+    for row, dt in zip(rows, best):
+        row["us"] = dt / len(times) * 1e6
+    if ex_row is not None and ex_row not in rows:
+        ex_row.setdefault("us", None)
+        rows.append(ex_row)
     return rows
