@@ -498,7 +498,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
             _fsolve(F, s, normal, b, dx, w)
             if normal and not _consistent(F, s, J, b, dx):
                 return 1, step, chord
-            _complete(k, dx, nb, T, st, x)
+            _complete(k, dx, nb, T, st, x, k == order)
         Q[step] = q
         for bb in range(nb):
             for k in range(order):

@@ -232,6 +232,21 @@ def _rhs(k, x, t, nb, P, T, TF, st, z, out):  # pragma: no cover - compiled
     tbody, tvec, p0 = T
     A, p, n2, S, W, L, U = st
     j = k - 1
+    if k == 1:
+        # level 1 without the velocities is zero (W[0] has no known part): every row's
+        # rhs is zero but the time functions' first derivatives (what the loop below gives)
+        for c in range(3):
+            for b in range(nb):
+                W[0, c, b] = 0.0
+            for m in range(tbody.shape[0]):
+                U[1, c, m] = 0.0
+                L[1, c, m] = 0.0
+        for i in range(out.shape[0]):
+            out[i] = 0.0
+        for n in range(kind.shape[0]):
+            if tf[n] >= 0:
+                out[row[n]] = _poly(TF, tf[n], t, 1)
+        return
     for b in range(nb):
         g0 = g1 = g2 = 0.0
         if j >= 2:
@@ -305,16 +320,19 @@ def _rhs(k, x, t, nb, P, T, TF, st, z, out):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _complete(k, dx, nb, T, st, x):  # pragma: no cover - compiled
-    # level k solved, dx = x^(k) (6 nb,): into x[:, k-1], S[k] = r^(k); the world angular
-    # level k-1 completed by its unknown part w_u = A omega'^(k-1), and table level k by
-    # the term w_u x u (points: + r^(k))
+def _complete(k, dx, nb, T, st, x, last):  # pragma: no cover - compiled
+    # level k solved, dx = x^(k) (6 nb,): into x[:, k-1]; unless `last` (no level above
+    # it is solved), S[k] = r^(k), the world angular level k-1 completed by its unknown
+    # part w_u = A omega'^(k-1), and table level k by the term w_u x u (points: + r^(k))
     tbody, tvec, p0 = T
     A, p, n2, S, W, L, U = st
     j = k - 1
     for b in range(nb):
         for c in range(6):
             x[b, j, c] = dx[6 * b + c]
+    if last:
+        return
+    for b in range(nb):
         o0, o1, o2 = dx[6 * b + 3], dx[6 * b + 4], dx[6 * b + 5]
         for c in range(3):
             S[k, c, b] = dx[6 * b + c]
