@@ -14,6 +14,12 @@ derivative level of :mod:`mbkin.analysis` works on a dense Jacobian:
   (more rows than coordinates) is solved by least squares on all rows through the LU of
   the normal matrix :math:`J_s^T J_s`, as the sparse path does.
 
+- :class:`CompiledRun`: the mechanism packed for the compiled kernel
+  :func:`mbkin._kernels.closed.run` (all time steps in one call); the pack is made once
+  per assembly, and so is the redundancy found by the rank-revealing LU
+  (:data:`STRUCTURE`), so that a repeated :func:`mbkin.analyze` of the same model costs
+  its time steps, not its set-up.
+
 The sparse path (:class:`mbkin.analysis._Factor`) stays for large mechanisms.
 """
 

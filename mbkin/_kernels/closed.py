@@ -5,23 +5,28 @@ steps in :mod:`mbkin.analysis` with :class:`mbkin._solver.DenseFactor`, itself o
 numpy/compiled constraint code of :mod:`mbkin.constraints`): one call runs many time
 steps, each
 
-- the Taylor predictor and :meth:`mbkin.Mechanism.integrate`;
+- the predictor of :meth:`mbkin._solver.Evaluator.predict` (Taylor from the previous
+  step's levels plus one order from their backward difference; order 0: Lagrange
+  extrapolation of the last four positions) and :meth:`mbkin.Mechanism.integrate`;
 - Newton: chord steps on the previous step's factors while they converge fast, full
   steps otherwise, then up to ``polish`` steps past the tolerance;
 - the mirror-branch test of :class:`mbkin.constraints.branches.BranchChecks`;
-- the Jacobian at the solution, equilibrated (rows to unit max-norm, one column scale
-  per body and unit) and LU-factorised with partial pivoting (the normal matrix
-  :math:`J_s^T J_s` for a redundant system), its reciprocal 1-norm condition number
-  estimated from the factors (Hager's method with Higham's extra vector, as LAPACK's
-  ``dgecon``), and the singularity tests of :mod:`mbkin.analysis`;
-- the derivative levels 1 .. order solved with those factors (redundant systems: every
-  row's residual checked).
+- the Jacobian at the solution (from the body state its last residual left, no second
+  evaluation), equilibrated (rows to unit max-norm, one column scale per body and unit)
+  and LU-factorised with partial pivoting (the normal matrix :math:`J_s^T J_s`, formed
+  over each row's non-zeros, for a redundant system), its reciprocal 1-norm condition
+  number estimated from the factors (Hager's method with Higham's extra vector, as
+  LAPACK's ``dgecon``, started from the previous step's maximising column: usually one
+  iteration), and the singularity tests of :mod:`mbkin.analysis`;
+- the derivative levels 1 .. order solved with those factors, each level of the body
+  state and vector table evaluated once and carried to the next (redundant systems:
+  every row's residual checked).
 
 The constraint functions (:mod:`.closed_eval`) mirror :mod:`mbkin.constraints.primitives`
-instance by instance, on the body state and vector table kernels of :mod:`.constraints`. Any step
-that does not pass (Newton fails, a zero pivot, a singular or inconsistent system, a
-mirror branch) stops the run with its index: the caller repeats that step on the
-reference path, which raises the error with its full message (or carries on).
+instance by instance. Any step that does not pass (Newton fails, a zero pivot, a singular
+or inconsistent system, a mirror branch) stops the run with its index: the caller repeats
+that step on the reference path, which raises the error with its full message (or
+carries on).
 """
 
 from __future__ import annotations
