@@ -181,7 +181,9 @@ class Evaluator:
         steps i - 2, i - 1; the rotation vector alike from the omega_local levels, with
         the second Magnus term h^3/12 (w' x w'_dot) of A' = A L. Without levels (order
         0): Lagrange extrapolation through the last (up to) four positions, each body's
-        Euler parameters normalised.
+        Euler parameters normalised. Across a step h more than twice the previous one,
+        no extra order (levels) or no extrapolation (order 0: the last position): the
+        past steps say little about so long a one.
         """
         t, n = float(times[i]), X.shape[2]
         h = t - float(times[i - 1])
@@ -189,6 +191,8 @@ class Evaluator:
             return Q[i - 1].copy()
         if n == 0:
             npts = min(i, 4)
+            if i >= 2 and not h <= 2.0 * float(times[i - 1] - times[i - 2]):
+                npts = 1      # a step much longer than the last ones: the last position
             ts = [float(times[i - 1 - a]) for a in range(npts)]
             q = np.zeros(Q.shape[1])
             for a in range(npts):
@@ -206,7 +210,7 @@ class Evaluator:
         x = X[i - 1]
         ck = np.cumprod(h / np.arange(1.0, n + 1.0))          # h^(k+1) / (k+1)!
         dx = np.einsum("k,bkc->bc", ck, x)   # (nb, 6) [dr, dpi']
-        if i >= 2:
+        if i >= 2 and h <= 2.0 * float(times[i - 1] - times[i - 2]):
             hp = float(times[i - 1] - times[i - 2])
             dx += ck[-1] * (h / (n + 1) / hp) * (x[:, n - 1] - X[i - 2][:, n - 1])
         if n >= 2:

@@ -338,8 +338,11 @@ def _predict(times, step, order, nb, Q, X, q, dx, q1):  # pragma: no cover - com
         return
     if order == 0:
         # no derivative levels: Lagrange extrapolation through the last (up to) 4
-        # solutions, the Euler parameters normalised (integrate normalises the others)
+        # solutions, the Euler parameters normalised (integrate normalises the others);
+        # the last solution alone when this step is more than twice the previous one
         npts = min(step, 4)
+        if step >= 2 and not h <= 2.0 * (times[step - 1] - times[step - 2]):
+            npts = 1        # a step much longer than the last ones: the last position
         for i in range(q.shape[0]):
             q[i] = 0.0
         for a in range(npts):
@@ -364,10 +367,13 @@ def _predict(times, step, order, nb, Q, X, q, dx, q1):  # pragma: no cover - com
                 q[7 * bb + c] *= f
         return
     # Taylor from the previous step's levels, one order more from the backward difference
-    # of the top level over the last two steps; the rotation vector with the second Magnus
+    # of the top level over the last two steps (unless this step is more than twice the
+    # previous one); the rotation vector with the second Magnus
     # term h^3/12 (w' x w'_dot) of A' = A L
     top = order - 1
     hp = times[step - 1] - times[step - 2] if step >= 2 else 0.0
+    if not h <= 2.0 * hp:
+        hp = 0.0            # (no extra order across a step much longer than the last)
     for bb in range(nb):
         for c in range(6):
             dx[6 * bb + c] = 0.0
