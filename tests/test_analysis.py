@@ -633,3 +633,56 @@ def test_a_python_driver_takes_the_reference_path_with_the_same_numbers(monkeypa
     assert len(calls) == len(times)
     _close(sol.q, poly.q, 1e-13)
     _close(sol.x, poly.x, 1e-11)
+
+
+@pytest.mark.parametrize("order", [0, 2, 4])
+def test_compiled_and_reference_predictors_agree_on_uneven_steps(order, monkeypatch):
+    # uneven times, with steps ten and fifty times the previous one: the predictors of both
+    # paths (Taylor plus one order; Lagrange at order 0; neither across the long steps)
+    from mbkin import _kernels
+    from mbkin.bench.closed_loop import freudenstein
+
+    m = load_mechanism("fourbar")
+    times = np.concatenate([np.linspace(0.0, 0.1, 21), [0.13, 0.16, 0.5, 0.51, 0.52, 0.53]])
+    calls = _python_steps(monkeypatch)
+    with _kernels.use("compiled"):
+        fast = _analyze_quiet(m, times, order=order)
+    assert calls == []
+    with _kernels.use("numpy"):
+        ref = _analyze_quiet(m, times, order=order)
+    np.testing.assert_array_equal(fast.iterations, ref.iterations)
+    _close(fast.q, ref.q, 1e-13)
+    for k in range(order):
+        _close(fast.x[:, :, k], ref.x[:, :, k], 1e-11)
+    rocker = 2.0 * np.arctan2(fast.q[:, 20], fast.q[:, 17])
+    err = np.abs(np.remainder(rocker - freudenstein(times) + np.pi, 2 * np.pi) - np.pi)
+    assert err.max() <= 2e-13
+
+
+def test_a_second_analysis_reuses_the_redundancy_found_and_still_warns(monkeypatch):
+    from mbkin import analysis
+
+    found = []
+    orig = analysis._rank_revealing
+
+    def counted(J, m=None):
+        found.append(1)
+        return orig(J, m)
+
+    monkeypatch.setattr(analysis, "_rank_revealing", counted)
+    m = load_mechanism("fourbar")
+    times = np.linspace(0.0, 0.2, 11)
+    texts = []
+    for _ in range(2):
+        with pytest.warns(RedundantConstraintWarning) as rec:
+            sol = analyze(m, times)
+        texts.append([str(w.message) for w in rec if issubclass(w.category,
+                                                                 RedundantConstraintWarning)])
+        assert len(sol.redundant) == 3
+    assert texts[0] == texts[1] and len(texts[0]) == 1
+    kernel_ran = mbkin._kernels.compiled("closed") is not None
+    assert len(found) == (1 if kernel_ran else 2)   # the compiled path keeps it per model
+    # a new model (a fresh mechanism) is analysed afresh
+    with pytest.warns(RedundantConstraintWarning):
+        analyze(load_mechanism("fourbar"), times)
+    assert len(found) == (2 if kernel_ran else 3)
