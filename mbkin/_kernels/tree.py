@@ -23,7 +23,7 @@ from numba import njit
 
 from .._validate import EP_TOLERANCE
 from . import pool as _pool
-from .common import BINOM, leibniz_step, quat_rotation
+from .common import BINOM, quat_rotation
 from .tree_layout import (
     HAS_D,
     HAS_ROT,
@@ -48,16 +48,367 @@ NORM_FLAG = EP_TOLERANCE * (1.0 - 1e-9)
 FMAX = float(np.finfo(np.float64).max)
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"})
+# --- the engine ---------------------------------------------------------------------------------
+# A block of LANES samples goes through the tree together, one sample per lane: every
+# array below has the lanes last, and each piece of a step is one loop over the lanes
+# whose body is the whole piece, which LLVM turns into vector code. A partial last block
+# is padded with copies of its last sample: every lane loop runs LANES times, the same
+# instructions for every sample wherever it sits, so the bits do not depend on the split.
+#
+#   Sl (nslots, SLOT, LANES)  frame slots (0 the world, 1..nb the bodies, then the
+#                             intermediate frames): r, A row-major, ω^(0..3), r^(1..4)
+#   W  (NSCR, LANES)          the step being computed (rows below)
+#   V  (nvr, 4, LANES)        v and its derivatives, row by row (levels above n are 0)
+#   Q  (nq, LANES)            q
+#
+# The lane loops index each array with one runtime index (a slot, a v row) and constant
+# offsets after it, and test at entry that the shapes are the constants they are: LLVM
+# then sees that the rows of one frame lie at constant distances, needs only a few
+# run-time overlap checks, and vectorises. Constants of the step are copied to locals
+# first (a load from another array inside the loop would need a check of its own).
+LANES = 16
+SLOT = 36
+POS, ROT, OMG, LIN = 0, 3, 12, 24
+FR = 0      # FR + 9 k + 3 row + c: the k-th derivative of s (row 0), d (1), u (2)
+DR = 45     # DR + 9 k + 3 l + c: the k-th derivative of column l of A_c
+CWR = 81    # CWR + 3 j + l: the coefficient of D_l in level j of ω (non-screw steps)
+CVR = 93    # CVR + 3 j + l: the same in d'
+CO, SI, TH = 105, 106, 107  # cos, sin and angle of a screw joint
+RQ = 108    # RQ + 3 r + c: the joint's own rotation (non-screw steps); for screws the
+            # rotation K2 + cos K3 + sin K4
+TT = 117    # TT + c: the joint's translation t (non-screw steps)
+NSCR = 120
+NL = 4      # levels computed: a level depends on the lower ones only, so lower orders
+            # take the first levels of the same numbers
+
+
+@njit(_nrt=False)
+def _consts(cst, st):  # pragma: no cover - compiled
+    # the first 33 constants of step st as locals
+    return (cst[st, 0], cst[st, 1], cst[st, 2], cst[st, 3], cst[st, 4], cst[st, 5],
+            cst[st, 6], cst[st, 7], cst[st, 8], cst[st, 9], cst[st, 10], cst[st, 11],
+            cst[st, 12], cst[st, 13], cst[st, 14], cst[st, 15], cst[st, 16], cst[st, 17],
+            cst[st, 18], cst[st, 19], cst[st, 20], cst[st, 21], cst[st, 22], cst[st, 23],
+            cst[st, 24], cst[st, 25], cst[st, 26], cst[st, 27], cst[st, 28], cst[st, 29],
+            cst[st, 30], cst[st, 31], cst[st, 32])
+
+
+@njit(fastmath={"contract"}, _nrt=False)
+def _cacc(f, a0, a1, a2, b0, b1, b2, x, y, z):  # pragma: no cover - compiled
+    # (x, y, z) + f (a x b): one term of a Leibniz sum, as kinematics._leibniz_step sums it
+    return (x + f * (a1 * b2 - a2 * b1), y + f * (a2 * b0 - a0 * b2),
+            z + f * (a0 * b1 - a1 * b0))
+
+
+@njit(_nrt=False)
+def _shapes_ok(Sl, Cs, W, lam, cs):  # pragma: no cover - compiled
+    # the shapes are the constants, the slots not negative (no wrap-around index)
+    return Sl.shape[1] == SLOT and Sl.shape[2] == LANES and Cs.shape[1] == SLOT and \
+        Cs.shape[2] == LANES and W.shape[0] == NSCR and W.shape[1] == LANES and lam >= 0 and \
+        cs >= 0
+
+
+def _make_screw(HAS_D):
+    # rotation and position of a screw step (revolute, continuous, prismatic, helical);
+    # HAS_D (it translates) is a compile-time constant: the revolute loop does no d work
+
+    @njit(nogil=True, fastmath={"contract"}, _nrt=False)
+    def screw(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
+        if not _shapes_ok(Sl, Cs, W, lam, cs):
+            return
+        K = _consts(cst, st)
+        kv = cst[st, KV]
+        for s in range(LANES):
+            co, si, th = W[CO, s], W[SI, s], W[TH, s]
+            for r in range(3):
+                for c in range(3):
+                    W[RQ + 3 * r + c, s] = ((K[r * 11 + 5 + c] * co + K[r * 11 + 2 + c])
+                                            + K[r * 11 + 8 + c] * si)
+            for r in range(3):
+                a0, a1, a2 = Sl[lam, ROT + 3 * r, s], Sl[lam, ROT + 3 * r + 1, s], Sl[lam, ROT + 3 * r + 2, s]
+                f0 = a0 * K[0] + a1 * K[11] + a2 * K[22]  # s = A_l p
+                u = a0 * K[1] + a1 * K[12] + a2 * K[23]   # the joint axis, world
+                W[FR + r, s] = f0
+                W[FR + 6 + r, s] = u
+                p = Sl[lam, POS + r, s] + f0
+                if HAS_D:
+                    dd = u * (kv * th)
+                    W[FR + 3 + r, s] = dd
+                    p += dd
+                Cs[cs, POS + r, s] = p
+                for c in range(3):
+                    Cs[cs, ROT + 3 * r + c, s] = (a0 * W[RQ + c, s] + a1 * W[RQ + 3 + c, s]
+                                                  + a2 * W[RQ + 6 + c, s])
+
+    return screw
+
+
+def _make_screw_level(k, HAS_D):
+    # level k of a screw step (k a compile-time constant: its sums unroll)
+    U = k < NL - 1  # the axis' next level is needed
+
+    @njit(nogil=True, fastmath={"contract"}, _nrt=False)
+    def level(Sl, Cs, W, V, cst, st, lam, cs, iv):  # pragma: no cover - compiled
+        if not _shapes_ok(Sl, Cs, W, lam, cs) or V.shape[1] != 4 or V.shape[2] != LANES or iv < 0:
+            return
+        kw, kv = cst[st, KW], cst[st, KV]
+        for s in range(LANES):
+            # acc = sum_j C(k, j) u^(k-j) qdot^(j); ω_c = ω_l + k_w acc, d' source k_v acc
+            g = V[iv, 0, s]
+            m = FR + 9 * k + 6
+            a0, a1, a2 = W[m, s] * g, W[m + 1, s] * g, W[m + 2, s] * g
+            for j in range(1, k + 1):
+                g = BINOM[k, j] * V[iv, j, s]
+                m = FR + 9 * (k - j) + 6
+                a0 += W[m, s] * g
+                a1 += W[m + 1, s] * g
+                a2 += W[m + 2, s] * g
+            o = OMG + 3 * k
+            Cs[cs, o, s] = a0 * kw + Sl[lam, o, s]
+            Cs[cs, o + 1, s] = a1 * kw + Sl[lam, o + 1, s]
+            Cs[cs, o + 2, s] = a2 * kw + Sl[lam, o + 2, s]
+            f0 = f1 = f2 = 0.0
+            e0 = e1 = e2 = 0.0
+            h0 = h1 = h2 = 0.0
+            for j in range(k + 1):  # the Leibniz sums of the parent-fixed rows
+                f = BINOM[k, j]
+                w = OMG + 3 * j
+                w0, w1, w2 = Sl[lam, w, s], Sl[lam, w + 1, s], Sl[lam, w + 2, s]
+                m = FR + 9 * (k - j)
+                f0, f1, f2 = _cacc(f, w0, w1, w2, W[m, s], W[m + 1, s], W[m + 2, s], f0, f1, f2)
+                if HAS_D:
+                    e0, e1, e2 = _cacc(f, w0, w1, w2, W[m + 3, s], W[m + 4, s], W[m + 5, s],
+                                       e0, e1, e2)
+                if U:
+                    h0, h1, h2 = _cacc(f, w0, w1, w2, W[m + 6, s], W[m + 7, s], W[m + 8, s],
+                                       h0, h1, h2)
+            m = FR + 9 * (k + 1)
+            W[m, s], W[m + 1, s], W[m + 2, s] = f0, f1, f2
+            o = LIN + 3 * k
+            l0, l1, l2 = Sl[lam, o, s] + f0, Sl[lam, o + 1, s] + f1, Sl[lam, o + 2, s] + f2
+            if HAS_D:
+                e0, e1, e2 = e0 + a0 * kv, e1 + a1 * kv, e2 + a2 * kv
+                W[m + 3, s], W[m + 4, s], W[m + 5, s] = e0, e1, e2
+                l0, l1, l2 = l0 + e0, l1 + e1, l2 + e2
+            Cs[cs, o, s], Cs[cs, o + 1, s], Cs[cs, o + 2, s] = l0, l1, l2
+            if U:
+                W[m + 6, s], W[m + 7, s], W[m + 8, s] = h0, h1, h2
+
+    return level
+
+
+@njit(nogil=True, fastmath={"contract"}, _nrt=False)
+def _other(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
+    # rotation and position of a step with the columns of A_c as directions (free flyer,
+    # spherical, translation, planar); the joint's rotation RQ and translation TT are staged
+    if not _shapes_ok(Sl, Cs, W, lam, cs):
+        return
+    K = _consts(cst, st)
+    for s in range(LANES):
+        for r in range(3):
+            a0, a1, a2 = Sl[lam, ROT + 3 * r, s], Sl[lam, ROT + 3 * r + 1, s], Sl[lam, ROT + 3 * r + 2, s]
+            f0 = a0 * K[0] + a1 * K[4] + a2 * K[8]   # s = A_l p
+            p0 = a0 * K[1] + a1 * K[5] + a2 * K[9]   # A_P = A_l R_P
+            p1 = a0 * K[2] + a1 * K[6] + a2 * K[10]
+            p2 = a0 * K[3] + a1 * K[7] + a2 * K[11]
+            for c in range(3):
+                x = p0 * W[RQ + c, s] + p1 * W[RQ + 3 + c, s] + p2 * W[RQ + 6 + c, s]
+                Cs[cs, ROT + 3 * r + c, s] = x
+                W[DR + 3 * c + r, s] = x  # D_c: column c of A_c
+            dd = p0 * W[TT, s] + p1 * W[TT + 1, s] + p2 * W[TT + 2, s]  # d = A_P t
+            W[FR + r, s] = f0
+            W[FR + 3 + r, s] = dd
+            Cs[cs, POS + r, s] = (Sl[lam, POS + r, s] + f0) + dd
+
+
+def _make_other_level(k):
+    # level k of a non-screw step (coefficients CW, CV staged)
+
+    @njit(nogil=True, fastmath={"contract"}, _nrt=False)
+    def level(Sl, Cs, W, lam, cs):  # pragma: no cover - compiled
+        if not _shapes_ok(Sl, Cs, W, lam, cs):
+            return
+        for s in range(LANES):
+            if k >= 1:  # D^(k) = sum_j C(k-1, j) ω_c^(j) x D^(k-1-j)
+                for l in range(3):
+                    x = y = z = 0.0
+                    for j in range(k):
+                        w = OMG + 3 * j
+                        m = DR + 9 * (k - 1 - j) + 3 * l
+                        x, y, z = _cacc(BINOM[k - 1, j], Cs[cs, w, s], Cs[cs, w + 1, s],
+                                        Cs[cs, w + 2, s], W[m, s], W[m + 1, s], W[m + 2, s],
+                                        x, y, z)
+                    m = DR + 9 * k + 3 * l
+                    W[m, s], W[m + 1, s], W[m + 2, s] = x, y, z
+            a0 = a1 = a2 = 0.0
+            b0 = b1 = b2 = 0.0
+            for j in range(k + 1):
+                f = BINOM[k, j]
+                for l in range(3):
+                    m = DR + 9 * (k - j) + 3 * l
+                    g = f * W[CWR + 3 * j + l, s]
+                    h = f * W[CVR + 3 * j + l, s]
+                    d0, d1, d2 = W[m, s], W[m + 1, s], W[m + 2, s]
+                    a0 += d0 * g
+                    a1 += d1 * g
+                    a2 += d2 * g
+                    b0 += d0 * h
+                    b1 += d1 * h
+                    b2 += d2 * h
+            o = OMG + 3 * k
+            Cs[cs, o, s] = Sl[lam, o, s] + a0
+            Cs[cs, o + 1, s] = Sl[lam, o + 1, s] + a1
+            Cs[cs, o + 2, s] = Sl[lam, o + 2, s] + a2
+            f0 = f1 = f2 = 0.0
+            e0 = e1 = e2 = 0.0
+            for j in range(k + 1):
+                f = BINOM[k, j]
+                w = OMG + 3 * j
+                w0, w1, w2 = Sl[lam, w, s], Sl[lam, w + 1, s], Sl[lam, w + 2, s]
+                m = FR + 9 * (k - j)
+                f0, f1, f2 = _cacc(f, w0, w1, w2, W[m, s], W[m + 1, s], W[m + 2, s], f0, f1, f2)
+                e0, e1, e2 = _cacc(f, w0, w1, w2, W[m + 3, s], W[m + 4, s], W[m + 5, s],
+                                   e0, e1, e2)
+            e0, e1, e2 = e0 + b0, e1 + b1, e2 + b2
+            m = FR + 9 * (k + 1)
+            W[m, s], W[m + 1, s], W[m + 2, s] = f0, f1, f2
+            W[m + 3, s], W[m + 4, s], W[m + 5, s] = e0, e1, e2
+            o = LIN + 3 * k
+            Cs[cs, o, s] = (Sl[lam, o, s] + f0) + e0
+            Cs[cs, o + 1, s] = (Sl[lam, o + 1, s] + f1) + e1
+            Cs[cs, o + 2, s] = (Sl[lam, o + 2, s] + f2) + e2
+
+    return level
+
+
+_screw_d, _screw_r = _make_screw(True), _make_screw(False)
+_sd0, _sd1, _sd2, _sd3 = (_make_screw_level(k, True) for k in range(NL))
+_sr0, _sr1, _sr2, _sr3 = (_make_screw_level(k, False) for k in range(NL))
+_ol0, _ol1, _ol2, _ol3 = (_make_other_level(k) for k in range(NL))
+
+
+@njit(nogil=True, _nrt=False)
+def _stage_other(W, Q, V, meta, st):  # pragma: no cover - compiled
+    # the joint's rotation (RQ), translation (TT) and the coefficient rows (CW, CV) of a
+    # non-screw step, on the lanes
+    rm, qr, iq, iv, tm = meta[st, ROTMODE], meta[st, QROT], meta[st, IQ], meta[st, IV], meta[st, TMODE]
+    for s in range(LANES):
+        if rm == 1:
+            R = quat_rotation(Q[qr, s], Q[qr + 1, s], Q[qr + 2, s], Q[qr + 3, s])
+            for c in range(9):
+                W[RQ + c, s] = R[c]
+        else:
+            for c in range(9):
+                W[RQ + c, s] = 1.0 if c % 4 == 0 else 0.0
+            if rm == 2:  # R_z: [[co, -si, 0], [si, co, 0], [0, 0, 1]]
+                co, si = Q[qr, s], Q[qr + 1, s]
+                W[RQ, s], W[RQ + 1, s], W[RQ + 3, s], W[RQ + 4, s] = co, -si, si, co
+        for c in range(3):
+            W[TT + c, s] = Q[iq + c, s] if (tm == 1 or (tm == 2 and c < 2)) else 0.0
+    for part in range(2):
+        col0, row0 = (TW0, CWR) if part == 0 else (TV0, CVR)
+        for l in range(3):
+            r_ = meta[st, col0 + l]
+            for j in range(NL):
+                for s in range(LANES):
+                    W[row0 + 3 * j + l, s] = V[iv + r_, j, s] if r_ >= 0 else 0.0
+
+
+@njit(nogil=True, _nrt=False)
+def _stage_screw(W, Q, meta, st):  # pragma: no cover - compiled
+    # cos, sin and angle of a screw joint on the lanes (libm calls: out of the vector loops)
+    iq = meta[st, IQ]
+    if meta[st, UNBOUNDED] == 1:
+        has_d = meta[st, HAS_D] == 1
+        for s in range(LANES):
+            co, si = Q[iq, s], Q[iq + 1, s]
+            W[CO, s], W[SI, s] = co, si
+            W[TH, s] = np.arctan2(si, co) if has_d else 0.0
+    elif meta[st, HAS_ROT] == 1:
+        for s in range(LANES):
+            th = Q[iq, s]
+            W[TH, s], W[CO, s], W[SI, s] = th, np.cos(th), np.sin(th)
+    else:
+        for s in range(LANES):
+            W[TH, s], W[CO, s], W[SI, s] = Q[iq, s], 1.0, 0.0
+
+
+@njit(nogil=True, _nrt=False)
+def _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks):  # pragma: no cover - compiled
+    # samples i0..i0+m-1 onto the lanes (the last one repeated on lanes m..); returns how
+    # many need the caller's checks
+    nq, nv = q.shape[1], v1.shape[1]
+    flagged = 0
+    for s in range(LANES):
+        i = i0 + min(s, m - 1)
+        # finite: every |x| <= the largest double (False for NaN and inf); independent
+        # comparisons, no chain of additions
+        fin = True
+        for c in range(nq):
+            x = q[i, c]
+            Q[c, s] = x
+            fin &= abs(x) <= FMAX
+        if n > 0:
+            for c in range(nv):
+                x = v1[i, c]
+                V[c, 0, s] = x
+                fin &= abs(x) <= FMAX
+        if n > 1:
+            for c in range(nv):
+                x = v2[i, c]
+                V[c, 1, s] = x
+                fin &= abs(x) <= FMAX
+        if n > 2:
+            for c in range(nv):
+                x = v3[i, c]
+                V[c, 2, s] = x
+                fin &= abs(x) <= FMAX
+        if n > 3:
+            for c in range(nv):
+                x = v4[i, c]
+                V[c, 3, s] = x
+                fin &= abs(x) <= FMAX
+        bad = not fin
+        for r in range(checks.shape[0]):
+            ss = 0.0
+            for c in range(checks[r, 0], checks[r, 0] + checks[r, 1]):
+                ss += q[i, c] * q[i, c]
+            if not abs(np.sqrt(ss) - 1.0) <= NORM_FLAG:  # also NaN
+                bad = True
+        if bad and s < m:
+            flagged += 1
+    return flagged
+
+
+@njit(nogil=True, _nrt=False)
+def _write_block(Sl, nb, n, i0, m, pos, rot, lin, ang):  # pragma: no cover - compiled
+    # the results of samples i0..i0+m-1 (bodies in slots 1..nb), written once, sample by
+    # sample (each sample's outputs are contiguous)
+    for s in range(m):
+        i = i0 + s
+        for b in range(nb):
+            cs = b + 1
+            for c in range(3):
+                pos[i, b, c] = Sl[cs, POS + c, s]
+            for r in range(3):
+                for c in range(3):
+                    rot[i, b, r, c] = Sl[cs, ROT + 3 * r + c, s]
+            for k in range(n):
+                for c in range(3):
+                    lin[i, b, k, c] = Sl[cs, LIN + 3 * k + c, s]
+                    ang[i, b, k, c] = Sl[cs, OMG + 3 * k + c, s]
+
+
+@njit(cache=True, nogil=True)
 def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, hi,
-                   checks):  # pragma: no cover
+                   checks):  # pragma: no cover - compiled
     """Fill samples lo..hi-1 of pos (N, nb, 3), rot (N, nb, 3, 3), lin, ang (N, nb, n, 3).
 
-    Per sample, slot 0 of the scratch is the world, slots 1..nb the bodies (copied
-    to the outputs at the end of the sample), higher slots the intermediate frames
-    of chained joints. Every sample is computed alone (no state carried from one
-    to the next), so that any split of the samples between calls or threads gives
-    the same bits.
+    Blocks of LANES samples go through the whole tree together (see the comment
+    above); each body's results are written to the sample-major outputs once,
+    after its step. Every sample is computed alone, in its own lane, by the same
+    instructions (no state carried from one to the next), so that any split of the
+    samples between calls or threads gives the same bits.
 
     Returns the number of samples whose inputs need the caller's checks: a
     non-finite entry of q, v1..vn, or a unit-norm block ``checks[r] = (iq, width)``
@@ -67,208 +418,45 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, 
     """
     nsteps = meta.shape[0]
     nslots = nb + 1
+    nvr = v1.shape[1]  # v rows a step may read (n = 0 passes a narrow dummy)
     for st in range(nsteps):
         nslots = max(nslots, meta[st, OUT] + 1)
-    nv = v1.shape[1]
-    wpos = np.zeros((nslots, 3))
-    wrot = np.zeros((nslots, 3, 3))
-    wlin = np.zeros((nslots, max(n, 1), 3))
-    wang = np.zeros((nslots, max(n, 1), 3))
-    for c in range(3):
-        wrot[0, c, c] = 1.0
-    V = np.zeros((4, nv))
-    B = np.zeros((3, 4))  # the joint's constant columns mixed by q: [s-part | A_P or A_c-part]
-    F = np.zeros((5, 3, 3))  # F[k, row]: k-th derivative of s (row 0), d (1), u (2)
-    D = np.zeros((5, 3, 3))  # D[k, l]: k-th derivative of column l of A_c
-    Rq = np.zeros((3, 3))
-    nq = q.shape[1]
-    nchecks = checks.shape[0]
+        nvr = max(nvr, meta[st, IV] + 6)
+    Sl = np.empty((nslots, SLOT, LANES))
+    W = np.empty((NSCR, LANES))
+    V = np.zeros((nvr, 4, LANES))   # levels above n and rows beyond v stay 0
+    Q = np.empty((q.shape[1], LANES))
+    Sl[0] = 0.0                      # the world
+    Sl[0, ROT] = Sl[0, ROT + 4] = Sl[0, ROT + 8] = 1.0
     flagged = 0
-    for i in range(lo, hi):
-        # finite: every |x| <= the largest double (False for NaN and inf); independent
-        # comparisons, no chain of additions
-        fin = True
-        for c in range(nq):
-            fin &= abs(q[i, c]) <= FMAX
-        if n > 0:
-            for c in range(nv):
-                V[0, c] = v1[i, c]
-                fin &= abs(V[0, c]) <= FMAX
-        if n > 1:
-            for c in range(nv):
-                V[1, c] = v2[i, c]
-                fin &= abs(V[1, c]) <= FMAX
-        if n > 2:
-            for c in range(nv):
-                V[2, c] = v3[i, c]
-                fin &= abs(V[2, c]) <= FMAX
-        if n > 3:
-            for c in range(nv):
-                V[3, c] = v4[i, c]
-                fin &= abs(V[3, c]) <= FMAX
-        bad = not fin
-        for r in range(nchecks):
-            ss = 0.0
-            for c in range(checks[r, 0], checks[r, 0] + checks[r, 1]):
-                ss += q[i, c] * q[i, c]
-            if not abs(np.sqrt(ss) - 1.0) <= NORM_FLAG:  # also NaN
-                bad = True
-        if bad:
-            flagged += 1
+    for i0 in range(lo, hi, LANES):
+        m = min(LANES, hi - i0)
+        flagged += _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks)
         for st in range(nsteps):
-            lam = meta[st, PARENT]
-            cs = meta[st, OUT]
-            iq = meta[st, IQ]
-            iv = meta[st, IV]
-            has_rot = meta[st, HAS_ROT] == 1
-            has_d = meta[st, HAS_D] == 1
-            screw = meta[st, KIND] == 0
-            if screw:
-                th = 0.0
-                co = 1.0
-                si = 0.0
-                if meta[st, UNBOUNDED] == 1:
-                    co, si = q[i, iq], q[i, iq + 1]
-                    if has_d:
-                        th = np.arctan2(si, co)
+            lam, cs, iv = meta[st, PARENT], meta[st, OUT], meta[st, IV]
+            if meta[st, KIND] == 0:
+                _stage_screw(W, Q, meta, st)
+                if meta[st, HAS_D] == 1:
+                    _screw_d(Sl, Sl, W, cst, st, lam, cs)
+                    _sd0(Sl, Sl, W, V, cst, st, lam, cs, iv)
+                    _sd1(Sl, Sl, W, V, cst, st, lam, cs, iv)
+                    _sd2(Sl, Sl, W, V, cst, st, lam, cs, iv)
+                    _sd3(Sl, Sl, W, V, cst, st, lam, cs, iv)
                 else:
-                    th = q[i, iq]
-                    if has_rot:
-                        co, si = np.cos(th), np.sin(th)
-                # constant columns K = [p | R_P a | R_P a a^T | R_P (I - a a^T) | R_P a~]
-                # (3 x 11) or [p | R_P a | R_P] (3 x 5); A_c = A_l (K2 + cos K3 + sin K4)
-                ncol = 11 if has_rot else 5
-                for r in range(3):
-                    B[r, 0] = cst[st, r * ncol]
-                    B[r, 1] = cst[st, r * ncol + 1]
-                    for c in range(3):
-                        if has_rot:
-                            Rq[r, c] = ((cst[st, r * ncol + 5 + c] * co + cst[st, r * ncol + 2 + c])
-                                        + cst[st, r * ncol + 8 + c] * si)
-                        else:
-                            Rq[r, c] = cst[st, r * ncol + 2 + c]
-                kv = cst[st, KV]
-                for r in range(3):
-                    a0, a1, a2 = wrot[lam, r, 0], wrot[lam, r, 1], wrot[lam, r, 2]
-                    F[0, 0, r] = a0 * B[0, 0] + a1 * B[1, 0] + a2 * B[2, 0]  # s = A_l p
-                    u = a0 * B[0, 1] + a1 * B[1, 1] + a2 * B[2, 1]  # the joint axis, world
-                    F[0, 2, r] = u
-                    if has_d:
-                        F[0, 1, r] = u * (kv * th)
-                    for c in range(3):
-                        wrot[cs, r, c] = a0 * Rq[0, c] + a1 * Rq[1, c] + a2 * Rq[2, c]
+                    _screw_r(Sl, Sl, W, cst, st, lam, cs)
+                    _sr0(Sl, Sl, W, V, cst, st, lam, cs, iv)
+                    _sr1(Sl, Sl, W, V, cst, st, lam, cs, iv)
+                    _sr2(Sl, Sl, W, V, cst, st, lam, cs, iv)
+                    _sr3(Sl, Sl, W, V, cst, st, lam, cs, iv)
             else:
-                rm = meta[st, ROTMODE]
-                qr = meta[st, QROT]
-                if rm == 1:
-                    R = quat_rotation(q[i, qr], q[i, qr + 1], q[i, qr + 2], q[i, qr + 3])
-                    for r in range(3):
-                        for c in range(3):
-                            Rq[r, c] = R[3 * r + c]
-                for r in range(3):
-                    a0, a1, a2 = wrot[lam, r, 0], wrot[lam, r, 1], wrot[lam, r, 2]
-                    F[0, 0, r] = a0 * cst[st, 0] + a1 * cst[st, 4] + a2 * cst[st, 8]  # s
-                    for c in range(3):  # A_P = A_l R_P
-                        B[r, 1 + c] = (a0 * cst[st, 1 + c] + a1 * cst[st, 5 + c]
-                                       + a2 * cst[st, 9 + c])
-                for r in range(3):
-                    p0, p1, p2 = B[r, 1], B[r, 2], B[r, 3]
-                    if rm == 1:
-                        for c in range(3):
-                            wrot[cs, r, c] = p0 * Rq[0, c] + p1 * Rq[1, c] + p2 * Rq[2, c]
-                    elif rm == 2:
-                        co, si = q[i, qr], q[i, qr + 1]
-                        wrot[cs, r, 0] = p0 * co + p1 * si
-                        wrot[cs, r, 1] = p1 * co - p0 * si
-                        wrot[cs, r, 2] = p2
-                    else:
-                        wrot[cs, r, 0], wrot[cs, r, 1], wrot[cs, r, 2] = p0, p1, p2
-                    if has_d:
-                        if meta[st, TMODE] == 2:
-                            F[0, 1, r] = p0 * q[i, iq] + p1 * q[i, iq + 1]
-                        else:
-                            F[0, 1, r] = p0 * q[i, iq] + p1 * q[i, iq + 1] + p2 * q[i, iq + 2]
-                for l in range(3):
-                    for c in range(3):
-                        D[0, l, c] = wrot[cs, c, l]
-            for c in range(3):
-                wpos[cs, c] = wpos[lam, c] + F[0, 0, c]
-                if has_d:
-                    wpos[cs, c] += F[0, 1, c]
-            # orders 1..n
-            for k in range(n):
-                s0 = s1 = s2 = 0.0  # d' source
-                if screw:
-                    # acc = sum_j C(k, j) u^(k - j) qdot^(j); w_c = w_l + k_w acc, d' source k_v acc
-                    kw, kv = cst[st, KW], cst[st, KV]
-                    a0 = F[k, 2, 0] * V[0, iv]
-                    a1 = F[k, 2, 1] * V[0, iv]
-                    a2 = F[k, 2, 2] * V[0, iv]
-                    for j in range(1, k + 1):
-                        g = BINOM[k, j] * V[j, iv]
-                        a0 += F[k - j, 2, 0] * g
-                        a1 += F[k - j, 2, 1] * g
-                        a2 += F[k - j, 2, 2] * g
-                    if has_rot:
-                        wang[cs, k, 0] = a0 * kw + wang[lam, k, 0]
-                        wang[cs, k, 1] = a1 * kw + wang[lam, k, 1]
-                        wang[cs, k, 2] = a2 * kw + wang[lam, k, 2]
-                    else:
-                        for c in range(3):
-                            wang[cs, k, c] = wang[lam, k, c]
-                    s0, s1, s2 = a0 * kv, a1 * kv, a2 * kv
-                else:
-                    if k >= 1:
-                        for l in range(3):
-                            D[k, l, 0], D[k, l, 1], D[k, l, 2] = leibniz_step(wang, cs, D, l,
-                                                                              k - 1, k)
-                    for part in range(2):  # 0: omega terms, 1: d' terms
-                        col0 = TW0 if part == 0 else TV0
-                        a0 = a1 = a2 = 0.0
-                        for j in range(k + 1):
-                            for l in range(3):
-                                r_ = meta[st, col0 + l]
-                                if r_ >= 0:
-                                    g = BINOM[k, j] * V[j, iv + r_]
-                                    a0 += D[k - j, l, 0] * g
-                                    a1 += D[k - j, l, 1] * g
-                                    a2 += D[k - j, l, 2] * g
-                        if part == 0:
-                            if not has_rot:
-                                a0 = a1 = a2 = 0.0
-                            wang[cs, k, 0] = wang[lam, k, 0] + a0
-                            wang[cs, k, 1] = wang[lam, k, 1] + a1
-                            wang[cs, k, 2] = wang[lam, k, 2] + a2
-                        else:
-                            s0, s1, s2 = a0, a1, a2
-                # F[k + 1] = Leibniz of the parent-fixed rows
-                f0, f1, f2 = leibniz_step(wang, lam, F, 0, k, k + 1)
-                F[k + 1, 0, 0], F[k + 1, 0, 1], F[k + 1, 0, 2] = f0, f1, f2
-                if has_d:
-                    e0, e1, e2 = leibniz_step(wang, lam, F, 1, k, k + 1)
-                    e0, e1, e2 = e0 + s0, e1 + s1, e2 + s2
-                    F[k + 1, 1, 0], F[k + 1, 1, 1], F[k + 1, 1, 2] = e0, e1, e2
-                    wlin[cs, k, 0] = (wlin[lam, k, 0] + f0) + e0
-                    wlin[cs, k, 1] = (wlin[lam, k, 1] + f1) + e1
-                    wlin[cs, k, 2] = (wlin[lam, k, 2] + f2) + e2
-                else:
-                    wlin[cs, k, 0] = wlin[lam, k, 0] + f0
-                    wlin[cs, k, 1] = wlin[lam, k, 1] + f1
-                    wlin[cs, k, 2] = wlin[lam, k, 2] + f2
-                if screw and k < n - 1:
-                    F[k + 1, 2, 0], F[k + 1, 2, 1], F[k + 1, 2, 2] = leibniz_step(wang, lam, F, 2,
-                                                                                  k, k + 1)
-        for b in range(nb):
-            for c in range(3):
-                pos[i, b, c] = wpos[b + 1, c]
-                for e in range(3):
-                    rot[i, b, c, e] = wrot[b + 1, c, e]
-            for k in range(n):
-                for c in range(3):
-                    lin[i, b, k, c] = wlin[b + 1, k, c]
-                    ang[i, b, k, c] = wang[b + 1, k, c]
+                _stage_other(W, Q, V, meta, st)
+                _other(Sl, Sl, W, cst, st, lam, cs)
+                _ol0(Sl, Sl, W, lam, cs)
+                _ol1(Sl, Sl, W, lam, cs)
+                _ol2(Sl, Sl, W, lam, cs)
+                _ol3(Sl, Sl, W, lam, cs)
+        _write_block(Sl, nb, n, i0, m, pos, rot, lin, ang)
     return flagged
-
 
 def forward(meta, cst, nbodies, q, V, out, checks=None):
     """Fill `out` as :func:`mbkin.robot.tree.forward` does, from :func:`mbkin.robot.tree.pack`'s descriptions.
@@ -309,11 +497,12 @@ def forward_checked(meta, cst, nbodies, q, V, out, checks=None):
         v1, v2, v3, v4 = vs
     chk = _NO_CHECKS if checks is None else checks
     args = (_readonly(q), v1, v2, v3, v4, n, meta, cst, int(nbodies)) + tuple(out)
+    kern = forward_kernel
     work = N * meta.shape[0] * (n + 1)
     if work < _pool.MIN_WORK:
-        flagged = forward_kernel(*args, 0, N, chk)
+        flagged = kern(*args, 0, N, chk)
     else:
-        flagged = _pool.run_ranges(lambda lo, hi: forward_kernel(*args, lo, hi, chk), N, work)
+        flagged = _pool.run_ranges(lambda lo, hi: kern(*args, lo, hi, chk), N, work)
     return out, flagged == 0
 
 
@@ -391,7 +580,7 @@ def warm():
     cst = np.zeros((0, NCONST))
     outs = (np.empty((0, 1, 3)), np.empty((0, 1, 3, 3)), np.empty((0, 1, 1, 3)),
             np.empty((0, 1, 1, 3)))
-    forward_kernel(z2, z2, z2, z2, z2, 1, meta, cst, 1, *outs, 0, 0, _NO_CHECKS)
+    forward_kernel(z2, z2, z2, z2, z2, 4, meta, cst, 1, *outs, 0, 0, _NO_CHECKS)
     Rp = np.zeros((3, 4))
     Rp.flags.writeable = False
     point_kernel(*outs, 0, Rp, 0.0, 0.0, 0.0, np.empty((0, 2, 3)))

@@ -235,6 +235,8 @@ def pack(steps):
                         raise ValueError("kernel: direction factors other than 1 are not supported")
                     meta[i, col + l] = r
         K = st.KT.T  # (3, ncols)
+        if screw and not st.has_rot:  # [p | R_P a | R_P] as [p | R_P a | R_P | 0 | 0]: one layout
+            K = np.concatenate([K, np.zeros((3, 6))], axis=1)
         cst[i, :3 * K.shape[1]].reshape(3, K.shape[1])[...] = K  # row-major (3, ncols) block
         cst[i, L.KW], cst[i, L.KV] = st.k_w, (st.k_v if screw else 0.0)
     return meta, cst
