@@ -42,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels
+from .._kernels import buffers as _buffers
 from .._kernels import tree_layout as L
 from ..errors import UnsupportedJointError
 from ..kinematics import BINOMIAL as _BINOM
@@ -255,14 +256,15 @@ def empty_outputs(N, nb, n):
     The four are views of one block: one allocation (large enough for numpy to ask
     the system for huge pages), so that fresh results cost a few page faults
     rather than one per 4 KiB page (page faults are most of the cost of new
-    memory in a virtual machine).
+    memory in a virtual machine); a block of an earlier call that no result uses
+    any more is handed out again (:func:`mbkin._kernels.buffers.block`).
     """
     m = int(N) * int(nb)
     if m <= 4096:  # small: four plain arrays cost less than one block and four views
         return (np.empty((N, nb, 3)), np.empty((N, nb, 3, 3)), np.empty((N, nb, n, 3)),
                 np.empty((N, nb, n, 3)))
     a, b, c = 3 * m, 12 * m, (12 + 3 * n) * m
-    block = np.empty((12 + 6 * n) * m)
+    block = _buffers.block((12 + 6 * n) * m)
     return (block[:a].reshape(N, nb, 3), block[a:b].reshape(N, nb, 3, 3),
             block[b:c].reshape(N, nb, n, 3), block[c:].reshape(N, nb, n, 3))
 
