@@ -1,22 +1,28 @@
 r"""Compiled twin of :func:`mbkin.robot.tree.forward` (private; needs numba).
 
 The numpy code of :mod:`mbkin.robot.tree` is the source of truth; this module
-computes the same recursion, term by term in the same order, with one compiled
-loop over the samples: for each sample the whole tree is walked step by step
-through a few hundred doubles of scratch that stay in registers and L1, and each
-body's results are written once to the sample-major outputs. It reads the steps
-as packed by :func:`mbkin.robot.tree.pack` (columns in :mod:`.tree_layout`) and
-shares its Leibniz step, binomial table and quaternion rotation with the
-constraint kernels (:mod:`.common`). The Pinocchio comparisons of
+computes the same recursion on blocks of ``LANES`` samples laid out as a
+structure of arrays (the samples last, see the comment above ``LANES``): each
+piece of a step is one loop over the samples of the block, which LLVM turns into
+vector code, and each sample's outputs are written once, contiguously, at the end
+of its block. Two departures from the numpy code, equal to rounding: sin and
+cos of revolute joints are evaluated by a vectorised polynomial (within 2 ulp of
+libm, :func:`_sincos`), and a screw's translation d = k_v θ u is differentiated
+by the product rule from the axis' levels rather than by its own Leibniz sums.
+It reads the steps as packed by :func:`mbkin.robot.tree.pack` (columns in
+:mod:`.tree_layout`) and shares its binomial table and quaternion rotation with
+the constraint kernels (:mod:`.common`). The Pinocchio comparisons of
 ``tests/test_robot.py`` run on both (the ``kernel`` fixture of
 ``tests/conftest.py``), and ``tests/test_tree_numba.py`` compares the two on every
-joint type and order.
+joint type and order (to 1e-14 of each array's largest entry).
 
 Importing this module raises ImportError when numba is missing; the choice is
 made by :func:`mbkin._kernels.compiled` only.
 """
 
 from __future__ import annotations
+
+import threading
 
 import numpy as np
 from numba import njit
@@ -433,7 +439,7 @@ def _write_block(Sl, nb, n, i0, m, pos, rot, lin, ang):  # pragma: no cover - co
 
 @njit(cache=True, nogil=True)
 def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, hi,
-                   checks):  # pragma: no cover - compiled
+                   checks, Sl, W, V, Q):  # pragma: no cover - compiled
     """Fill samples lo..hi-1 of pos (N, nb, 3), rot (N, nb, 3, 3), lin, ang (N, nb, n, 3).
 
     Blocks of LANES samples go through the whole tree together (see the comment
@@ -446,7 +452,8 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, 
     non-finite entry of q, v1..vn, or a unit-norm block ``checks[r] = (iq, width)``
     of q off 1 by more than (slightly less than) ``EP_TOLERANCE``. The caller then
     runs its exact numpy checks (which raise the typed error); the results of
-    those samples are whatever the arithmetic gives.
+    those samples are whatever the arithmetic gives. `Sl`, `W`, `V`, `Q`: the
+    scratch arrays (:func:`scratch`; any size, replaced when too small).
     """
     nsteps = meta.shape[0]
     nslots = nb + 1
@@ -454,10 +461,15 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, 
     for st in range(nsteps):
         nslots = max(nslots, meta[st, OUT] + 1)
         nvr = max(nvr, meta[st, IV] + 6)
-    Sl = np.empty((nslots, SLOT, LANES))
-    W = np.empty((NSCR, LANES))
-    V = np.zeros((nvr, 4, LANES))   # levels above n and rows beyond v stay 0
-    Q = np.empty((q.shape[1], LANES))
+    # the scratch (see the comment above LANES): the caller's when it is large enough (kept
+    # from call to call, see scratch), else new
+    if Sl.shape[0] < nslots:
+        Sl = np.empty((nslots, SLOT, LANES))
+    if V.shape[0] < nvr:
+        V = np.empty((nvr, 4, LANES))
+    if Q.shape[0] < q.shape[1]:
+        Q = np.empty((q.shape[1], LANES))
+    V[:] = 0.0                       # levels above n and rows beyond v stay 0
     Sl[0] = 0.0                      # the world
     Sl[0, ROT] = Sl[0, ROT + 4] = Sl[0, ROT + 8] = 1.0
     flagged = 0
@@ -523,10 +535,36 @@ def forward_checked(meta, cst, nbodies, q, V, out, checks=None):
     kern = forward_kernel
     work = N * meta.shape[0] * (n + 1)
     if work < _pool.MIN_WORK:
-        flagged = kern(*args, 0, N, chk)
+        flagged = kern(*args, 0, N, chk, *scratch(meta, nbodies, V[0].shape[1] if n else 1,
+                                                  q.shape[1]))
     else:
-        flagged = _pool.run_ranges(lambda lo, hi: kern(*args, lo, hi, chk), N, work)
+        flagged = _pool.run_ranges(lambda lo, hi: kern(*args, lo, hi, chk, *scratch(
+            meta, nbodies, V[0].shape[1] if n else 1, q.shape[1])), N, work)
     return out, flagged == 0
+
+
+_LOCAL = threading.local()
+
+
+def scratch(meta, nb, nv, nq):
+    """The scratch arrays of :func:`forward_kernel` for these steps, kept per thread.
+
+    Made once per thread and robot (a few tens of kB), so that a call on a few
+    samples allocates nothing; returns ``(Sl, W, V, Q)``.
+    """
+    d = getattr(_LOCAL, "d", None)
+    if d is None:
+        d = _LOCAL.d = {}
+    key = (id(meta), int(nb), int(nv), int(nq))
+    got = d.get(key)
+    if got is None or got[0] is not meta:
+        if len(d) >= 16:
+            d.clear()
+        nslots = max(int(nb) + 1, int(meta[:, OUT].max(initial=0)) + 1)
+        nvr = max(int(nv), int((meta[:, IV] + 6).max(initial=0)))
+        got = d[key] = (meta, np.empty((nslots, SLOT, LANES)), np.empty((NSCR, LANES)),
+                        np.empty((nvr, 4, LANES)), np.empty((int(nq), LANES)))
+    return got[1:]
 
 
 _F64 = np.dtype(np.float64)  # builtin dtypes are singletons: `is` is the cheap exact test
@@ -603,7 +641,8 @@ def warm():
     cst = np.zeros((0, NCONST))
     outs = (np.empty((0, 1, 3)), np.empty((0, 1, 3, 3)), np.empty((0, 1, 1, 3)),
             np.empty((0, 1, 1, 3)))
-    forward_kernel(z2, z2, z2, z2, z2, 4, meta, cst, 1, *outs, 0, 0, _NO_CHECKS)
+    forward_kernel(z2, z2, z2, z2, z2, 4, meta, cst, 1, *outs, 0, 0, _NO_CHECKS,
+                   *scratch(meta, 1, 1, 1))
     Rp = np.zeros((3, 4))
     Rp.flags.writeable = False
     point_kernel(*outs, 0, Rp, 0.0, 0.0, 0.0, np.empty((0, 2, 3)))

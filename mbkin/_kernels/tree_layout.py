@@ -26,7 +26,7 @@ TV0..+2   the same in d'
 
 Float constants, ``cst`` (nsteps, NCONST): the row-major (3, ncols) block K of
 the step's constant columns (the numpy ``Step.KT`` transposed, ncols = 11 for a
-rotating screw, 5 for a sliding one, 4 for the others), zero-padded to 33
+screw, its cos and sin blocks zero for a sliding one, 4 for the others), zero-padded to 33
 entries, then k_w (column KW) and k_v (column KV).
 """
 
