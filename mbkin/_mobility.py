@@ -167,14 +167,7 @@ class _System:
             self.groups = np.repeat(np.arange(nb), 6)
             self.units = np.repeat(np.arange(2 * nb), 3)
             self.title = repr(obj)
-            # row -> bodies
-            self.row_bodies = {}
-            for j in obj.joints.values():
-                bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
-                for r in j.rows:
-                    self.row_bodies[r] = bodies
-                if j.driver_row is not None:
-                    self.row_bodies[j.driver_row] = bodies
+            self._row_bodies = None                 # row -> bodies, on first use
         else:
             self.names = list(names)
             self.joint_rows = np.arange(len(names))
@@ -188,7 +181,19 @@ class _System:
                            else None)
             self.units = None
             self.title = type(obj).__name__
-            self.row_bodies = {}
+            self._row_bodies = {}
+        self._points = None                         # (q, R, r, joint points) of the last call
+
+    @property
+    def row_bodies(self):
+        """{row: [body names]} of a Mechanism's joints and drivers (built on first use)."""
+        if self._row_bodies is None:
+            self._row_bodies = {}
+            for j in self.obj.joints.values():
+                bodies = [b for b in (j.body_i, j.body_j) if b != "ground"]
+                for r in [*j.rows] + ([] if j.driver_row is None else [j.driver_row]):
+                    self._row_bodies[r] = bodies
+        return self._row_bodies
 
     # rows: all rows (joints then drivers for a closure)
     def default_q(self):
@@ -262,38 +267,44 @@ class _System:
         return T[:, :3], T[:, 3:]
 
     def joint_points(self, q, R, r):
-        """{body name: [(joint name, world point)]}"""
+        """{body name: [(joint name, world point)]}, kept for the last (q, R, r)."""
+        c = self._points
+        if c is not None and all(x is y for x, y in zip(c, (q, R, r))):
+            return c[3]
+        out: dict = {}
         if self.is_mechanism:
-            idx = {b: k for k, b in enumerate(self.obj.body_names)}
-            out = {}
-            for j in self.obj.joints.values():
-                for b, s in ((j.body_i, j.point_i), (j.body_j, j.point_j)):
-                    if b in idx:
-                        k = idx[b]
-                        out.setdefault(b, []).append((j.name, r[k] + R[k] @ s))
-            return out
-        if hasattr(self.obj, "joint_points"):
-            return {b: [(n, np.asarray(p, float)) for n, p in v]
-                    for b, v in self.obj.joint_points(q).items()}
-        return {}
+            joints, names = list(self.obj.joints.values()), self.obj.body_names
+            # both ends of every joint at once (Joint._params: the points without a view each)
+            b = np.array([j._bodies for j in joints], dtype=np.intp).reshape(-1)
+            S = np.array([(j._params["si"], j._params["sj"]) for j in joints]).reshape(-1, 3)
+            on = np.flatnonzero(b >= 0)                      # ground ends are not listed
+            P = r[b[on]] + np.einsum("kij,kj->ki", R[b[on]], S[on])
+            jn, bl = [j.name for j in joints], b.tolist()
+            for k, p in zip(on.tolist(), list(P)):
+                out.setdefault(names[bl[k]], []).append((jn[k >> 1], p))
+        elif hasattr(self.obj, "joint_points"):
+            out = {b: [(n, np.asarray(p, float)) for n, p in v]
+                   for b, v in self.obj.joint_points(q).items()}
+        self._points = (q, R, r, out)
+        return out
 
     def size(self, q, R=None, r=None):
         """A characteristic length of the mechanism [m]: its extent (bodies and joint points)."""
         if R is None:
             return 1.0
-        pts = [r] + [np.array([p for _, p in v]) for v in self.joint_points(q, R, r).values()]
-        P = np.concatenate([p.reshape(-1, 3) for p in pts if p.size])
+        pts = [p for v in self.joint_points(q, R, r).values() for _, p in v]
+        P = np.concatenate([np.reshape(r, (-1, 3)), np.reshape(pts, (-1, 3))])
         ext = float(np.max(np.ptp(P, axis=0))) if P.shape[0] > 1 else 0.0
         return ext if ext > 1e-9 else 1.0
 
 
-def _factor(system, J, rows):
+def _factor(system, J, rows, tol=RANK_TOL):
     # joint rows pivot first: a driver is then dependent exactly when it cannot act
     prio = None
     if system.driver_rows is not None and system.driver_rows.size:
         prio = np.ones(len(rows))
         prio[np.isin(rows, system.driver_rows)] = 0.0
-    return RankFactor(J[rows], groups=system.groups, units=system.units, priority=prio)
+    return RankFactor(J[rows], groups=system.groups, units=system.units, priority=prio, tol=tol)
 
 
 # --- the analysis --------------------------------------------------------------------------
@@ -437,7 +448,7 @@ def mobility(m: Any, q: ArrayLike | None = None, t: float = 0.0) -> MobilityRepo
 
     return MobilityReport(
         gruebler=int(n - jr.size), dof=int(dof), undriven=int(undriven),
-        redundant=[names[i] for i in dependent], free_motions=texts,
+        redundant=[names[i] for i in dependent.tolist()], free_motions=texts,
         singular=bool(singular), singular_rows=srows, singular_bodies=sbodies,
         n_coordinates=int(n), n_joint_rows=int(jr.size), n_driver_rows=int(len(dr)),
         rank_joints=int(Fj.rank), rank_driven=int(rank_driven), residual=residual,
@@ -460,7 +471,12 @@ def _drivers_on_null_space(J, jr, dr, Fj, dof):
     if dr.size == 0 or dof == 0 or dof > FAST_DOF:
         return None
     X = Fj.null_vectors()
-    S = np.asarray(J[dr] @ X)
+    D = J[dr]
+    S = np.asarray(D @ X)
+    # an entry that is rounding against |D_k| |X_j| is zero (a driver that cannot act at a
+    # dead centre): the factorisation equilibrates each row, which would blow it up to 1
+    size = np.sqrt(np.asarray(D.multiply(D).sum(axis=1)).ravel())[:, None] * np.linalg.norm(X, axis=0)
+    S[np.abs(S) <= RANK_TOL * size] = 0.0
     F = RankFactor(sp.csr_matrix(S))
     if F.rank < dof:
         return None
@@ -552,26 +568,12 @@ def deficiency(m, J, q, t):
                        if f.startswith("undriven: ")]
             if rep.rank_driven < n:
                 return (rep.singular_rows if rep.singular else []), motions, rep.rank_driven
-        for tol in (1e-7, 1e-5, 1e-3):
-            F = rank_factor(m, J, tol)
-            if F.rank < n:
-                break
-        else:
+        system = _System(m)
+        rows, F = _near_dependencies(system, sp.csr_matrix(J), list(m.constraint_names()), n)
+        if F is None:
             return [], [], None
-        names = list(m.constraint_names())
-        dep = F.dependent_rows
-        W = F.left_null_vectors(dep[:400])
-        err = np.abs(sp.csr_matrix(J).T @ W).max(axis=0) / np.maximum(np.abs(W).max(axis=0), 1e-300)
-        near = np.flatnonzero(err > 1e3 * RANK_TOL) if W.size else np.zeros(0, int)
-        involved = {}
-        for k in (near if near.size else range(W.shape[1])):
-            w = np.abs(W[:, k])
-            for i in np.flatnonzero(w > 1e-4 * w.max()):
-                involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
-        rows = [names[i] for i in sorted(involved, key=lambda i: -involved[i])]
         motions = []
         if q is not None:
-            system = _System(m)
             qq = system.check_q(q)
             bodies = system.bodies(qq)
             L = system.size(qq, bodies[1], bodies[2])
@@ -581,3 +583,56 @@ def deficiency(m, J, q, t):
         return rows, motions, None
     except Exception:  # the message must not hide the error it explains
         return [], [], None
+
+
+def _near_dependencies(system, J, names, rank):
+    """(rows, F): the rows of the approximate dependencies of J (all rows), and the
+    rank-revealing LU that finds them: the first of looser tolerances (1e-7, 1e-5, 1e-3)
+    whose rank falls below `rank`, its dependencies that do not hold to RANK_TOL (a
+    configuration Newton left ~sqrt(tol) from a singular point); ([], None) if none does."""
+    allrows = np.arange(J.shape[0])
+    for tol in (1e-7, 1e-5, 1e-3):
+        F = _factor(system, J, allrows, tol)
+        if F.rank < rank:
+            break
+    else:
+        return [], None
+    dep = F.dependent_rows
+    W = F.left_null_vectors(dep[:400])
+    err = np.abs(J.T @ W).max(axis=0) / np.maximum(np.abs(W).max(axis=0), 1e-300)
+    near = np.flatnonzero(err > 1e3 * RANK_TOL) if W.size else np.zeros(0, int)
+    involved: dict[int, float] = {}
+    for k in (near if near.size else range(W.shape[1])):
+        w = np.abs(W[:, k])
+        for i in np.flatnonzero(w > 1e-4 * w.max()):
+            involved[int(i)] = max(involved.get(int(i), 0.0), float(w[i] / w.max()))
+    return [names[i] for i in sorted(involved, key=lambda i: -involved[i])], F
+
+
+# --- for the messages of a closure (robot.closure: its warnings and singular errors) -------
+
+def describe_motion(m: Any, q: ArrayLike, x: ArrayLike) -> str:
+    """The report's text of a motion direction x (n,) of m at q: body by body, rotation axes
+    in world and body frames, a rod's spin as a rotation about its own axis."""
+    system = _System(m)
+    qq = system.check_q(q)
+    bodies = system.bodies(qq)
+    L = system.size(qq, *(bodies[1:] if bodies else (None, None)))
+    points = system.joint_points(qq, bodies[1], bodies[2]) if bodies else {}
+    return _describe(system, np.asarray(x, dtype=float), bodies, qq, L, points)
+
+
+def singular_rows(m: Any, q: ArrayLike, rank: int) -> list:
+    """Rows (joint and driver names) involved where all rows of m at q have a rank below
+    `rank` (the rank away from singular points): the report's singular rows when it finds q
+    singular, else the approximate dependencies of the rank-revealing LU (looser
+    tolerances). Never raises ([] when nothing is found)."""
+    try:
+        rep = mobility(m, q)
+        if rep.singular and rep.singular_rows:
+            return list(rep.singular_rows)
+        system = _System(m)
+        J, names = system.jacobian(system.check_q(q))
+        return _near_dependencies(system, J, names, rank)[0]
+    except Exception:  # the message must not hide the error it explains
+        return []
