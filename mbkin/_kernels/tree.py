@@ -23,6 +23,7 @@ made by :func:`mbkin._kernels.compiled` only.
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -31,6 +32,11 @@ from .._validate import EP_TOLERANCE
 from . import pool as _pool
 from .common import BINOM, quat_rotation
 from .tree_layout import (
+    CO,
+    CVR,
+    CWR,
+    DR,
+    FR,
     HAS_D,
     HAS_ROT,
     IQ,
@@ -38,15 +44,32 @@ from .tree_layout import (
     KIND,
     KV,
     KW,
+    LANES,
+    LIN,
+    NL,
+    NSCR,
+    OMG,
     OUT,
     PARENT,
+    POS,
     QROT,
+    ROT,
     ROTMODE,
+    RQ,
+    SI,
+    SLOT,
+    TH,
     TMODE,
+    TT,
     TV0,
     TW0,
     UNBOUNDED,
 )
+from .tree_point import point_kernel
+
+# numba's option _nrt=False (no reference counting: for the helpers, which take arrays and
+# never make them; their calls then cost nothing) is not in its typing stubs
+_njit: Any = njit
 
 # flag a norm block for the caller's exact check a little before the tolerance (the two
 # sums may round differently)
@@ -63,7 +86,7 @@ FMAX = float(np.finfo(np.float64).max)
 #
 #   Sl (nslots, SLOT, LANES)  frame slots (0 the world, 1..nb the bodies, then the
 #                             intermediate frames): r, A row-major, ω^(0..3), r^(1..4)
-#   W  (NSCR, LANES)          the step being computed (rows below)
+#   W  (NSCR, LANES)          the step being computed (rows in tree_layout)
 #   V  (nvr, 4, LANES)        v and its derivatives, row by row (levels above n are 0)
 #   Q  (nq, LANES)            q
 #
@@ -72,23 +95,11 @@ FMAX = float(np.finfo(np.float64).max)
 # then sees that the rows of one frame lie at constant distances, needs only a few
 # run-time overlap checks, and vectorises. Constants of the step are copied to locals
 # first (a load from another array inside the loop would need a check of its own).
-LANES = 16
-SLOT = 36
-POS, ROT, OMG, LIN = 0, 3, 12, 24
-FR = 0      # FR + 9 k + 3 row + c: the k-th derivative of s (row 0), d (1), u (2)
-DR = 45     # DR + 9 k + 3 l + c: the k-th derivative of column l of A_c
-CWR = 81    # CWR + 3 j + l: the coefficient of D_l in level j of ω (non-screw steps)
-CVR = 93    # CVR + 3 j + l: the same in d'
-CO, SI, TH = 105, 106, 107  # cos, sin and angle of a screw joint
-RQ = 108    # RQ + 3 r + c: the joint's own rotation (non-screw steps); for screws the
-            # rotation K2 + cos K3 + sin K4
-TT = 117    # TT + c: the joint's translation t (non-screw steps)
-NSCR = 120
-NL = 4      # levels computed: a level depends on the lower ones only, so lower orders
-            # take the first levels of the same numbers
+# Frames are read and written through two views of the one slot array (Sl, Cs): LLVM
+# cannot tell two slots of one array apart, but checks two arrays for overlap at run time.
 
 
-@njit(_nrt=False)
+@_njit(_nrt=False)
 def _consts(cst, st):  # pragma: no cover - compiled
     # the first 33 constants of step st as locals
     return (cst[st, 0], cst[st, 1], cst[st, 2], cst[st, 3], cst[st, 4], cst[st, 5],
@@ -99,20 +110,20 @@ def _consts(cst, st):  # pragma: no cover - compiled
             cst[st, 30], cst[st, 31], cst[st, 32])
 
 
-@njit(fastmath={"contract"}, _nrt=False)
+@_njit(fastmath={"contract"}, _nrt=False)
 def _cross(a0, a1, a2, b0, b1, b2):  # pragma: no cover - compiled
     # a x b: the first term of a Leibniz sum (C(k, 0) = 1)
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(fastmath={"contract"}, _nrt=False)
+@_njit(fastmath={"contract"}, _nrt=False)
 def _cacc(f, a0, a1, a2, b0, b1, b2, x, y, z):  # pragma: no cover - compiled
     # (x, y, z) + f (a x b): one term of a Leibniz sum, as kinematics._leibniz_step sums it
     return (x + f * (a1 * b2 - a2 * b1), y + f * (a2 * b0 - a0 * b2),
             z + f * (a0 * b1 - a1 * b0))
 
 
-@njit(_nrt=False)
+@_njit(_nrt=False)
 def _shapes_ok(Sl, Cs, W, lam, cs):  # pragma: no cover - compiled
     # the shapes are the constants, the slots not negative (no wrap-around index)
     return Sl.shape[1] == SLOT and Sl.shape[2] == LANES and Cs.shape[1] == SLOT and \
@@ -120,7 +131,7 @@ def _shapes_ok(Sl, Cs, W, lam, cs):  # pragma: no cover - compiled
         cs >= 0
 
 
-@njit(nogil=True, fastmath={"contract"}, _nrt=False)
+@_njit(nogil=True, fastmath={"contract"}, _nrt=False)
 def _screw(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
     # rotation and position of a screw step (revolute, continuous, prismatic, helical)
     if not _shapes_ok(Sl, Cs, W, lam, cs):
@@ -150,7 +161,7 @@ def _make_screw_level(k):
     # fixed on the parent (u' = ω_l x u), and so is s = A_l p; d = k_v θ u, so that
     # d^(k+1) = k_v sum_i C(k+1, i) θ^(i) u^(k+1-i) (θ^(i) = q^(i), the joint's v levels)
 
-    @njit(nogil=True, fastmath={"contract"}, _nrt=False)
+    @_njit(nogil=True, fastmath={"contract"}, _nrt=False)
     def level(Sl, Cs, W, V, cst, st, lam, cs, iv):  # pragma: no cover - compiled
         if not _shapes_ok(Sl, Cs, W, lam, cs) or V.shape[1] != 4 or V.shape[2] != LANES or iv < 0:
             return
@@ -203,7 +214,7 @@ def _make_screw_level(k):
     return level
 
 
-@njit(nogil=True, fastmath={"contract"}, _nrt=False)
+@_njit(nogil=True, fastmath={"contract"}, _nrt=False)
 def _other(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
     # rotation and position of a step with the columns of A_c as directions (free flyer,
     # spherical, translation, planar); the joint's rotation RQ and translation TT are staged
@@ -227,7 +238,7 @@ def _other(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
             Cs[cs, POS + r, s] = (Sl[lam, POS + r, s] + f0) + dd
 
 
-@njit(nogil=True, fastmath={"contract"}, _nrt=False)
+@_njit(nogil=True, fastmath={"contract"}, _nrt=False)
 def _other_level(Sl, Cs, W, lam, cs, k):  # pragma: no cover - compiled
     # level k of a non-screw step (coefficients CW, CV staged); k is a run-time value here
     # (these steps are rare: one loop for all levels, not vectorised)
@@ -288,7 +299,7 @@ def _other_level(Sl, Cs, W, lam, cs, k):  # pragma: no cover - compiled
 _sl0, _sl1, _sl2, _sl3 = (_make_screw_level(k) for k in range(NL))
 
 
-@njit(nogil=True, _nrt=False)
+@_njit(nogil=True, _nrt=False)
 def _stage_other(W, Q, V, meta, st):  # pragma: no cover - compiled
     # the joint's rotation (RQ), translation (TT) and the coefficient rows (CW, CV) of a
     # non-screw step, on the lanes
@@ -331,7 +342,7 @@ C1, C2, C3, C4 = 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
 C5, C6, C7 = 1.0 / 479001600.0, -1.0 / 87178291200.0, 1.0 / 20922789888000.0
 
 
-@njit(nogil=True, fastmath={"contract"}, _nrt=False)
+@_njit(nogil=True, fastmath={"contract"}, _nrt=False)
 def _sincos(W, Q, iq):  # pragma: no cover - compiled
     # W[TH], W[CO], W[SI] = q, cos q, sin q of row iq of Q, on the lanes
     if W.shape[0] != NSCR or W.shape[1] != LANES or Q.shape[1] != LANES or iq < 0:
@@ -353,7 +364,7 @@ def _sincos(W, Q, iq):  # pragma: no cover - compiled
             W[CO, s], W[SI, s] = np.cos(x), np.sin(x)
 
 
-@njit(nogil=True, _nrt=False)
+@_njit(nogil=True, _nrt=False)
 def _stage_screw(W, Q, meta, st):  # pragma: no cover - compiled
     # cos, sin and angle of a screw joint on the lanes
     iq = meta[st, IQ]
@@ -370,7 +381,7 @@ def _stage_screw(W, Q, meta, st):  # pragma: no cover - compiled
             W[TH, s], W[CO, s], W[SI, s] = Q[iq, s], 1.0, 0.0
 
 
-@njit(nogil=True, _nrt=False)
+@_njit(nogil=True, _nrt=False)
 def _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks):  # pragma: no cover - compiled
     # samples i0..i0+m-1 onto the lanes (the last one repeated on lanes m..); returns how
     # many need the caller's checks
@@ -417,7 +428,7 @@ def _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks):  # pragma: no cove
     return flagged
 
 
-@njit(nogil=True, _nrt=False)
+@_njit(nogil=True, _nrt=False)
 def _write_block(Sl, nb, n, i0, m, pos, rot, lin, ang):  # pragma: no cover - compiled
     # the results of samples i0..i0+m-1 (bodies in slots 1..nb), written once, sample by
     # sample: each sample's outputs are contiguous in each of the four arrays (measured
@@ -590,45 +601,6 @@ def _readonly(x):
         if f.c_contiguous and f.writeable:
             return x
     return np.array(x, dtype=np.float64, order="C")
-
-
-@njit(cache=True, nogil=True, fastmath={"contract"})
-def point_kernel(pos, rot, lin, ang, b, Rp, s0, s1, s2, res):  # pragma: no cover
-    r"""The motion of a point fixed in body `b` (frame slot b + 1), every sample.
-
-    The point is ``p + R s`` in the body's joint frame (``Rp = [R | p]`` (3, 4): the
-    placement of a Pinocchio frame on the joint; ``s = (s0, s1, s2)``: the offset in
-    that frame). Twin of the numpy code of :meth:`mbkin.robot.RobotMotion.point`:
-    :math:`u = A s_b`, :math:`r_P = r + u`, :math:`r_P^{(k+1)} = r^{(k+1)} + u^{(k+1)}`
-    with :math:`u^{(k+1)} = \sum_j \binom{k}{j}\,\omega^{(j)}\times u^{(k-j)}`
-    (:func:`mbkin.kinematics._vector_derivatives`). res (N, n + 1, 3): position, then the
-    n derivatives.
-    """
-    N = pos.shape[0]
-    n = lin.shape[2]
-    U = np.empty((n + 1, 3))
-    sb0 = Rp[0, 3] + ((Rp[0, 0] * s0 + Rp[0, 1] * s1) + Rp[0, 2] * s2)
-    sb1 = Rp[1, 3] + ((Rp[1, 0] * s0 + Rp[1, 1] * s1) + Rp[1, 2] * s2)
-    sb2 = Rp[2, 3] + ((Rp[2, 0] * s0 + Rp[2, 1] * s1) + Rp[2, 2] * s2)
-    for i in range(N):
-        for r in range(3):
-            U[0, r] = (rot[i, b, r, 0] * sb0 + rot[i, b, r, 1] * sb1) + rot[i, b, r, 2] * sb2
-            res[i, 0, r] = pos[i, b, r] + U[0, r]
-        for k in range(n):
-            x = 0.0
-            y = 0.0
-            z = 0.0
-            for j in range(k + 1):
-                f = BINOM[k, j]
-                w0, w1, w2 = ang[i, b, j, 0], ang[i, b, j, 1], ang[i, b, j, 2]
-                u0, u1, u2 = U[k - j, 0], U[k - j, 1], U[k - j, 2]
-                x += f * (w1 * u2 - w2 * u1)
-                y += f * (w2 * u0 - w0 * u2)
-                z += f * (w0 * u1 - w1 * u0)
-            U[k + 1, 0], U[k + 1, 1], U[k + 1, 2] = x, y, z
-            res[i, k + 1, 0] = lin[i, b, k, 0] + x
-            res[i, k + 1, 1] = lin[i, b, k, 1] + y
-            res[i, k + 1, 2] = lin[i, b, k, 2] + z
 
 
 def warm():

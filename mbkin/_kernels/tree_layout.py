@@ -35,3 +35,22 @@ entries, then k_w (column KW) and k_v (column KV).
 NMETA = 17
 KW, KV = 33, 34
 NCONST = 35
+
+# The scratch of the compiled kernel (see the comment above its engine): samples per block,
+# rows of a frame slot (r, A row-major, ω^(0..3), r^(1..4)) and of the step being computed
+# (numba caches the kernel by the file tree.py: after editing these, delete
+# mbkin/_kernels/__pycache__).
+LANES = 16
+SLOT = 36
+POS, ROT, OMG, LIN = 0, 3, 12, 24
+FR = 0      # FR + 9 k + 3 row + c: the k-th derivative of s (row 0), d (1), u (2)
+DR = 45     # DR + 9 k + 3 l + c: the k-th derivative of column l of A_c
+CWR = 81    # CWR + 3 j + l: the coefficient of D_l in level j of ω (non-screw steps)
+CVR = 93    # CVR + 3 j + l: the same in d'
+CO, SI, TH = 105, 106, 107  # cos, sin and angle of a screw joint
+RQ = 108    # RQ + 3 r + c: the joint's own rotation (non-screw steps); for screws the
+            # rotation K2 + cos K3 + sin K4
+TT = 117    # TT + c: the joint's translation t (non-screw steps)
+NSCR = 120
+NL = 4      # levels computed: a level depends on the lower ones only, so lower orders
+            # take the first levels of the same numbers
