@@ -83,7 +83,7 @@ def test_lane_sin_cos_within_two_ulp_of_libm(scale):
     worst = 0.0
     for _ in range(200):
         Q = rng.uniform(-scale, scale, (1, tn.LANES))
-        tn._sincos(W, Q, 0)
+        tn._sincos(W, Q, 0, tn.LANES)
         for s in range(tn.LANES):
             x = float(Q[0, s])
             for got, want in ((W[tn.SI, s], math.sin(x)), (W[tn.CO, s], math.cos(x))):
@@ -97,7 +97,7 @@ def test_lane_sin_cos_special_values():
                    np.nan, np.inf, -np.inf, 1.0, 2.0, 3.0, 4.0, 5.0][:tn.LANES]])
     W = np.zeros((tn.NSCR, tn.LANES))
     with np.errstate(invalid="ignore"):
-        tn._sincos(W, x, 0)
+        tn._sincos(W, x, 0, tn.LANES)
         want_s, want_c = np.sin(x[0]), np.cos(x[0])
     np.testing.assert_allclose(W[tn.SI], want_s, rtol=0, atol=2.3e-16)
     np.testing.assert_allclose(W[tn.CO], want_c, rtol=0, atol=2.3e-16)

@@ -103,3 +103,20 @@ def test_numpy_fallback_in_a_fresh_process(how):
     r = robot("double_pendulum")
     q, v, a = _pinref.random_state(r.model, np.random.default_rng(0), (3,))[:3]
     assert abs(float(lin) - np.abs(r.motion(q, v, a).bodies.linear).max()) <= 1e-14 * float(lin)
+
+
+@pytest.mark.parametrize("name", ["talos", "panda"])
+def test_few_samples_equal_their_rows_of_a_long_batch(name):
+    # a call on 1..4 samples computes 4 lanes, a longer one 16: the same numbers, bit for bit
+    r = robot(name)
+    st = _pinref.random_state(r.model, np.random.default_rng(12), (37,))
+    with _kernels.use("compiled"):
+        full = r.motion(*st).bodies
+        for i in (0, 5, 16, 36):
+            one = r.motion(*[x[i] for x in st]).bodies
+            np.testing.assert_array_equal(one.linear, full.linear[i])
+            np.testing.assert_array_equal(one.rotation, full.rotation[i])
+        for k in (2, 4, 5):
+            part = r.motion(*[x[:k] for x in st]).bodies
+            np.testing.assert_array_equal(part.angular, full.angular[:k])
+            np.testing.assert_array_equal(part.position, full.position[:k])

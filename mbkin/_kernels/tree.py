@@ -58,6 +58,7 @@ from .tree_layout import (
     RQ,
     SI,
     SLOT,
+    SMALL,
     TH,
     TMODE,
     TT,
@@ -80,9 +81,12 @@ FMAX = float(np.finfo(np.float64).max)
 # --- the engine ---------------------------------------------------------------------------------
 # A block of LANES samples goes through the tree together, one sample per lane: every
 # array below has the lanes last, and each piece of a step is one loop over the lanes
-# whose body is the whole piece, which LLVM turns into vector code. A partial last block
-# is padded with copies of its last sample: every lane loop runs LANES times, the same
-# instructions for every sample wherever it sits, so the bits do not depend on the split.
+# whose body is the whole piece, which LLVM turns into vector code (4 lanes a vector, one
+# vector a loop iteration). A partial last block is padded with copies of its last sample:
+# every lane loop runs LANES (16) times, or SMALL (4) for a block of at most 4 samples (a
+# call on a few samples), always whole vectors, so that each sample goes through the same
+# instructions wherever it sits and the bits do not depend on the split or the batch length
+# (tests/test_threads.py, test_tree_numba.py).
 #
 #   Sl (nslots, SLOT, LANES)  frame slots (0 the world, 1..nb the bodies, then the
 #                             intermediate frames): r, A row-major, ω^(0..3), r^(1..4)
@@ -132,13 +136,13 @@ def _shapes_ok(Sl, Cs, W, lam, cs):  # pragma: no cover - compiled
 
 
 @_njit(nogil=True, fastmath={"contract"}, _nrt=False)
-def _screw(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
+def _screw(Sl, Cs, W, cst, st, lam, cs, ml):  # pragma: no cover - compiled
     # rotation and position of a screw step (revolute, continuous, prismatic, helical)
     if not _shapes_ok(Sl, Cs, W, lam, cs):
         return
     K = _consts(cst, st)
     kv = cst[st, KV]
-    for s in range(LANES):
+    for s in range(ml):
         co, si, th = W[CO, s], W[SI, s], W[TH, s]
         for r in range(3):
             for c in range(3):
@@ -162,11 +166,11 @@ def _make_screw_level(k):
     # d^(k+1) = k_v sum_i C(k+1, i) θ^(i) u^(k+1-i) (θ^(i) = q^(i), the joint's v levels)
 
     @_njit(nogil=True, fastmath={"contract"}, _nrt=False)
-    def level(Sl, Cs, W, V, cst, st, lam, cs, iv):  # pragma: no cover - compiled
+    def level(Sl, Cs, W, V, cst, st, lam, cs, iv, ml):  # pragma: no cover - compiled
         if not _shapes_ok(Sl, Cs, W, lam, cs) or V.shape[1] != 4 or V.shape[2] != LANES or iv < 0:
             return
         kw, kv = cst[st, KW], cst[st, KV]
-        for s in range(LANES):
+        for s in range(ml):
             # acc = sum_j C(k, j) u^(k-j) qdot^(j); ω_c = ω_l + k_w acc
             g = V[iv, 0, s]
             m = FR + 9 * k + 6
@@ -215,13 +219,13 @@ def _make_screw_level(k):
 
 
 @_njit(nogil=True, fastmath={"contract"}, _nrt=False)
-def _other(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
+def _other(Sl, Cs, W, cst, st, lam, cs, ml):  # pragma: no cover - compiled
     # rotation and position of a step with the columns of A_c as directions (free flyer,
     # spherical, translation, planar); the joint's rotation RQ and translation TT are staged
     if not _shapes_ok(Sl, Cs, W, lam, cs):
         return
     K = _consts(cst, st)
-    for s in range(LANES):
+    for s in range(ml):
         for r in range(3):
             a0, a1, a2 = Sl[lam, ROT + 3 * r, s], Sl[lam, ROT + 3 * r + 1, s], Sl[lam, ROT + 3 * r + 2, s]
             f0 = a0 * K[0] + a1 * K[4] + a2 * K[8]   # s = A_l p
@@ -239,12 +243,12 @@ def _other(Sl, Cs, W, cst, st, lam, cs):  # pragma: no cover - compiled
 
 
 @_njit(nogil=True, fastmath={"contract"}, _nrt=False)
-def _other_level(Sl, Cs, W, lam, cs, k):  # pragma: no cover - compiled
+def _other_level(Sl, Cs, W, lam, cs, k, ml):  # pragma: no cover - compiled
     # level k of a non-screw step (coefficients CW, CV staged); k is a run-time value here
     # (these steps are rare: one loop for all levels, not vectorised)
     if not _shapes_ok(Sl, Cs, W, lam, cs):
         return
-    for s in range(LANES):
+    for s in range(ml):
         if k >= 1:  # D^(k) = sum_j C(k-1, j) ω_c^(j) x D^(k-1-j)
             for l in range(3):
                 x = y = z = 0.0
@@ -300,11 +304,11 @@ _sl0, _sl1, _sl2, _sl3 = (_make_screw_level(k) for k in range(NL))
 
 
 @_njit(nogil=True, _nrt=False)
-def _stage_other(W, Q, V, meta, st):  # pragma: no cover - compiled
+def _stage_other(W, Q, V, meta, st, ml):  # pragma: no cover - compiled
     # the joint's rotation (RQ), translation (TT) and the coefficient rows (CW, CV) of a
     # non-screw step, on the lanes
     rm, qr, iq, iv, tm = meta[st, ROTMODE], meta[st, QROT], meta[st, IQ], meta[st, IV], meta[st, TMODE]
-    for s in range(LANES):
+    for s in range(ml):
         if rm == 1:
             R = quat_rotation(Q[qr, s], Q[qr + 1, s], Q[qr + 2, s], Q[qr + 3, s])
             for c in range(9):
@@ -322,7 +326,7 @@ def _stage_other(W, Q, V, meta, st):  # pragma: no cover - compiled
         for l in range(3):
             r_ = meta[st, col0 + l]
             for j in range(NL):
-                for s in range(LANES):
+                for s in range(ml):
                     W[row0 + 3 * j + l, s] = V[iv + r_, j, s] if r_ >= 0 else 0.0
 
 
@@ -343,11 +347,11 @@ C5, C6, C7 = 1.0 / 479001600.0, -1.0 / 87178291200.0, 1.0 / 20922789888000.0
 
 
 @_njit(nogil=True, fastmath={"contract"}, _nrt=False)
-def _sincos(W, Q, iq):  # pragma: no cover - compiled
+def _sincos(W, Q, iq, ml):  # pragma: no cover - compiled
     # W[TH], W[CO], W[SI] = q, cos q, sin q of row iq of Q, on the lanes
     if W.shape[0] != NSCR or W.shape[1] != LANES or Q.shape[1] != LANES or iq < 0:
         return
-    for s in range(LANES):
+    for s in range(ml):
         x = Q[iq, s]
         k = np.rint(x * INV_HALF_PI)
         y = ((x - k * HP1) - k * HP2) - k * HP3
@@ -358,36 +362,36 @@ def _sincos(W, Q, iq):  # pragma: no cover - compiled
         sn = sy if quad == 0.0 else (cy if quad == 1.0 else (-sy if quad == 2.0 else -cy))
         cn = cy if quad == 0.0 else (-sy if quad == 1.0 else (-cy if quad == 2.0 else sy))
         W[TH, s], W[CO, s], W[SI, s] = x, cn, sn
-    for s in range(LANES):
+    for s in range(ml):
         x = Q[iq, s]
         if not abs(x) <= SINCOS_LIMIT:
             W[CO, s], W[SI, s] = np.cos(x), np.sin(x)
 
 
 @_njit(nogil=True, _nrt=False)
-def _stage_screw(W, Q, meta, st):  # pragma: no cover - compiled
+def _stage_screw(W, Q, meta, st, ml):  # pragma: no cover - compiled
     # cos, sin and angle of a screw joint on the lanes
     iq = meta[st, IQ]
     if meta[st, UNBOUNDED] == 1:
         has_d = meta[st, HAS_D] == 1
-        for s in range(LANES):
+        for s in range(ml):
             co, si = Q[iq, s], Q[iq + 1, s]
             W[CO, s], W[SI, s] = co, si
             W[TH, s] = np.arctan2(si, co) if has_d else 0.0
     elif meta[st, HAS_ROT] == 1:
-        _sincos(W, Q, iq)
+        _sincos(W, Q, iq, ml)
     else:
-        for s in range(LANES):
+        for s in range(ml):
             W[TH, s], W[CO, s], W[SI, s] = Q[iq, s], 1.0, 0.0
 
 
 @_njit(nogil=True, _nrt=False)
-def _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks):  # pragma: no cover - compiled
+def _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks, ml):  # pragma: no cover - compiled
     # samples i0..i0+m-1 onto the lanes (the last one repeated on lanes m..); returns how
     # many need the caller's checks
     nq, nv = q.shape[1], v1.shape[1]
     flagged = 0
-    for s in range(LANES):
+    for s in range(ml):
         i = i0 + min(s, m - 1)
         # finite: every |x| <= the largest double (False for NaN and inf); independent
         # comparisons, no chain of additions
@@ -486,21 +490,22 @@ def forward_kernel(q, v1, v2, v3, v4, n, meta, cst, nb, pos, rot, lin, ang, lo, 
     flagged = 0
     for i0 in range(lo, hi, LANES):
         m = min(LANES, hi - i0)
-        flagged += _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks)
+        ml = SMALL if m <= SMALL else LANES  # lanes computed: 4 for a block of 1..4 samples
+        flagged += _stage_inputs(Q, V, q, v1, v2, v3, v4, n, i0, m, checks, ml)
         for st in range(nsteps):
             lam, cs, iv = meta[st, PARENT], meta[st, OUT], meta[st, IV]
             if meta[st, KIND] == 0:
-                _stage_screw(W, Q, meta, st)
-                _screw(Sl, Sl, W, cst, st, lam, cs)
-                _sl0(Sl, Sl, W, V, cst, st, lam, cs, iv)
-                _sl1(Sl, Sl, W, V, cst, st, lam, cs, iv)
-                _sl2(Sl, Sl, W, V, cst, st, lam, cs, iv)
-                _sl3(Sl, Sl, W, V, cst, st, lam, cs, iv)
+                _stage_screw(W, Q, meta, st, ml)
+                _screw(Sl, Sl, W, cst, st, lam, cs, ml)
+                _sl0(Sl, Sl, W, V, cst, st, lam, cs, iv, ml)
+                _sl1(Sl, Sl, W, V, cst, st, lam, cs, iv, ml)
+                _sl2(Sl, Sl, W, V, cst, st, lam, cs, iv, ml)
+                _sl3(Sl, Sl, W, V, cst, st, lam, cs, iv, ml)
             else:
-                _stage_other(W, Q, V, meta, st)
-                _other(Sl, Sl, W, cst, st, lam, cs)
+                _stage_other(W, Q, V, meta, st, ml)
+                _other(Sl, Sl, W, cst, st, lam, cs, ml)
                 for k in range(NL):
-                    _other_level(Sl, Sl, W, lam, cs, k)
+                    _other_level(Sl, Sl, W, lam, cs, k, ml)
         _write_block(Sl, nb, n, i0, m, pos, rot, lin, ang)
     return flagged
 

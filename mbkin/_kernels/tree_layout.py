@@ -41,6 +41,7 @@ NCONST = 35
 # (numba caches the kernel by the file tree.py: after editing these, delete
 # mbkin/_kernels/__pycache__).
 LANES = 16
+SMALL = 4   # lanes computed for a block of at most 4 samples (a call on a few samples)
 SLOT = 36
 POS, ROT, OMG, LIN = 0, 3, 12, 24
 FR = 0      # FR + 9 k + 3 row + c: the k-th derivative of s (row 0), d (1), u (2)
