@@ -14,7 +14,26 @@ import tempfile
 from collections.abc import Iterator
 from typing import IO, Any
 
-__all__ = ["atomic_write"]
+from .errors import InputError
+
+__all__ = ["atomic_write", "check_output"]
+
+
+def check_output(path: Any, name: str) -> str:
+    """`path` (str or os.PathLike) as a str naming a file that can be written, checked before
+    any work is done: InputError naming `name` for bytes, a directory, a missing or
+    read-only folder."""
+    from ._validate import as_path
+
+    p = as_path(path, name)
+    if os.path.isdir(p):
+        raise InputError(f"{name}: {p!r} is a directory; expected a file name")
+    folder = os.path.dirname(os.path.abspath(p))
+    if not os.path.isdir(folder):
+        raise InputError(f"{name}: directory {folder!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{name}: directory {folder!r} is not writable")
+    return p
 
 
 @contextlib.contextmanager

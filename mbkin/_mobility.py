@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike
 
 from ._motion_text import describe as _describe
 from ._rank import RANK_TOL, RankFactor
+from ._validate import as_scalar
 from .errors import InputError
 
 __all__ = ["mobility", "MobilityReport"]
@@ -282,7 +283,10 @@ class _System:
         if R is None:
             return 1.0
         pts = [r] + [np.array([p for _, p in v]) for v in self.joint_points(q, R, r).values()]
-        P = np.concatenate([p.reshape(-1, 3) for p in pts if p.size])
+        pts = [p.reshape(-1, 3) for p in pts if p.size]
+        if not pts:   # no bodies (an empty Mechanism, a 0-dof robot's)
+            return 1.0
+        P = np.concatenate(pts)
         ext = float(np.max(np.ptp(P, axis=0))) if P.shape[0] > 1 else 0.0
         return ext if ext > 1e-9 else 1.0
 
@@ -349,10 +353,7 @@ def mobility(m: Any, q: ArrayLike | None = None, t: float = 0.0) -> MobilityRepo
         ``str(report)`` is the text ``mbkin check`` prints.
     """
     system = _System(m)
-    if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(t):
-        raise InputError(f"t: expected a finite float time [s], got {t!r}")
-    t = float(t)
+    t = as_scalar(t, "t", "a finite real time [s]")
     note = ""
     if q is None:
         q = system.check_q(system.default_q())

@@ -67,6 +67,11 @@ def as_array(x: Any, name: str, tail: Sequence[int | None] = (),
     expected = f"real numbers of shape {_shape_text(tail)}"
     if isinstance(x, (str, bytes, bytearray, memoryview)):
         raise InputError(f"{name}: expected {expected}, got {_describe(x)}")
+    if isinstance(x, np.ma.MaskedArray) and np.ma.getmaskarray(x).any():
+        # numpy would hand over the hidden values under the mask: refuse instead
+        raise InputError(f"{name}: expected {expected}, got a masked array with "
+                         f"{int(np.ma.getmaskarray(x).sum())} masked entries (fill them first, "
+                         "e.g. x.filled(value))")
     try:
         raw = x if isinstance(x, np.ndarray) else np.asarray(x)
     except (TypeError, ValueError, OverflowError) as exc:
@@ -108,13 +113,37 @@ def as_scalar(x: Any, name: str, expected: str = "a finite real scalar") -> floa
     return float(a)
 
 
-def as_positive(x: Any, name: str, allow_zero: bool = False) -> float:
-    """A finite real scalar > 0 (or >= 0 with `allow_zero`): tolerances, step sizes."""
+def as_positive(x: Any, name: str, allow_zero: bool = False,
+                maximum: float | None = None) -> float:
+    """A finite real scalar > 0 (or >= 0 with `allow_zero`), below `maximum` when given:
+    tolerances, step sizes."""
     v = as_scalar(x, name)
+    low = ">= 0" if allow_zero else "> 0"
     if v < 0 or (v == 0 and not allow_zero):
-        raise InputError(f"{name}: expected a finite real number "
-                         f"{'>= 0' if allow_zero else '> 0'}, got {v!r}")
+        raise InputError(f"{name}: expected a finite real number {low}, got {v!r}")
+    if maximum is not None and v > maximum:
+        raise InputError(f"{name}: expected a finite real number {low} and <= {maximum:g}, "
+                         f"got {v!r}")
     return v
+
+
+def as_flag(x: Any, name: str) -> bool:
+    """A bool (Python or numpy); 0/1, strings and arrays are refused (``"no"`` is truthy)."""
+    if not isinstance(x, (bool, np.bool_)):
+        raise InputError(f"{name}: expected True or False, got {_describe(x)}")
+    return bool(x)
+
+
+def finite_result(out: NDArray[Any], names: str) -> NDArray[Any]:
+    """`out` unchanged when every entry is finite; else the inputs `names` were too large.
+
+    For results computed from finite inputs: a product of values near the float range
+    overflows to inf (or inf - inf = NaN), which would otherwise be returned silently.
+    """
+    if not np.all(np.isfinite(out)):
+        raise InputError(f"{names}: values too large: the result overflows the float range "
+                         f"(|x| <= {np.finfo(float).max:.3g}); scale the inputs down")
+    return out
 
 
 def as_count(x: Any, name: str, minimum: int = 1, maximum: int | None = None) -> int:
@@ -210,3 +239,11 @@ def broadcast_batch(name_arrays: Sequence[tuple[str, NDArray[Any], int]]
         raise InputError(f"batch dimensions do not broadcast: {desc}") from None
     out = [np.broadcast_to(a, batch + a.shape[a.ndim - k:]) for _, a, k in name_arrays]
     return out, batch
+
+
+def scaled_norm(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Euclidean norm over the last axis, scaled first so that 1e200 entries do not overflow
+    (nor 1e-200 entries underflow) in the squares."""
+    big = np.max(np.abs(a), axis=-1) if a.shape[-1] else np.zeros(a.shape[:-1])
+    safe = np.where(big > 0, big, 1.0)
+    return big * np.linalg.norm(a / safe[..., None], axis=-1)

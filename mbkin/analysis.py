@@ -96,7 +96,9 @@ __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
 
 TOLERANCE = 1e-11        # max |Phi_i| at convergence
 MAX_ITERATIONS = 25      # Newton iterations per position analysis
-MAX_ITER_LIMIT = 10 ** 6  # the largest max_iter accepted
+MAX_ITER_LIMIT = 10 ** 4  # the largest max_iter accepted (10^6 took minutes to give up)
+MAX_TOLERANCE = 1e-2     # the largest tol accepted: a residual of centimetres is not assembled
+MAX_TIME = 1e12          # [s] |times| bound: t^k of larger times overflow the predictor
 SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below which J is singular
 RANK_RTOL = 1e-9         # equilibrated pivot below which a row is dependent (_rank.RANK_TOL)
 DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ...
@@ -438,8 +440,10 @@ class _Solver:
 
 
 def _check_newton_args(tol, max_iter):
-    """The public Newton settings: tol a finite real > 0, max_iter an integer in 1 .. 10^6."""
-    return as_positive(tol, "tol"), as_count(max_iter, "max_iter", 1, MAX_ITER_LIMIT)
+    """The public Newton settings: tol a finite real in (0, 1e-2], max_iter an integer in
+    1 .. 10^4."""
+    return (as_positive(tol, "tol", maximum=MAX_TOLERANCE),
+            as_count(max_iter, "max_iter", 1, MAX_ITER_LIMIT))
 
 
 def _check_mechanism(m):
@@ -504,9 +508,10 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     t : float
         Time of the drivers, [s].
     tol : float
-        Convergence: ``max |Phi_i| <= tol`` (default :data:`TOLERANCE` = 1e-11).
+        Convergence: ``max |Phi_i| <= tol`` (default :data:`TOLERANCE` = 1e-11; at most
+        1e-2).
     max_iter : int
-        Newton iteration limit (default :data:`MAX_ITERATIONS` = 25).
+        Newton iteration limit (default :data:`MAX_ITERATIONS` = 25; at most 10^4).
 
     Returns
     -------
@@ -527,7 +532,11 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     """
     t = as_scalar(t, "t")
     tol, max_iter = _check_newton_args(tol, max_iter)
+    if hasattr(m, "_check_driver_range"):
+        m._check_driver_range(abs(t), 0)
     solver = _Solver(m, tol, max_iter)
+    if solver.n == 0:   # no bodies: nothing to assemble (LAPACK refuses a 0 x 0 matrix)
+        return _q_start(m, q_guess)
     q, _, _, _, _ = _solve_position(solver, _q_start(m, q_guess), t)
     return q
 
@@ -549,7 +558,7 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
     m : Mechanism
         A fully driven mechanism.
     times : array-like, shape (T,)
-        Strictly increasing times, [s].
+        Strictly increasing times, [s], within +-1e12 s.
     order : int
         Derivative levels carried, 0 .. 4 (4: to snap).
     q0 : array-like, shape (7 nb,), optional
@@ -589,6 +598,11 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
                          f"{t_arr.shape}")
     if t_arr.size > 1 and not np.all(np.diff(t_arr) > 0):
         raise InputError("times: expected strictly increasing times")
+    if np.max(np.abs(t_arr)) > MAX_TIME:
+        raise InputError(f"times: expected times within +-{MAX_TIME:g} s, got "
+                         f"{float(np.max(np.abs(t_arr))):.3g}")
+    if hasattr(m, "_check_driver_range"):   # a polynomial driver overflowing over the times
+        m._check_driver_range(float(np.max(np.abs(t_arr))), order if isinstance(order, int) else 4)
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 0 <= order <= 4:
         raise InputError(f"order: expected an integer 0 .. 4 (4: to snap), got {order!r}")
     order = int(order)

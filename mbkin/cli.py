@@ -29,7 +29,11 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+_signalled: list[int] = []   # the signals received while a command ran
+
+
 def _raise_interrupt(signum: int, frame: Any) -> None:
+    _signalled.append(signum)
     raise KeyboardInterrupt
 
 
@@ -46,10 +50,15 @@ def _terminate_as_interrupt() -> Iterator[None]:
         yield
         return
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    old_int = signal.getsignal(signal.SIGINT)
+    if old_int is signal.default_int_handler:   # not when ignored (a background job)
+        signal.signal(signal.SIGINT, _raise_interrupt)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, old_term)
+        if old_int is signal.default_int_handler:
+            signal.signal(signal.SIGINT, old_int)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -85,9 +94,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         with _terminate_as_interrupt():
             return _main(argv)
     except KeyboardInterrupt:
-        name = " ".join(a for a in (sys.argv[1:2] if argv is None else list(argv)[:1]))
-        print(f"mbkin{' ' + name if name else ''}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted(argv)
+    except Exception:
+        # the KeyboardInterrupt of a signal can surface as another error when it lands
+        # inside an import or a library's cleanup (numba half imported: AttributeError)
+        if _signalled:
+            return _interrupted(argv)
+        raise
+
+
+def _interrupted(argv: Sequence[str] | None) -> int:
+    name = " ".join(a for a in (sys.argv[1:2] if argv is None else list(argv)[:1]))
+    print(f"mbkin{' ' + name if name else ''}: interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -96,8 +115,9 @@ def _main(argv: Sequence[str] | None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error (argparse printed it)
         return exc.code if isinstance(exc.code, int) else 2
-    if getattr(args, "_run", None) is None:
-        parser.print_help()
+    if getattr(args, "_run", None) is None:   # no subcommand: a usage error, one line
+        print(f"mbkin: error: expected a command ({', '.join(SUBCOMMANDS)}); see mbkin --help",
+              file=sys.stderr)
         return 2
     try:
         code = int(args._run(args) or 0)

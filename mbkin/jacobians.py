@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_array, as_ep, broadcast_batch
+from ._validate import as_array, as_ep, broadcast_batch, finite_result
 from .errors import InputError
 from .rotation import ep_G_unchecked as _ep_G
 from .rotation import ep_to_rotation_unchecked as _ep_to_rotation
@@ -57,7 +57,8 @@ def vector_jacobian(ep: ArrayLike, v_local: ArrayLike, wrt: str = "pi") -> NDArr
     p = as_ep(ep)
     v = as_array(v_local, "v_local", (3,))
     (p, v), _ = broadcast_batch([("ep", p, 1), ("v_local", v, 1)])
-    return _vector_block(p, v, wrt)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return finite_result(_vector_block(p, v, wrt), "v_local")
 
 
 def point_jacobian(ep: ArrayLike, s_local: ArrayLike, wrt: str = "pi") -> NDArray[np.float64]:
@@ -84,7 +85,8 @@ def point_jacobian(ep: ArrayLike, s_local: ArrayLike, wrt: str = "pi") -> NDArra
     p = as_ep(ep)
     s = as_array(s_local, "s_local", (3,))
     (p, s), batch = broadcast_batch([("ep", p, 1), ("s_local", s, 1)])
-    B = _vector_block(p, s, wrt)
+    with np.errstate(over="ignore", invalid="ignore"):
+        B = finite_result(_vector_block(p, s, wrt), "s_local")
     J = np.zeros(batch + (3, 3 + B.shape[-1]))
     J[..., 0, 0] = J[..., 1, 1] = J[..., 2, 2] = 1.0
     J[..., 3:] = B

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_array, as_rotation, broadcast_batch
+from ._validate import as_array, as_rotation, broadcast_batch, finite_result
 from .errors import InputError
 from .rotation import skew_unchecked as _skew
 
@@ -260,7 +260,9 @@ def rotation_derivatives(rotation: ArrayLike, angular: ArrayLike, local: bool = 
     w = as_array(angular, "angular", (None, 3))
     _check_order(w, "angular")
     (A, w), _ = broadcast_batch([("rotation", A, 2), ("angular", w, 2)])
-    return _rotation_derivatives_local(A, w) if local else _rotation_derivatives_world(A, w)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _rotation_derivatives_local(A, w) if local else _rotation_derivatives_world(A, w)
+    return finite_result(out, "angular")
 
 
 def _angular_to_local(A, w):
@@ -309,7 +311,8 @@ def angular_to_local(rotation: ArrayLike, angular: ArrayLike) -> NDArray[np.floa
     w = as_array(angular, "angular", (None, 3))
     _check_order(w, "angular")
     (A, w), _ = broadcast_batch([("rotation", A, 2), ("angular", w, 2)])
-    return _angular_to_local(A, w)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return finite_result(_angular_to_local(A, w), "angular")
 
 
 def angular_to_world(rotation: ArrayLike, angular_local: ArrayLike) -> NDArray[np.float64]:
@@ -331,7 +334,8 @@ def angular_to_world(rotation: ArrayLike, angular_local: ArrayLike) -> NDArray[n
     w = as_array(angular_local, "angular_local", (None, 3))
     _check_order(w, "angular_local")
     (A, w), _ = broadcast_batch([("rotation", A, 2), ("angular_local", w, 2)])
-    return _angular_to_world(A, w)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return finite_result(_angular_to_world(A, w), "angular_local")
 
 
 # the one binomial table of mbkin: _BINOMIAL[k][j] = C(k, j), k = 0..4 (the derivative orders
@@ -488,7 +492,8 @@ def vector_derivatives(rotation: ArrayLike, angular: ArrayLike, v_local: ArrayLi
     _check_order(w, "angular")
     v = as_array(v_local, "v_local", (3,))
     (A, w, v), _ = broadcast_batch([("rotation", A, 2), ("angular", w, 2), ("v_local", v, 1)])
-    return _vector_derivatives(_matvec(A, v), w)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return finite_result(_vector_derivatives(_matvec(A, v), w), "angular or v_local")
 
 
 def _batch_index(index, batch_shape):
@@ -551,7 +556,9 @@ class BodyMotion:
         wl = as_array(angular_local, "angular_local", (None, 3))
         _check_order(wl, "angular_local")
         (A2, wl), _ = broadcast_batch([("rotation", A, 2), ("angular_local", wl, 2)])
-        return cls(position, rotation, linear, _angular_to_world(A2, wl))
+        with np.errstate(over="ignore", invalid="ignore"):
+            w = finite_result(_angular_to_world(A2, wl), "angular_local")
+        return cls(position, rotation, linear, w)
 
     @property
     def order(self) -> int:
@@ -670,8 +677,11 @@ def point_motion(body: BodyMotion, s_local: ArrayLike) -> PointMotion:
     (r, A, lin, ang, s), _ = broadcast_batch([("body", body.position, 1), ("body", body.rotation, 2),
                                               ("body", body.linear, 2), ("body", body.angular, 2),
                                               ("s_local", s, 1)])
-    u = _matvec(A, s)  # s^P = A s', world
-    return PointMotion(r + u, lin + _vector_derivatives(u, ang))
+    with np.errstate(over="ignore", invalid="ignore"):
+        u = _matvec(A, s)  # s^P = A s', world
+        pos, der = r + u, lin + _vector_derivatives(u, ang)
+    finite_result(pos, "s_local")
+    return PointMotion(pos, finite_result(der, "s_local or the body's motion"))
 
 
 # --- unchecked kernels, public within the package --------------------------------------------

@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_array, as_ep, as_rotation, as_scalar
+from ._validate import as_array, as_ep, as_rotation, as_scalar, scaled_norm
 from .constraints.assembly import Assembly, Pattern
 from .constraints.branches import BranchChecks
 from .constraints.joints import DRIVABLE, JOINT_ROWS, driver_primitive, joint_primitives
@@ -129,6 +129,21 @@ def _time(t: Any) -> float:
     """The time argument ``t`` as a finite float, or InputError naming it."""
     return as_scalar(t, "t", "a finite float time [s]")
 
+
+
+def _check_time_function(f: Any, name: str) -> None:
+    """A driver's callable must take (t, k): refused here, not at the first analysis step."""
+    import inspect
+
+    try:
+        sig = inspect.signature(f)
+    except (TypeError, ValueError):   # a builtin without a signature: trusted
+        return
+    try:
+        sig.bind(0.0, 0)
+    except TypeError:
+        raise InputError(f"{name}: expected a callable f(t, k) -> the k-th time derivative at t, "
+                         f"got {getattr(f, '__name__', type(f).__name__)}{sig}") from None
 
 class Mechanism:
     """Rigid bodies connected by joints and drivers, in absolute coordinates.
@@ -433,7 +448,9 @@ class Mechanism:
         if j.driver_row is not None:
             raise InputError(f"joint_name: joint {j.name!r} already has a driver "
                              f"(row {j.driver_row})")
-        if not callable(motion):
+        if callable(motion):
+            _check_time_function(motion, f"joint {j.name!r}: motion")
+        else:
             c = as_array(motion, f"joint {j.name!r}: motion", ())
             if c.ndim != 1 or c.size == 0:
                 raise InputError(f"joint {j.name!r}: motion: expected polynomial coefficients "
@@ -457,6 +474,26 @@ class Mechanism:
         return self._labels[-1]
 
     # --- coordinates -------------------------------------------------------------------
+
+    def _check_driver_range(self, tmax: float, order: int) -> None:
+        """Refuse a polynomial driver whose derivatives 0 .. `order` may overflow the float
+        range for |t| <= `tmax` (the bound sum_j |c_j| j!/(j-k)! tmax^(j-k) is not finite)."""
+        import math
+
+        for _, s in self._specs:
+            c = s.get("motion")
+            if c is None or callable(c):
+                continue
+            a = np.abs(np.asarray(c, dtype=float))
+            j = np.arange(a.size)
+            for k in range(min(order, a.size - 1) + 1):
+                fall = np.array([float(math.perm(int(i), k)) for i in j[k:]])
+                with np.errstate(over="ignore", invalid="ignore"):
+                    bound = float(np.sum(a[k:] * fall * float(tmax) ** (j[k:] - k)))
+                if not math.isfinite(bound):
+                    raise InputError(f"joint {s['joint']!r}: driver motion: the polynomial's "
+                                     f"derivative {k} overflows the float range for |t| up to "
+                                     f"{tmax:g} s (coefficients or times too large)")
 
     def q0(self) -> NDArray[np.float64]:
         """Initial poses of the bodies, as given to :meth:`add_body`.
@@ -702,10 +739,10 @@ class Mechanism:
             raise InputError(f"joint {joint!r}: {arg}: expected an axis (3 numbers, body frame), "
                              "got None")
         a = self._exact(v, f"joint {joint!r}: {arg}", (3,))
-        n = np.linalg.norm(a)
+        n = float(scaled_norm(a))   # (1e308, 1e308, 0) is an axis too: no overflow to inf
         if n < 1e-12:
             raise InputError(f"joint {joint!r}: {arg}: expected a non-zero axis, got {a.tolist()}")
-        return a / n
+        return (a / np.max(np.abs(a))) / (n / np.max(np.abs(a)))
 
     def _add(self, kind: str, name: str | None, body_i: BodyRef, point_i: ArrayLike,
              axis_i: ArrayLike | None, body_j: BodyRef, point_j: ArrayLike,

@@ -57,7 +57,7 @@ from typing import TYPE_CHECKING, Any, Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validate import as_path
+from ._validate import as_flag, as_path
 from .errors import InputError, MbkinError, UnsupportedJointError
 
 if sys.version_info >= (3, 11):
@@ -104,6 +104,8 @@ _ANALYSIS_KEYS = {"duration", "steps", "point", "order"}
 _ROBOT_SUFFIXES = {".xml": "an MJCF", ".mjcf": "an MJCF", ".urdf": "a URDF"}
 _SINE_KEYS = {"amplitude", "frequency", "phase", "offset"}
 MAX_STEPS = 10 ** 7   # the largest [analysis] steps (and `mbkin analyze --steps`)
+MAX_LENGTH = 1e9      # [m] (and [deg]) bound of positions, points, lengths, angles: beyond, corrupt
+DURATION_RANGE = (1e-9, 1e12)   # [s] of [analysis] duration (and `mbkin analyze --duration`)
 
 
 @dataclass(frozen=True)
@@ -189,11 +191,17 @@ def model_path(name_or_path: str | os.PathLike[str]) -> Path:
         When neither exists; lists the shipped models.
     """
     p = Path(as_path(name_or_path, "path"))
-    if p.is_file():
-        return p
-    for cand in (MODELS_DIR / f"{name_or_path}", MODELS_DIR / f"{name_or_path}.toml"):
-        if cand.is_file() and cand.suffix == ".toml":
-            return cand
+    try:
+        if p.is_file():
+            return p
+        for cand in (MODELS_DIR / f"{name_or_path}", MODELS_DIR / f"{name_or_path}.toml"):
+            if cand.is_file() and cand.suffix == ".toml":
+                return cand   # a shipped model by name (before a folder of that name)
+        if p.is_dir():
+            raise MbkinError(f"path: {str(p)!r} is a directory; expected a model file (.toml) "
+                             "or the name of a shipped model")
+    except OSError as exc:   # a name too long for the file system, a loop of links ...
+        raise MbkinError(f"path: model {_short(str(p))} cannot be looked up ({exc.strerror})") from None
     raise MbkinError(f"model {str(name_or_path)!r}: no such file, and not a shipped model "
                      f"(shipped in {MODELS_DIR}: {', '.join(available_models()) or 'none'})")
 
@@ -222,7 +230,7 @@ def _finite(v):
         return False
 
 
-def _vector(where, table, index, label, key, value, n):
+def _vector(where, table, index, label, key, value, n, bound=None):
     if (not isinstance(value, list) or len(value) != n
             or not all(_is_number(v) for v in value)):
         if isinstance(value, list) and len(value) == n:
@@ -237,15 +245,24 @@ def _vector(where, table, index, label, key, value, n):
     if not all(_finite(v) for v in value):
         raise where.error(table, index, label, key, "expected finite numbers within the float "
                           f"range (|x| <= {np.finfo(float).max:.3g}), got {_short(value)}")
-    return np.array(value, dtype=float)
+    a = np.array(value, dtype=float)
+    if bound is not None and np.any(np.abs(a) > bound):
+        raise where.error(table, index, label, key, f"expected |x| <= {bound:g} (larger numbers "
+                          f"are corrupt or in the wrong unit), got {_short(value)}")
+    return a
 
 
-def _number(where, table, index, label, key, value, positive=False):
+def _number(where, table, index, label, key, value, positive=False, bound=None, what=None):
+    what = f"{what}: " if what else ""
     if not _is_number(value) or not _finite(value):
-        raise where.error(table, index, label, key, "expected a finite number, got "
+        raise where.error(table, index, label, key, f"{what}expected a finite number, got "
                           f"{type(value).__name__} {_short(value)}")
     if positive and value <= 0:
-        raise where.error(table, index, label, key, f"expected a positive number, got {value!r}")
+        raise where.error(table, index, label, key,
+                          f"{what}expected a positive number, got {value!r}")
+    if bound is not None and not bound[0] <= abs(value) <= bound[1]:
+        raise where.error(table, index, label, key, f"{what}expected {bound[0]:g} <= |x| <= "
+                          f"{bound[1]:g}, got {value!r}")
     return float(value)
 
 
@@ -253,6 +270,9 @@ def _string(where, table, index, label, key, value):
     if not isinstance(value, str) or not value:
         raise where.error(table, index, label, key, "expected a non-empty string, got "
                           f"{type(value).__name__} {_short(value)}")
+    if key == "name" and any(ord(c) < 32 or ord(c) == 127 for c in value):
+        raise where.error(table, index, label, key, "expected a name without control characters "
+                          f"(newline, tab, ...), got {_short(value)}")
     return value
 
 
@@ -309,7 +329,8 @@ def _body_ep(where, i, label, t):
         n = np.linalg.norm(axis)
         if n < 1e-12:
             raise where.error("body", i, label, "rotation", "axis has zero length")
-        half = 0.5 * math.radians(_number(where, "body", i, label, "rotation", r["angle_deg"]))
+        half = 0.5 * math.radians(_number(where, "body", i, label, "rotation", r["angle_deg"],
+                                          bound=(0.0, MAX_LENGTH), what="angle_deg"))
         return np.concatenate([[math.cos(half)], math.sin(half) * axis / n])
     return np.array([1.0, 0.0, 0.0, 0.0])
 
@@ -350,7 +371,15 @@ def _driver_motion(where, i, label, t):
         raise where.error("driver", i, label, "sine",
                           "expected { amplitude = A, frequency = f [Hz], phase = rad, offset = c } "
                           f"(phase and offset optional), got {s!r}")
-    vals = {k: _number(where, "driver", i, label, "sine", s.get(k, 0.0)) for k in _SINE_KEYS}
+    vals = {k: _number(where, "driver", i, label, "sine", s.get(k, 0.0), what=f"sine.{k}")
+            for k in _SINE_KEYS}
+    try:   # its snap, amplitude (2 pi f)^4, must be a float
+        ok = math.isfinite(vals["amplitude"] * (2.0 * math.pi * vals["frequency"]) ** 4)
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise where.error("driver", i, label, "sine", "sine.frequency: amplitude (2 pi frequency)^4"
+                          f" (the snap) overflows the float range, got frequency {vals['frequency']!r}")
     return _sine(vals["amplitude"], vals["frequency"], vals["phase"], vals["offset"])
 
 
@@ -393,6 +422,7 @@ def load_mechanism(path: str | os.PathLike[str],
     """
     from .mechanism import Mechanism
 
+    return_model = as_flag(return_model, "return_model")
     p = model_path(path)
     if p.suffix.lower() in _ROBOT_SUFFIXES:
         raise MbkinError(
@@ -414,7 +444,8 @@ def load_mechanism(path: str | os.PathLike[str],
         if name in bodies:
             raise where.error("body", i, name, "name", f"body {name!r} is defined twice"
                               + (" ('ground' is the fixed frame)" if name == "ground" else ""))
-        r = _vector(where, "body", i, name, "position", t.get("position", [0.0, 0.0, 0.0]), 3)
+        r = _vector(where, "body", i, name, "position", t.get("position", [0.0, 0.0, 0.0]), 3,
+                    MAX_LENGTH)
         ep = _body_ep(where, i, name, t)
         _call(where, "body", i, name, None, m.add_body, name, position=r, ep=ep)
         bodies.append(name)
@@ -460,7 +491,8 @@ def load_mechanism(path: str | os.PathLike[str],
             if key not in t:
                 raise where.error("joint", i, label, key, f"missing (a {kind} joint needs "
                                   f"{', '.join(required)})")
-            args[key] = _vector(where, "joint", i, label, key, t[key], 3)
+            args[key] = _vector(where, "joint", i, label, key, t[key], 3,
+                                MAX_LENGTH if key.startswith("point") else None)
         kw = {"name": label}
         if kind == "weld":
             for key in ("frame_i", "frame_j"):
@@ -480,7 +512,8 @@ def load_mechanism(path: str | os.PathLike[str],
             if length is None:
                 length = _initial_distance(m, bi, args["point_i"], bj, args["point_j"])
             else:
-                length = _number(where, "joint", i, label, "length", length, positive=True)
+                length = _number(where, "joint", i, label, "length", length, positive=True,
+                                 bound=(0.0, MAX_LENGTH))
             pos = (bi, args["point_i"], bj, args["point_j"], length)
         else:
             pos = (bi, args["point_i"], args["axis_i"], bj, args["point_j"], args["axis_j"])
@@ -510,7 +543,7 @@ def load_mechanism(path: str | os.PathLike[str],
         if b not in bodies:
             raise where.error("point", i, name, "body",
                               f"unknown body {b!r} (bodies: {', '.join(bodies)})")
-        s = _vector(where, "point", i, name, "position", t.get("position"), 3)
+        s = _vector(where, "point", i, name, "position", t.get("position"), 3, MAX_LENGTH)
         points[name] = NamedPoint(name, b, s)
 
     analysis = {"duration": 1.0, "steps": 200, "order": 4,
@@ -521,7 +554,7 @@ def load_mechanism(path: str | os.PathLike[str],
     _check_keys(where, "analysis", None, None, a, _ANALYSIS_KEYS)
     if "duration" in a:
         analysis["duration"] = _number(where, "analysis", None, None, "duration", a["duration"],
-                                       positive=True)
+                                       positive=True, bound=DURATION_RANGE)
     for key, lo in (("steps", 1), ("order", 0)):
         if key in a:
             v = a[key]

@@ -51,6 +51,8 @@ def _bad_arrays(tail):
         ("object", np.full(tuple(tail), object(), dtype=object)),
         ("huge_int", big),
         ("datetime", np.full(tuple(tail), np.datetime64("2020-01-01"))),
+        # fuzz (issue 14's second pass): numpy hands over the values hidden under a mask
+        ("masked", np.ma.masked_array(g, mask=np.ones(tuple(tail), dtype=bool))),
     ]
     if wrong is not None:
         out += [("wrong_shape", np.zeros(wrong)), ("scalar", 1.0),
@@ -418,3 +420,149 @@ def test_result_lookup_refused(solution, motion, what, label, key):
             "mo.point": lambda: motion.point(key, (0.0, 0.0, 0.0))}[what]
     with pytest.raises(MbkinError):
         call()
+
+
+# --- second fuzz (issue 14): classes the first pass did not cover -----------------------------
+
+def test_unmasked_masked_array_accepted():
+    v = np.ma.masked_array([0.1, 0.2, 0.3], mask=False)
+    assert np.array_equal(mbkin.skew(v), mbkin.skew([0.1, 0.2, 0.3]))
+
+
+W_BIG = np.full((4, 3), 1e200)   # finite, but w x w overflows to inf
+OVERFLOWS = [
+    ("rotation_derivatives", lambda: mbkin.rotation_derivatives(R, W_BIG), "angular"),
+    ("rotation_derivatives_local", lambda: mbkin.rotation_derivatives(R, W_BIG, local=True),
+     "angular"),
+    ("angular_to_local", lambda: mbkin.angular_to_local(R, W_BIG), "angular"),
+    ("angular_to_world", lambda: mbkin.angular_to_world(R, W_BIG), "angular_local"),
+    ("vector_derivatives", lambda: mbkin.vector_derivatives(R, W_BIG, V3), "angular"),
+    ("from_local", lambda: mbkin.BodyMotion.from_local(V3, R, W_BIG, W_BIG), "angular_local"),
+    ("point_motion", lambda: mbkin.point_motion(mbkin.BodyMotion(V3, R, W_BIG, W_BIG), V3),
+     "s_local"),
+    ("point_motion_s", lambda: mbkin.point_motion(
+        mbkin.BodyMotion(V3, mbkin.ep_to_rotation([0.9238795325112867, 0, 0, 0.3826834323650898]),
+                         LIN, LIN), [1.7e308, 1.7e308, 0.0]), "s_local"),   # 45 deg about z
+    ("point_jacobian_p", lambda: mbkin.point_jacobian(EP, [1e308, 1e308, 1e308], wrt="p"),
+     "s_local"),
+    ("vector_jacobian_p", lambda: mbkin.vector_jacobian([0.5, 0.5, 0.5, 0.5], [1e308] * 3,
+                                                        wrt="p"), "v_local"),
+]
+
+
+@pytest.mark.parametrize("label, call, word", OVERFLOWS, ids=[o[0] for o in OVERFLOWS])
+def test_overflowing_result_refused(label, call, word):
+    with pytest.raises(InputError, match="overflows") as info:
+        call()
+    assert word in str(info.value)
+
+
+def test_large_but_representable_results_pass():
+    w = np.full((3, 3), 1e100)   # to jerk, w^3 = 1e300: still a float
+    got = mbkin.vector_derivatives(np.eye(3), w, [1.0, 0, 0])
+    assert np.all(np.isfinite(got)) and abs(got[0, 1] - 1e100) <= 1e86
+
+
+def test_axis_near_float_max_normalised_without_overflow():
+    # |(1e308, 1e308, 0)| overflows to inf when squared: the axis became zero (a joint that
+    # never moves); scaled first, it is the unit diagonal
+    m = _undriven()
+    m.add_body("other", position=(1.0, 0, 0))
+    m.add_revolute("link", V3, (1e308, 1e308, 0.0), "other", V3, (1.0, 1.0, 0.0), name="B")
+    assert np.allclose(m.joints["B"].axis_i, [0.5 ** 0.5, 0.5 ** 0.5, 0.0], rtol=0, atol=1e-15)
+
+
+def test_robot_loop_axis_near_float_max():
+    r = mbkin.load_robot("double_pendulum")
+    r.add_loop("revolute", "link1", [0, 0, 0], "link2", [0, 0, 0], axis_i=[1e308, 0, 0],
+               axis_j=[1.0, 0, 0], name="L")
+    assert "L" in r.loops
+
+
+@pytest.mark.parametrize("motion", [lambda t: 0.0, lambda t, k, x: 0.0, lambda: 0.0],
+                         ids=["one_arg", "three_args", "no_arg"])
+def test_driver_callable_signature_checked_at_add(motion):
+    with pytest.raises(InputError, match="motion") as info:
+        _undriven().add_driver("A", motion)
+    assert "f(t, k)" in str(info.value)
+
+
+def test_driver_callable_with_defaults_accepted():
+    _undriven().add_driver("A", lambda t, k=0, scale=1.0: scale * (t if k == 0 else float(k == 1)))
+
+
+@pytest.mark.parametrize("coef, times", [([0.0, 1e308, 1e308], [0.0, 0.5, 1.0]),
+                                         ([0.0] * 400 + [1.0], [0.0, 10.0])],
+                         ids=["huge_coefficients", "high_degree"])
+def test_driver_polynomial_overflow_names_the_driver(coef, times):
+    m = _undriven()
+    m.add_driver("A", coef)
+    with pytest.raises(InputError, match="driver motion") as info:
+        mbkin.analyze(m, times)
+    assert "'A'" in str(info.value) and "overflows" in str(info.value)
+
+
+@pytest.mark.parametrize("tol", [0.011, 1.0, 1e300], ids=["above_1e-2", "one", "huge"])
+def test_tolerance_upper_bound(tol):
+    with pytest.raises(InputError, match="tol"):
+        mbkin.assemble(_pendulum(), tol=tol)
+    with pytest.raises(InputError, match="tol"):
+        mbkin.analyze(_pendulum(), [0.0, 0.1], tol=tol)
+
+
+def test_max_iter_upper_bound():
+    from mbkin.analysis import MAX_ITER_LIMIT
+    assert MAX_ITER_LIMIT == 10 ** 4
+    with pytest.raises(InputError, match="max_iter"):
+        mbkin.assemble(_pendulum(), max_iter=MAX_ITER_LIMIT + 1)
+
+
+@pytest.mark.parametrize("times", [[0.0, 1e300], [-1e13, 0.0]], ids=["huge", "very_negative"])
+def test_times_bounded(times):
+    with pytest.raises(InputError, match="times"):
+        mbkin.analyze(_pendulum(), times)
+
+
+@pytest.mark.parametrize("t", [10 ** 400, "0", 1j, float("nan"), np.array([0.0])],
+                         ids=["huge_int", "str", "complex", "nan", "array"])
+def test_mobility_time_refused(t):
+    with pytest.raises(InputError, match="t"):
+        mbkin.mobility(_pendulum(), t=t)
+
+
+def test_empty_mechanism(capfd):
+    m = mbkin.Mechanism()
+    assert mbkin.assemble(m).shape == (0,)
+    assert mbkin.analyze(m, [0.0, 1.0]).x.shape == (2, 0, 4, 6)
+    rep = mbkin.mobility(m)
+    assert (rep.dof, rep.undriven, rep.gruebler) == (0, 0, 0)
+    assert capfd.readouterr().err == ""   # no LAPACK "illegal value" line from a 0 x 0 LU
+
+
+@pytest.mark.parametrize("n", [np.array([1]), np.array([1, 2]), np.bool_(True), 1.0],
+                         ids=["array1", "array2", "np_bool", "float"])
+def test_set_num_threads_refuses_non_integers(n):
+    with pytest.raises(InputError, match="n"):
+        mbkin.set_num_threads(n)
+
+
+def test_robot_constructor_checks_the_model():
+    with pytest.raises(InputError, match="model"):
+        mbkin.Robot(None)
+
+
+def test_return_model_flag_checked():
+    with pytest.raises(InputError, match="return_model"):
+        mbkin.load_mechanism("fourbar", return_model="yes")
+
+
+@pytest.mark.parametrize("value, word", [("x" * 5000, "looked up"), ("/", "directory")],
+                         ids=["name_too_long", "directory"])
+def test_model_path_os_errors(value, word):
+    with pytest.raises(MbkinError, match=word):
+        mbkin.load_mechanism(value)
+
+
+def test_robot_name_too_long():
+    with pytest.raises(MbkinError):
+        mbkin.load_robot("p" * 5000)

@@ -178,3 +178,49 @@ def test_beyond_float_range_in_vector(tmp_path):
                                f"position = [{HUGE}, 0.0, 0.0]")(FOURBAR))
     msg = _check(f, "position")
     assert "float range" in msg
+
+
+# --- second fuzz (issue 14) -------------------------------------------------------------------
+
+SINE = r"^polynomial = .*$"
+FUZZ = [
+    ("sine_frequency_nan", _first(SINE, "sine = {amplitude = 1.0, frequency = nan}"),
+     "sine.frequency"),
+    ("sine_amplitude_str", _first(SINE, 'sine = {amplitude = "1", frequency = 1.0}'),
+     "sine.amplitude"),
+    ("sine_phase_bool", _first(SINE, "sine = {amplitude = 1.0, frequency = 1.0, phase = true}"),
+     "sine.phase"),
+    ("sine_frequency_overflows", _first(SINE, "sine = {amplitude = 1.0, frequency = 1e300}"),
+     "sine.frequency"),
+    ("position_1e308", _first(r"^position = \[0.0, 0.0, 0.0\]$", "position = [1e308, 0.0, 0.0]"),
+     "position"),
+    ("point_i_1e10", _first(r"^point_i = \[0.0, 0.0, 0.0\]$", "point_i = [1e10, 0.0, 0.0]"),
+     "point_i"),
+    ("named_point_1e10", _first(r"^position = \[0.175, 0.1, 0.0\]$",
+                                "position = [0.175, 1e10, 0.0]"), "position"),
+    ("angle_deg_1e300", _first(r"angle_deg = 30.0", "angle_deg = 1e300"), "angle_deg"),
+    ("duration_huge", _first(r"^duration = 1.0$", "duration = 1e300"), "duration"),
+    ("duration_denormal", _first(r"^duration = 1.0$", "duration = 5e-324"), "duration"),
+    ("name_newline", lambda t: t.replace('name = "crank_pin"', 'name = "crank\\npin"', 1),
+     "control"),   # a TOML escape: the name holds a newline (a broken CSV header)
+    ("name_tab", lambda t: t.replace('name = "crank"', 'name = "cr\\tank"', 1), "control"),
+]
+
+
+@pytest.mark.parametrize("label, edit, word", FUZZ, ids=[f[0] for f in FUZZ])
+def test_fuzz_model_cases(tmp_path, label, edit, word):
+    text = edit(FOURBAR)
+    assert text != FOURBAR
+    _check(_load(tmp_path, text), word)
+
+
+def test_axis_near_float_max_in_a_model(tmp_path):
+    # not refused: an axis of any length is normalised (scaled first: no overflow to a zero axis)
+    f = _load(tmp_path, _first(r"^axis_i = \[0.0, 0.0, 1.0\]$", "axis_i = [0.0, 0.0, 1e308]")(FOURBAR))
+    m = mbkin.load_mechanism(f)
+    assert list(m.joints["A"].axis_i) == [0.0, 0.0, 1.0]
+
+
+def test_directory_is_not_a_model(tmp_path):
+    with pytest.raises(MbkinError, match="directory"):
+        mbkin.load_mechanism(tmp_path)

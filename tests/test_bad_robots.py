@@ -71,6 +71,16 @@ BAD_URDFS = [
     ("not_xml", "<robot name='t'><link name='a'>", ["XML"]),
     ("empty", "", ["XML"]),
     ("not_a_robot", "<html></html>", ["URDF"]),
+    # second fuzz (issue 14): non-finite numbers name the joint (urdfdom's message did not)
+    ("nan_origin_named", _urdf([_joint("j1", "base", "a", xyz="nan 0 0"), GOOD[1]]),
+     ["'j1'", "origin xyz"]),
+    ("inf_rpy_named", _urdf([_joint("j1", "base", "a", rpy="0 0 -inf"), GOOD[1]]),
+     ["'j1'", "origin rpy"]),
+    ("beyond_float_origin", _urdf([_joint("j1", "base", "a", xyz="1e400 0 0"), GOOD[1]]),
+     ["'j1'", "origin xyz"]),
+    ("nan_mimic", _urdf([GOOD[0], _joint("j2", "a", "b", extra='<mimic joint="j1" '
+                                                                'multiplier="nan"/>')]),
+     ["'j2'", "mimic"]),
 ]
 
 
@@ -104,12 +114,12 @@ def test_bad_urdf_cli_one_line(tmp_path, capfd, label, text, words):
 
 
 def test_urdfdom_lines_stay_off_the_real_terminal(tmp_path):
-    path = _write(tmp_path, BAD_URDFS[12][1])
+    path = _write(tmp_path, BAD_URDFS[16][1])   # words: left to urdfdom, whose lines are caught
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     r = subprocess.run([sys.executable, "-m", "mbkin", "verify", path], capture_output=True,
                        text=True, env=env, timeout=300)
     assert r.returncode == 2
-    assert r.stderr.count("\n") == 1 and "Unable to parse component [nan]" in r.stderr, r.stderr
+    assert r.stderr.count("\n") == 1 and "Unable to parse component [a]" in r.stderr, r.stderr
 
 
 def test_good_urdf_loads(tmp_path):
@@ -252,3 +262,57 @@ def test_zero_dof_commands(fixed_robot, capsys):
 def test_zero_dof_mechanism(fixed_robot):
     m = fixed_robot.mechanism()
     assert m.n_bodies == 0
+
+
+# --- second fuzz (issue 14): mimic targets, MJCF numbers Pinocchio reads wrongly or drops --------
+
+@pytest.mark.parametrize("target", ["j2", "zz"], ids=["itself", "unknown"])
+def test_mimic_of_itself_or_unknown_refused(tmp_path, target):
+    text = _urdf([_joint("j1", "base", "a"),
+                  _joint("j2", "a", "b", extra=f'<mimic joint="{target}"/>')])
+    with pytest.raises(InputError, match="mimic") as info:
+        mbkin.load_robot(_write(tmp_path, text))
+    assert "'j2'" in str(info.value) and target in str(info.value)
+
+
+def _mjcf(body_attrs='pos="0 0 0.1"', joint_attrs='type="hinge" axis="0 0 1"', extra="",
+          top=""):
+    return (f'<mujoco model="t">{top}<worldbody><body name="b1" {body_attrs}>'
+            f'<joint name="h1" {joint_attrs}/><geom type="sphere" size="0.1"/>{extra}'
+            "</body></worldbody></mujoco>")
+
+
+BAD_MJCF = [
+    ("quat_zero", _mjcf('pos="0 0 0.1" quat="0 0 0 0"'), "quat"),
+    ("euler_nan", _mjcf('pos="0 0 0.1" euler="nan 0 0"'), "euler"),
+    ("axisangle_inf", _mjcf('pos="0 0 0.1" axisangle="0 0 1 inf"'), "axisangle"),
+    ("ref_nan", _mjcf(joint_attrs='type="hinge" axis="0 0 1" ref="nan"'), "ref"),
+    ("range_nan", _mjcf(joint_attrs='type="hinge" axis="0 0 1" range="nan 1"'), "range"),
+    ("joint_pos_words", _mjcf(joint_attrs='type="hinge" axis="0 0 1" pos="a b c"'), "pos"),
+    ("duplicate_joint", _mjcf(extra='<body name="b2"><joint name="h1" type="hinge"/>'
+                                    '<geom type="sphere" size="0.1"/></body>'), "'h1'"),
+    ("duplicate_body", _mjcf(extra='<body name="b1"><joint name="h2" type="hinge"/>'
+                                   '<geom type="sphere" size="0.1"/></body>'), "'b1'"),
+    ("include", _mjcf(top='<include file="other.xml"/>'), "include"),
+    ("unknown_joint_type", _mjcf(joint_attrs='type="screw"'), "'h1'"),   # Pinocchio: C++ text
+]
+
+
+@pytest.mark.parametrize("label, text, word", BAD_MJCF, ids=[b[0] for b in BAD_MJCF])
+def test_bad_mjcf_refused(tmp_path, label, text, word):
+    path = _write(tmp_path, text, "bad.xml")
+    with pytest.raises(MbkinError) as info:
+        mbkin.load_robot(path)
+    assert word in str(info.value) and path in str(info.value), str(info.value)
+
+
+def test_good_mjcf_still_loads(tmp_path):
+    r = mbkin.load_robot(_write(tmp_path, _mjcf(), "good.xml"))
+    assert r.nq == 1
+
+
+@pytest.mark.parametrize("value, word", [("p" * 5000, "p" * 20), ("/", "directory")],
+                         ids=["name_too_long", "directory"])
+def test_robot_name_os_errors(value, word):
+    with pytest.raises(MbkinError, match=word):
+        mbkin.load_robot(value)

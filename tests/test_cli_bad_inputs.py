@@ -48,6 +48,22 @@ CASES += [
     (["frobnicate"], "frobnicate"),
     (["bench", "no_such_robot"], "no_such_robot"),
     (["bench", "--only", "nothing"], "--only"),
+    # second fuzz (issue 14)
+    (["analyze", "fourbar", "--csv", ""], "--csv"),          # was: exit 0, nothing written
+    (["analyze", "fourbar", "--plot", ""], "--plot"),
+    (["analyze", "fourbar", "--point", ""], "--point"),      # was: the default point, exit 0
+    (["analyze", "fourbar", "--duration", "1e300"], "--duration"),   # was: OverflowError
+    (["analyze", "fourbar", "--duration", "1e-320"], "--duration"),
+    (["view", "double_pendulum", "--html", ""], "--html"),   # was: "No such file: '..x.part'"
+    (["view", "double_pendulum", "--html", "x.html", "--duration", "1e300"], "--duration"),
+    (["view", "double_pendulum", "--html", "x.html", "--duration", "5e-324"], "--duration"),
+    (["view", "double_pendulum", "--html", "x.html", "--scale", "-1", "1", "1", "1"], "--scale"),
+    (["view", "double_pendulum", "--html", "x.html", "--point", "link1", "nan", "0", "0"],
+     "--point"),
+    (["view", "double_pendulum", "--host", "", "--port", "0"], "--host"),
+    (["view", "double_pendulum", "--host", "no.such.host.invalid", "--port", "0"], "--host"),
+    (["check", "fourbar", "--time", "1e400"], "--time"),
+    ([], "command"),                                          # was: the help on stdout
 ]
 
 
@@ -77,3 +93,19 @@ def test_cli_steps_bound_equals_the_model_bound():
 def test_counts_written_as_floats_accepted(text, value):
     from mbkin.commands import positive_int
     assert positive_int(text) == value
+
+
+def test_csv_header_quotes_names(tmp_path, capsys, monkeypatch):
+    # a point named "a,b" gave a header with one column more than the rows (the TOML model
+    # format refuses control characters in names; a comma or a quote is a name's right)
+    import csv
+
+    from mbkin.models import model_path
+
+    monkeypatch.chdir(tmp_path)
+    text = model_path("fourbar").read_text().replace('name = "crank_pin"', 'name = "crank,\\"pin"', 1)
+    (tmp_path / "m.toml").write_text(text)
+    assert main(["analyze", "m.toml", "--steps", "3", "--csv", "out.csv"]) == 0
+    rows = list(csv.reader(open(tmp_path / "out.csv", newline="")))
+    assert len(rows) == 5 and {len(r) for r in rows} == {len(rows[0])}
+    assert any(c.startswith('crank,"pin.') for c in rows[0]), rows[0]

@@ -137,3 +137,37 @@ def test_closed_stdout_is_quiet_exit_141():
     assert code == 141, err
     assert "Traceback" not in err and "Broken pipe" not in err and "error" not in err
     assert "Exception ignored" not in err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_surfacing_as_another_error_exits_130(monkeypatch, capsys, sig):
+    # a KeyboardInterrupt landing inside an import turns into another error (numba half
+    # imported: "module 'numba' has no attribute 'core'", exit 1 with a traceback before)
+    from mbkin import cli
+    from mbkin.commands import verify
+
+    def run(args):
+        try:
+            os.kill(os.getpid(), sig)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            raise AttributeError("module 'numba' has no attribute 'core'") from None
+
+    monkeypatch.setattr(verify, "run", run)
+    monkeypatch.setattr(cli, "_signalled", [])
+    assert cli.main(["verify"]) == 130
+    err = capsys.readouterr().err
+    assert err == "mbkin verify: interrupted\n"
+
+
+def test_error_without_a_signal_still_raises(monkeypatch):
+    from mbkin import cli
+    from mbkin.commands import verify
+
+    def run(args):
+        raise AttributeError("a bug")
+
+    monkeypatch.setattr(verify, "run", run)
+    monkeypatch.setattr(cli, "_signalled", [])
+    with pytest.raises(AttributeError, match="a bug"):
+        cli.main(["verify"])

@@ -18,6 +18,8 @@ from __future__ import annotations
 import os
 import sys
 
+import numpy as np
+
 from ..errors import InputError
 
 __all__ = ["set_num_threads", "get_num_threads", "max_threads", "apply"]
@@ -39,10 +41,13 @@ def max_threads() -> int:
 
 def _check(n, what):
     hi = max_threads()
-    if isinstance(n, (bool,)) or not hasattr(n, "__index__"):
+    try:   # an array has __index__ but refuses it unless 0-d
+        k = None if isinstance(n, (bool, np.bool_)) else int(n.__index__())
+    except (AttributeError, TypeError):
+        k = None
+    if k is None:
         raise InputError(f"{what}: expected an integer number of threads in 1..{hi}, "
                          f"got {n!r} ({type(n).__name__})")
-    k = int(n.__index__())
     if not 1 <= k <= hi:
         raise InputError(f"{what}: expected a number of threads in 1..{hi} (the usable cores, "
                          f"or NUMBA_NUM_THREADS), got {k}")

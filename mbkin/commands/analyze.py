@@ -87,15 +87,9 @@ class ProgressBar:
 
 def _check_output(path, option):
     """Refuse an output path that cannot be written as a file (before the analysis runs)."""
-    from ..errors import InputError
+    from .._files import check_output
 
-    if os.path.isdir(path):
-        raise InputError(f"{option}: {path!r} is a directory; expected a file name")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InputError(f"{option}: directory {folder!r} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"{option}: directory {folder!r} is not writable")
+    check_output(path, option)
 
 
 def _plot_format(path):
@@ -161,6 +155,16 @@ def _columns(sol, model):
     return labels, cols
 
 
+def _csv_header(labels):
+    """The header row, each label quoted as CSV needs (a point named "a,b" or with a quote)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="").writerow(labels)
+    return buf.getvalue()
+
+
 def _write_csv(path, sol, model):
     import numpy as np
 
@@ -169,7 +173,7 @@ def _write_csv(path, sol, model):
     labels, cols = _columns(sol, model)
     with atomic_write(path) as f:   # complete or not at all: the old file stays until then
         np.savetxt(f, np.column_stack(cols), delimiter=",", fmt="%.15g",
-                   header=",".join(labels), comments="")
+                   header=_csv_header(labels), comments="")
     return len(labels)
 
 
@@ -232,10 +236,13 @@ def run(args):
 
     from ..analysis import analyze
     from ..errors import InputError, RedundantConstraintWarning
-    from ..models import load_mechanism
+    from ..models import DURATION_RANGE, load_mechanism
 
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise InputError(f"--duration: expected a finite positive time [s], got {args.duration}")
+    lo, hi = DURATION_RANGE
+    if args.duration is not None and not (math.isfinite(args.duration) and lo <= args.duration <= hi):
+        raise InputError(f"--duration: expected a time {lo:g} .. {hi:g} s, got {args.duration}")
+    if args.point is not None and not args.point:
+        raise InputError("--point: expected a point or body name, got ''")
     if args.steps is not None and args.steps < 1:
         raise InputError(f"--steps: expected an integer >= 1 (steps + 1 >= 2 times), "
                          f"got {args.steps}")
@@ -248,7 +255,8 @@ def run(args):
     duration = model.analysis["duration"] if args.duration is None else args.duration
     steps = model.analysis["steps"] if args.steps is None else args.steps
     order = model.analysis["order"] if args.order is None else args.order
-    name = args.point or model.analysis["point"] or (m.body_names[0] if m.body_names else None)
+    name = args.point if args.point is not None else (
+        model.analysis["point"] or (m.body_names[0] if m.body_names else None))
     if name not in model.points and name not in m.body_names:
         raise InputError(f"--point: unknown point {name!r}; named points: "
                          f"{', '.join(model.points) or '(none)'}; bodies: "
@@ -274,13 +282,13 @@ def run(args):
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
-    if args.csv:
+    if args.csv is not None:
         ncol = _write_csv(args.csv, sol, model)
         print(f"wrote {args.csv}: {len(sol)} rows x {ncol} columns")
-    if args.plot:
+    if args.plot is not None:
         _write_plot(args.plot, sol, model, name)
         print(f"wrote {args.plot}: position..{('snap', 'velocity', 'acceleration', 'jerk', 'snap')[order]}"
               f" of {name!r}")
-    if not args.csv and not args.plot:
+    if args.csv is None and args.plot is None:
         print(_summary(sol, model, m, elapsed, name))
     return 0

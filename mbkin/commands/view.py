@@ -96,18 +96,18 @@ def _check_paths(args):
     if looks_like_path and not os.path.exists(target):
         raise InputError(f"ROBOT_OR_MODEL: file {target!r} does not exist")
     if args.html is not None:
-        if os.path.isdir(args.html):
-            raise InputError(f"--html: {args.html!r} is a directory; expected a file name "
-                             "(e.g. scene.html)")
-        folder = os.path.dirname(os.path.abspath(args.html))
-        if not os.path.isdir(folder):
-            raise InputError(f"--html: directory {folder!r} does not exist")
-        if not os.access(folder, os.W_OK):
-            raise InputError(f"--html: directory {folder!r} is not writable")
+        from .._files import check_output
+
+        check_output(args.html, "--html")
     if args.frames < 2:
         raise InputError(f"--frames: expected at least 2, got {args.frames}")
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise InputError(f"--duration: expected a finite positive time [s], got {args.duration}")
+    from ..models import DURATION_RANGE
+
+    lo, hi = DURATION_RANGE
+    if args.duration is not None and not (math.isfinite(args.duration) and lo <= args.duration <= hi):
+        raise InputError(f"--duration: expected a time {lo:g} .. {hi:g} s, got {args.duration}")
+    if args.scale is not None and not all(math.isfinite(x) and x >= 0 for x in args.scale):
+        raise InputError(f"--scale: expected finite scales >= 0, got {args.scale}")
     offset = None
     if args.point is not None:
         if len(args.point) not in (1, 4):
@@ -116,9 +116,10 @@ def _check_paths(args):
             try:
                 offset = [float(x) for x in args.point[1:]]
             except ValueError:
-                raise InputError(
-                    f"--point: expected FRAME X Y Z with numbers, got {' '.join(args.point)}"
-                ) from None
+                offset = None
+            if offset is None or not all(map(math.isfinite, offset)):
+                raise InputError(f"--point: expected FRAME X Y Z with finite numbers, got "
+                                 f"{' '.join(args.point)}")
     return target.lower().endswith(_MODEL_SUFFIXES), offset
 
 
@@ -282,6 +283,12 @@ def run(args):
         print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
         return 0
 
+    from ..viz._server import _check_host
+
+    try:
+        _check_host(args.host)
+    except MbkinError as exc:
+        raise type(exc)(f"--{exc}") from None
     viewer = Viewer(serve=True, host=args.host, port=args.port)
     try:
         if viewer.note:

@@ -366,6 +366,7 @@ class _Timed:
                 self.coef[n, :len(p)] = p
         self.callables = [(n, m, s.get("joint")) for n, (m, s) in enumerate(zip(motions, specs))
                           if callable(m)]
+        self.joints = [s.get("joint") for s in specs]
 
     def time_derivative(self, t, k):
         """k-th derivative of each instance's time function at t, shape (N,)."""
@@ -376,7 +377,13 @@ class _Timed:
             fac = np.ones(P - k)
             for i in range(k):
                 fac = fac * (j - i)
-            out = self.coef[:, k:] @ (fac * float(t) ** (j - k))
+            with np.errstate(over="ignore", invalid="ignore"):
+                out = self.coef[:, k:] @ (fac * float(t) ** (j - k))
+            if not np.all(np.isfinite(out)):   # huge coefficients or times: inf, not a motion
+                n = int(np.flatnonzero(~np.isfinite(out))[0])
+                raise InputError(f"joint {self.joints[n]!r}: driver motion: the polynomial's "
+                                 f"derivative {k} at t = {float(t)!r} s overflows the float range"
+                                 " (coefficients or times too large)")
         for n, f, joint in self.callables:
             v = f(t, k)
             try:

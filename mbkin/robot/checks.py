@@ -126,6 +126,12 @@ def check_urdf(path: str) -> list[dict[str, Any]]:
             raise InputError(f"{where}: link {child!r} already has the parent joint "
                              f"{parent_of[child][1]!r} (a URDF is a tree: one parent per link)")
         parent_of[child] = (parent, name)
+        org = j.find("origin")
+        for key in ("xyz", "rpy"):
+            val = None if org is None else _floats(org.get(key), 3)
+            if val is not None and not all(map(math.isfinite, val)):   # words: urdfdom's message
+                raise InputError(f"{where}: origin {key}: expected finite numbers, got "
+                                 f"{org.get(key)!r}")
         kind = j.get("type", "")
         ax = j.find("axis")
         if kind in _AXIS_TYPES and ax is not None:
@@ -144,9 +150,17 @@ def check_urdf(path: str) -> list[dict[str, Any]]:
         if m is not None:
             mult = _floats(m.get("multiplier", "1"), 1)
             off = _floats(m.get("offset", "0"), 1)
+            if not all(math.isfinite(x[0]) for x in (mult, off) if x is not None):
+                raise InputError(f"{where}: mimic: expected a finite multiplier and offset, got "
+                                 f"{m.get('multiplier')!r}, {m.get('offset')!r}")
             mimic.append({"joint": name, "mimicked": m.get("joint"),
                           "multiplier": 1.0 if mult is None else mult[0],
                           "offset": 0.0 if off is None else off[0]})
+    joints = {j.get("name") for j in root.iter("joint") if j.find("parent") is not None}
+    for mm in mimic:
+        if mm["mimicked"] == mm["joint"] or mm["mimicked"] not in joints:
+            raise InputError(f"URDF {path!r}: joint {mm['joint']!r}: mimic: expected another "
+                             f"joint of the file to follow, got joint={mm['mimicked']!r}")
     roots = links - set(parent_of)
     if links and not roots:
         raise InputError(f"URDF {path!r}: no root link: every link has a parent joint, so "

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import as_array, as_rotation
+from .._validate import as_array, as_rotation, scaled_norm
 from ..errors import InputError, UnsupportedJointError
 
 __all__ = ["Loop", "KINDS", "make_loop", "from_equalities", "add_to_mechanism", "reference_poses",
@@ -125,10 +125,11 @@ def _vec(v, name):
 
 def _unit(v, name):
     a = _vec(v, name)
-    n = float(np.linalg.norm(a))
+    n = float(scaled_norm(a))   # no overflow of the squares for entries near 1e308
     if not n > 1e-12:
         raise InputError(f"{name}: expected a non-zero axis, got {a.tolist()}")
-    return a / n
+    big = float(np.max(np.abs(a)))
+    return (a / big) / (n / big)
 
 
 def make_loop(robot, kind, frame_i, point_i, frame_j, point_j, axis_i=None, axis_j=None,

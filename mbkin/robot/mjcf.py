@@ -132,6 +132,42 @@ def _structure(path):
     return bodies, compiler, root
 
 
+# the attributes of numbers that place bodies, joints, sites and loops (MuJoCo accepts NaN
+# with a warning; Pinocchio reads some, drops others: refused here, whichever it would do)
+_NUMERIC = ("pos", "quat", "euler", "axisangle", "xyaxes", "zaxis", "axis", "range", "ref",
+            "springref", "anchor", "relpose", "fromto", "size", "mass", "diaginertia")
+
+
+def _check_file(path, tree):
+    """Refuse what Pinocchio would read wrongly or drop: non-finite numbers, a zero
+    quaternion, ``<include>`` (not read by Pinocchio 4.1), names given twice."""
+    seen: dict[str, set] = {"body": set(), "joint": set()}
+    for el in tree.iter():
+        what = f"MJCF {path!r}: <{el.tag}" + (f" name={el.get('name')!r}>" if el.get("name") else ">")
+        if el.tag == "include":
+            raise MbkinError(f"{what}: Pinocchio's MJCF parser does not read included files "
+                             f"({el.get('file')!r}); put their content in the main file")
+        for key in _NUMERIC:
+            text = el.get(key)
+            if text is None:
+                continue
+            try:
+                v = [float(x) for x in text.split()]
+            except ValueError:
+                raise MbkinError(f"{what}: {key}={text!r}: expected numbers") from None
+            if not all(np.isfinite(v)):
+                raise MbkinError(f"{what}: {key}={text!r}: expected finite numbers")
+            if key == "quat" and v and not any(v):
+                raise MbkinError(f"{what}: quat={text!r}: a zero quaternion is no rotation")
+        if el.tag == "joint" and el.get("type", "hinge") not in ("hinge", "slide", "ball", "free"):
+            raise MbkinError(f"{what}: type={el.get('type')!r}: expected hinge, slide, ball or free")
+        name = el.get("name")
+        if el.tag in seen and name is not None:
+            if name in seen[el.tag]:
+                raise MbkinError(f"{what}: the name {name!r} is given to two <{el.tag}> elements")
+            seen[el.tag].add(name)
+
+
 def _mesh_files(path, root, compiler):
     base = os.path.dirname(os.path.abspath(path))
     meshdir = compiler.get("meshdir", compiler.get("assetdir", ""))
@@ -172,6 +208,7 @@ def read(path):
         roots, compiler, tree = _structure(path)
     except ET.ParseError as exc:
         raise MbkinError(f"MJCF {path!r}: not well-formed XML: {exc}") from None
+    _check_file(path, tree)
     if len(roots) > 1:
         names = ", ".join(repr(b.get("name")) for b in roots)
         raise MbkinError(f"MJCF {path!r}: {len(roots)} bodies under <worldbody> ({names}); "

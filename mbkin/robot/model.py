@@ -94,6 +94,9 @@ def load_robot(name_or_path: str | os.PathLike[str], mimic: bool = False) -> Rob
             "as JointModelMimic, which mbkin's tree recursion does not treat yet; load with "
             "mimic=False (the default): the mimic joints are then independent coordinates, "
             "listed in robot.mimic with their multiplier and offset", joint_type="JointModelMimic")
+    if (os.sep in text or "/" in text) and os.path.isdir(text):   # a path (not a folder "panda")
+        raise InputError(f"name_or_path: {text!r} is a directory; expected a .urdf / .xml file "
+                         "or an example-robot-data name")
     low = text.lower()
     if low.endswith(".urdf"):
         return _load_urdf(text)
@@ -134,12 +137,16 @@ def _shipped_mjcf(name):
     if os.sep in name or "/" in name:
         return None
     p = MODELS_DIR / f"{name}.xml"
-    return str(p) if p.is_file() else None
+    try:
+        return str(p) if p.is_file() else None
+    except OSError:   # a name too long for a file name: not one of ours
+        return None
 
 
 def _check_file(path):
     if not os.path.isfile(path):
-        raise InputError(f"robot file {path!r} does not exist")
+        what = "is a directory, not a file" if os.path.isdir(path) else "does not exist"
+        raise InputError(f"robot file {path!r} {what}")
 
 
 def _load_urdf(path):
@@ -270,6 +277,8 @@ class Robot:
                  configurations: dict[str, Any] | None = None) -> None:
         import pinocchio as pin
 
+        if not isinstance(model, pin.Model):   # Robot(...) directly, as from_model checks
+            raise InputError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
         self.model = model
         self.data = model.createData()
         self.visual_model = visual_model if visual_model is not None else pin.GeometryModel()

@@ -135,6 +135,9 @@ def default_point(robot, q: ArrayLike) -> tuple[str, NDArray[np.float64]]:
         The point in that frame [m].
     """
     model = robot.model
+    if model.njoints == 1:   # no moving joint (a 0-dof robot): its last link, fixed in the world
+        links = [f for f in model.frames if str(f.type).endswith("BODY")] or list(model.frames)
+        return links[-1].name, np.array([0.0, 0.0, 0.05])
     depth = _depths(model)
     candidates = [
         j for j in range(1, model.njoints)

@@ -49,7 +49,7 @@ class MeshcatServer:
     """
 
     def __init__(self, host="127.0.0.1", port=7000, zmq_port=6000):
-        self.host = str(host)
+        self.host = _check_host(host)
         for name, value in (("port", port), ("zmq_port", zmq_port)):
             if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 65535:
                 raise InputError(f"{name}: expected an integer 0 .. 65535 (0: any free port), "
@@ -138,6 +138,24 @@ class MeshcatServer:
     def __repr__(self):
         state = "running" if self.running else "stopped"
         return f"<MeshcatServer {self.web_url} ({state})>"
+
+
+def _check_host(host) -> str:
+    """`host` if this machine can listen on it (a name that resolves to a local interface);
+    else InputError at once (the server would try port after port before giving up)."""
+    import socket
+
+    if not isinstance(host, str) or not host:
+        raise InputError(f"host: expected an interface name or address (str), e.g. "
+                         f"'127.0.0.1', got {host!r}")
+    try:
+        family, _, _, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, socket.SOCK_STREAM) as sock:
+            sock.bind(address)
+    except (OSError, UnicodeError) as exc:
+        raise InputError(f"host: cannot listen on {host!r} "
+                         f"({getattr(exc, 'strerror', None) or exc})") from None
+    return host
 
 
 def _free_port(host: str) -> int:

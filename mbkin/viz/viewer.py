@@ -33,13 +33,13 @@ The page shows the scales in words in an on-screen legend.
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._files import atomic_write
+from .._files import atomic_write, check_output
+from .._validate import as_array, as_count, as_flag, as_positive, as_rotation
 from ..errors import InputError, MbkinError
 from ..robot.demo import rest_configuration
 from . import _camera, _mechanism, _overlays, _page
@@ -108,6 +108,9 @@ class Viewer:
     ) -> None:
         from ._window import RecordingWindow, connect, import_meshcat
 
+        serve = as_flag(serve, "serve")
+        if title is not None and not isinstance(title, str):
+            raise InputError(f"title: expected a str or None, got {type(title).__name__}")
         meshcat = import_meshcat()
 
         self.server = None
@@ -235,8 +238,11 @@ class Viewer:
         position : array-like, shape (3,)
             The camera's position, world frame, [m].
         """
-        target = np.asarray(target, dtype=float).reshape(3)
-        position = np.asarray(position, dtype=float).reshape(3)
+        target = as_array(target, "target", (3,)).reshape(3)
+        position = as_array(position, "position", (3,)).reshape(3)
+        if np.array_equal(target, position):
+            raise InputError("position: expected a camera position away from the target, got "
+                             f"both at {target.tolist()}")
         self.vis["/Cameras/default"].set_transform(np.eye(4))
         # the camera lives in a y-up frame: world (x, y, z) -> (x, z, -y)
         self.vis["/Cameras/default/rotated/<object>"].set_property(
@@ -258,7 +264,9 @@ class Viewer:
         floor : float, optional
             Height of the grid [m]; default just below the points and z = 0.
         """
-        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        pts = as_array(points, "points", (3,)).reshape(-1, 3)
+        if not pts.shape[0]:
+            raise InputError("points: expected at least one point (..., 3) to frame, got none")
         target, position, radius = _camera.view(pts, normal)
         self.set_camera(target, position)
         self._size = self._framed = radius
@@ -472,6 +480,11 @@ class Viewer:
         dict
             ``{order name: scale}`` used (also in ``viewer.scales[name]``).
         """
+        samples = as_count(samples, "samples", 0, 10 ** 5)
+        if radius is not None:
+            radius = as_positive(radius, "radius")
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            raise InputError(f"index: expected an integer sample index, got {index!r}")
         position, derivs = _overlays.point_arrays(motion)
         n = derivs.shape[-2]
         used = _overlays.used_scales(derivs, scales, self._arrow_length())
@@ -520,12 +533,12 @@ class Viewer:
         length : float, optional
             Axis length [m]; default 8 % of the scene's size.
         """
-        length = 0.08 * max(self._size, 0.1) if length is None else float(length)
+        length = 0.08 * max(self._size, 0.1) if length is None else as_positive(length, "length")
+        R = as_rotation(rotation, "rotation").reshape(3, 3)
+        p = as_array(position, "position", (3,)).reshape(3)
         node = self.vis["overlays"][name]
         _overlays.draw_triad(node, length)
-        node["triad"].set_transform(
-            homogeneous(np.asarray(rotation, float).reshape(3, 3), np.asarray(position, float).reshape(3))
-        )
+        node["triad"].set_transform(homogeneous(R, p))
 
     # ------------------------------------------------------------------ animation
     def animate(
@@ -592,6 +605,7 @@ class Viewer:
         else:
             raise MbkinError("animate: show a robot or a mechanism first")
         T = qs.shape[0]
+        fps = as_positive(fps, "fps")
         stamps = np.arange(T) / float(fps) if times is None else np.asarray(times, dtype=float)
         if stamps.shape != (T,) or not np.all(np.isfinite(stamps)) or np.any(np.diff(stamps) <= 0):
             raise InputError(
@@ -733,10 +747,7 @@ class Viewer:
         InputError
             The directory of `path` does not exist.
         """
-        path = os.fspath(path)
-        folder = os.path.dirname(os.path.abspath(path))
-        if not os.path.isdir(folder):
-            raise InputError(f"html: directory {folder!r} does not exist")
+        path = check_output(path, "path")
         data = self.static_html().encode("utf-8")
         with atomic_write(path, "wb") as f:
             f.write(data)
