@@ -566,3 +566,90 @@ def test_model_path_os_errors(value, word):
 def test_robot_name_too_long():
     with pytest.raises(MbkinError):
         mbkin.load_robot("p" * 5000)
+
+
+@pytest.mark.parametrize("value", ["garbage", "of", "2", "-1"])
+def test_mbkin_numba_typo_refused(monkeypatch, value):
+    from mbkin import _kernels
+    monkeypatch.setenv("MBKIN_NUMBA", value)
+    with pytest.raises(InputError, match="MBKIN_NUMBA"):
+        _kernels.enabled()
+
+
+@pytest.mark.parametrize("value, on", [("0", False), ("OFF", False), (" no ", False),
+                                       ("1", True), ("yes", True), ("", True)])
+def test_mbkin_numba_values(monkeypatch, value, on):
+    from mbkin import _kernels
+    monkeypatch.setenv("MBKIN_NUMBA", value)
+    assert _kernels.enabled() is on
+
+
+# --- the viewer without a browser (serve=False records the scene) ------------------------------
+
+@pytest.fixture(scope="module")
+def recording_viewer():
+    from mbkin.viz import Viewer
+    with Viewer(serve=False) as v:
+        yield v
+
+
+def _viewer_cases():
+    r = mbkin.load_robot("double_pendulum")
+    mo = r.motion(r.q0, np.zeros(r.nv) + 0.3)
+    traj = r.motion(np.tile(r.q0, (3, 1)), np.full((3, r.nv), 0.3))
+    pm, pt = mo.point("link1", V3), traj.point("link1", V3)
+    return [
+        ("set_camera_nan", lambda v: v.set_camera([np.nan, 0, 0], [1, 1, 1]), "target"),
+        ("set_camera_complex", lambda v: v.set_camera([0, 0, 0], [1j, 1, 1]), "position"),
+        ("set_camera_same", lambda v: v.set_camera([1, 1, 1], [1, 1, 1]), "position"),
+        ("frame_camera_empty", lambda v: v.frame_camera(np.zeros((0, 3))), "points"),
+        ("frame_camera_nan", lambda v: v.frame_camera([[np.nan, 0, 0]]), "points"),
+        ("show_point_samples_neg", lambda v: v.show_point(pm, samples=-1), "samples"),
+        ("show_point_samples_float", lambda v: v.show_point(pm, samples=2.5), "samples"),
+        ("show_point_radius_neg", lambda v: v.show_point(pm, radius=-1.0), "radius"),
+        ("show_point_radius_nan", lambda v: v.show_point(pm, radius=float("nan")), "radius"),
+        ("show_point_index_out", lambda v: v.show_point(pt, index=99), "index"),
+        ("show_point_index_float", lambda v: v.show_point(pt, index=1.0), "index"),
+        ("show_triad_not_rotation", lambda v: v.show_triad("t", np.zeros((3, 3)), V3), "rotation"),
+        ("show_triad_position_nan", lambda v: v.show_triad("t", np.eye(3), [np.nan] * 3),
+         "position"),
+        ("show_triad_length_neg", lambda v: v.show_triad("t", np.eye(3), V3, length=-1), "length"),
+        ("save_html_none", lambda v: v.save_html(None), "path"),
+        ("save_html_bytes", lambda v: v.save_html(b"/tmp/x.html"), "path"),
+        ("save_html_empty", lambda v: v.save_html(""), "path"),
+        ("save_html_directory", lambda v: v.save_html("/tmp"), "path"),
+        ("save_html_missing_dir", lambda v: v.save_html("/no/such/dir/x.html"), "path"),
+    ]
+
+
+@pytest.mark.parametrize("label, call, word", _viewer_cases(), ids=[c[0] for c in _viewer_cases()])
+def test_viewer_refuses(recording_viewer, label, call, word):
+    with pytest.raises(InputError) as info:
+        call(recording_viewer)
+    assert word in str(info.value), str(info.value)
+
+
+def test_viewer_animate_fps_refused(recording_viewer):
+    r = mbkin.load_robot("double_pendulum")
+    recording_viewer.show_robot(r)
+    for fps in (0, -1.0, float("nan"), "30"):
+        with pytest.raises(InputError, match="fps"):
+            recording_viewer.animate(np.tile(r.q0, (3, 1)), fps=fps)
+
+
+@pytest.mark.parametrize("kw, word", [({"serve": "no"}, "serve"), ({"serve": 0}, "serve"),
+                                      ({"serve": False, "title": 3}, "title")],
+                         ids=["serve_str", "serve_int", "title_int"])
+def test_viewer_constructor_refuses(kw, word):
+    from mbkin.viz import Viewer
+    with pytest.raises(InputError, match=word):
+        Viewer(**kw)
+
+
+@pytest.mark.parametrize("host", [None, 3, "", "no.such.host.invalid", "8.8.8.8"],
+                         ids=["none", "int", "empty", "unresolvable", "not_local"])
+def test_server_host_checked_before_starting(host):
+    # these used to hang (None: a host named "None") or fail after trying every port
+    from mbkin.viz._server import MeshcatServer
+    with pytest.raises(InputError, match="host"):
+        MeshcatServer(host=host, port=0)

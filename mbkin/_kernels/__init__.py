@@ -53,9 +53,27 @@ GRACE = 1.0                # [s] ... during the first GRACE seconds of it; then 
 _started: dict = {}        # name -> time.monotonic() when prefetch started its thread
 
 
+_OFF = ("0", "false", "no", "off")
+_ON = ("", "1", "true", "yes", "on")
+
+
 def enabled() -> bool:
-    """False when ``MBKIN_NUMBA`` is set to 0, false, no or off."""
-    return os.environ.get("MBKIN_NUMBA", "1").strip().lower() not in ("0", "false", "no", "off")
+    """False when ``MBKIN_NUMBA`` is set to 0, false, no or off; True for 1, true, yes, on
+    (or unset, or empty).
+
+    Raises
+    ------
+    InputError
+        Any other value (a typo such as ``MBKIN_NUMBA=of`` must not leave numba on unsaid).
+    """
+    raw = os.environ.get("MBKIN_NUMBA", "1")
+    value = raw.strip().lower()
+    if value not in _OFF + _ON:
+        from ..errors import InputError
+
+        raise InputError(f"MBKIN_NUMBA: expected 0, false, no, off (numpy kernels) or 1, true, "
+                         f"yes, on (numba), got {raw!r}")
+    return value not in _OFF
 
 
 def _import(name: str) -> ModuleType:

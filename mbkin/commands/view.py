@@ -283,10 +283,10 @@ def run(args):
         print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
         return 0
 
-    from ..viz._server import _check_host
+    from ..viz._server import check_host
 
     try:
-        _check_host(args.host)
+        check_host(args.host)
     except MbkinError as exc:
         raise type(exc)(f"--{exc}") from None
     viewer = Viewer(serve=True, host=args.host, port=args.port)

@@ -85,6 +85,19 @@ def _floats(text: str | None, n: int) -> list[float] | None:
         return None
 
 
+def missing_file_reason(path: str) -> str:
+    """Why `path` is not a readable robot file: a directory, or nothing there."""
+    return "is a directory, not a file" if os.path.isdir(path) else "does not exist"
+
+
+def check_not_directory(text: str) -> None:
+    """Refuse a robot path naming a directory (a bare name such as a folder "panda" in the
+    working directory is an example-robot-data name, not refused)."""
+    if (os.sep in text or "/" in text) and os.path.isdir(text):
+        raise InputError(f"name_or_path: {text!r} is a directory; expected a .urdf / .xml file "
+                         "or an example-robot-data name")
+
+
 def check_urdf(path: str) -> list[dict[str, Any]]:
     """Check the kinematic structure of a URDF file; return its mimic joints.
 
@@ -128,10 +141,10 @@ def check_urdf(path: str) -> list[dict[str, Any]]:
         parent_of[child] = (parent, name)
         org = j.find("origin")
         for key in ("xyz", "rpy"):
-            val = None if org is None else _floats(org.get(key), 3)
+            text = None if org is None else org.get(key)
+            val = _floats(text, 3)
             if val is not None and not all(map(math.isfinite, val)):   # words: urdfdom's message
-                raise InputError(f"{where}: origin {key}: expected finite numbers, got "
-                                 f"{org.get(key)!r}")
+                raise InputError(f"{where}: origin {key}: expected finite numbers, got {text!r}")
         kind = j.get("type", "")
         ax = j.find("axis")
         if kind in _AXIS_TYPES and ax is not None:

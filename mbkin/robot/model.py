@@ -94,9 +94,7 @@ def load_robot(name_or_path: str | os.PathLike[str], mimic: bool = False) -> Rob
             "as JointModelMimic, which mbkin's tree recursion does not treat yet; load with "
             "mimic=False (the default): the mimic joints are then independent coordinates, "
             "listed in robot.mimic with their multiplier and offset", joint_type="JointModelMimic")
-    if (os.sep in text or "/" in text) and os.path.isdir(text):   # a path (not a folder "panda")
-        raise InputError(f"name_or_path: {text!r} is a directory; expected a .urdf / .xml file "
-                         "or an example-robot-data name")
+    _checks.check_not_directory(text)
     low = text.lower()
     if low.endswith(".urdf"):
         return _load_urdf(text)
@@ -137,16 +135,12 @@ def _shipped_mjcf(name):
     if os.sep in name or "/" in name:
         return None
     p = MODELS_DIR / f"{name}.xml"
-    try:
-        return str(p) if p.is_file() else None
-    except OSError:   # a name too long for a file name: not one of ours
-        return None
+    return str(p) if os.path.isfile(p) else None   # False (no OSError) for a name too long
 
 
 def _check_file(path):
     if not os.path.isfile(path):
-        what = "is a directory, not a file" if os.path.isdir(path) else "does not exist"
-        raise InputError(f"robot file {path!r} {what}")
+        raise InputError(f"robot file {path!r} {_checks.missing_file_reason(path)}")
 
 
 def _load_urdf(path):

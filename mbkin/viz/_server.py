@@ -49,7 +49,7 @@ class MeshcatServer:
     """
 
     def __init__(self, host="127.0.0.1", port=7000, zmq_port=6000):
-        self.host = _check_host(host)
+        self.host = check_host(host)
         for name, value in (("port", port), ("zmq_port", zmq_port)):
             if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 65535:
                 raise InputError(f"{name}: expected an integer 0 .. 65535 (0: any free port), "
@@ -140,7 +140,7 @@ class MeshcatServer:
         return f"<MeshcatServer {self.web_url} ({state})>"
 
 
-def _check_host(host) -> str:
+def check_host(host) -> str:
     """`host` if this machine can listen on it (a name that resolves to a local interface);
     else InputError at once (the server would try port after port before giving up)."""
     import socket
