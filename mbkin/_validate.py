@@ -16,6 +16,9 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import InputError
 
 EP_TOLERANCE = 1e-6  # allowed | |p| - 1 | before an Euler-parameter input is refused
+#: the largest |q|, |v|, |a|, |jerk|, |snap| entry a robot motion takes: with link lengths
+#: <= 1e9 m (checked at load), products of four such values stay below the float range
+MOTION_INPUT_MAX = 1e60
 
 
 def _shape_text(tail: Sequence[int | None]) -> str:
@@ -247,3 +250,13 @@ def scaled_norm(a: NDArray[np.float64]) -> NDArray[np.float64]:
     big = np.max(np.abs(a), axis=-1) if a.shape[-1] else np.zeros(a.shape[:-1])
     safe = np.where(big > 0, big, 1.0)
     return big * np.linalg.norm(a / safe[..., None], axis=-1)
+
+
+def bounded(name_arrays: Sequence[tuple[str, NDArray[Any]]],
+            limit: float = MOTION_INPUT_MAX) -> None:
+    """Refuse an entry beyond `limit` in magnitude (finite inputs whose products overflow)."""
+    for name, a in name_arrays:
+        big = float(np.max(np.abs(a))) if a.size else 0.0
+        if big > limit:
+            raise InputError(f"{name}: expected |x| <= {limit:g} (larger values overflow the "
+                             f"derivatives), got {big:.3g}")

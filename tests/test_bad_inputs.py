@@ -653,3 +653,25 @@ def test_server_host_checked_before_starting(host):
     from mbkin.viz._server import MeshcatServer
     with pytest.raises(InputError, match="host"):
         MeshcatServer(host=host, port=0)
+
+
+# --- robot motions whose derivatives would overflow (finite inputs, inf results before) --------
+
+@pytest.mark.parametrize("route", ["fast", "general"])
+@pytest.mark.parametrize("which", ["q", "v", "a", "jerk", "snap"])
+def test_robot_motion_inputs_bounded(route, which):
+    r = mbkin.load_robot("double_pendulum")
+    args = {"q": r.q0, "v": np.full(r.nv, 0.3), "a": np.full(r.nv, 0.3),
+            "jerk": np.full(r.nv, 0.3), "snap": np.full(r.nv, 0.3)}
+    args[which] = np.full(args[which].shape, 1e200)
+    if route == "general":   # lists take the checked numpy route, arrays the compiled one
+        args = {k: v.tolist() for k, v in args.items()}
+    with pytest.raises(InputError, match=f"^{which}: expected \\|x\\| <= 1e\\+60"):
+        r.motion(**args)
+
+
+def test_robot_motion_large_inputs_below_the_bound_finite():
+    r = mbkin.load_robot("double_pendulum")
+    x = np.full(r.nv, 1e59)
+    mo = r.motion(np.zeros(r.nq), x, x, x, x)
+    assert np.all(np.isfinite(mo.bodies.linear)) and np.all(np.isfinite(mo.bodies.angular))

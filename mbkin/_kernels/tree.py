@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .._validate import EP_TOLERANCE
+from .._validate import EP_TOLERANCE, MOTION_INPUT_MAX
 from . import pool as _pool
 from .common import BINOM, leibniz_step, quat_rotation
 from .tree_layout import (
@@ -45,7 +45,7 @@ from .tree_layout import (
 # flag a norm block for the caller's exact check a little before the tolerance (the two
 # sums may round differently)
 NORM_FLAG = EP_TOLERANCE * (1.0 - 1e-9)
-FMAX = float(np.finfo(np.float64).max)
+FMAX = MOTION_INPUT_MAX  # inputs beyond (finite or not) are flagged: their products overflow
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})

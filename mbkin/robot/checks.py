@@ -85,6 +85,14 @@ def _floats(text: str | None, n: int) -> list[float] | None:
         return None
 
 
+def check_pin_model(model: Any) -> None:
+    """Refuse anything but a ``pinocchio.Model`` (naming the argument ``model``)."""
+    import pinocchio as pin
+
+    if not isinstance(model, pin.Model):
+        raise InputError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
+
+
 def missing_file_reason(path: str) -> str:
     """Why `path` is not a readable robot file: a directory, or nothing there."""
     return "is a directory, not a file" if os.path.isdir(path) else "does not exist"

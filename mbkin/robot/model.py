@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _kernels
-from .._validate import EP_TOLERANCE, as_array, as_path, broadcast_batch
+from .._validate import EP_TOLERANCE, as_array, as_path, bounded, broadcast_batch
 from ..errors import InputError, MbkinError, UnsupportedJointError
 from ..kinematics import BodyMotion, PointMotion
 from ..kinematics import angular_to_local_unchecked as _angular_to_local
@@ -271,8 +271,7 @@ class Robot:
                  configurations: dict[str, Any] | None = None) -> None:
         import pinocchio as pin
 
-        if not isinstance(model, pin.Model):   # Robot(...) directly, as from_model checks
-            raise InputError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
+        _checks.check_pin_model(model)   # Robot(...) directly: as from_model checks
         self.model = model
         self.data = model.createData()
         self.visual_model = visual_model if visual_model is not None else pin.GeometryModel()
@@ -662,6 +661,7 @@ class Robot:
         given = [nm for nm, x in zip(_ORDER_NAMES, (v, a, jerk, snap)) if x is not None]
         if given != list(_ORDER_NAMES[:len(derivs)]):
             raise InputError(f"derivatives: give them in sequence v, a, jerk, snap; got {given}")
+        bounded([("q", qa)] + list(zip(_ORDER_NAMES, derivs)))   # products must not overflow
         arrs, batch = broadcast_batch([("q", qa, 1)] + [(nm, x, 1) for nm, x in
                                                          zip(_ORDER_NAMES, derivs)])
         if self._norm_checks:   # (a 0-dof robot has nq = 0: reshape(-1, 0) is ambiguous)
