@@ -316,3 +316,12 @@ def test_good_mjcf_still_loads(tmp_path):
 def test_robot_name_os_errors(value, word):
     with pytest.raises(MbkinError, match=word):
         mbkin.load_robot(value)
+
+
+def test_pinocchio_mjcf_errors_on_one_line(tmp_path):
+    # Pinocchio's C++ exceptions carry "From file: ... in function: ... at line:" lines
+    path = _write(tmp_path, '<mujoco model="t"><worldbody></worldbody></mujoco>', "m.xml")
+    with pytest.raises(MbkinError) as info:
+        mbkin.load_robot(path)
+    msg = str(info.value)
+    assert "\n" not in msg and "in function" not in msg and path in msg, msg

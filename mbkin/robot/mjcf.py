@@ -168,6 +168,14 @@ def _check_file(path, tree):
             seen[el.tag].add(name)
 
 
+def _one_line(exc):
+    """Pinocchio's C++ message on one line: the part after its "message:" (its file, function
+    and line are of no use to the user), whitespace collapsed."""
+    text = str(exc)
+    text = text.split("message:", 1)[1] if "message:" in text else text
+    return " ".join(text.split())
+
+
 def _mesh_files(path, root, compiler):
     base = os.path.dirname(os.path.abspath(path))
     meshdir = compiler.get("meshdir", compiler.get("assetdir", ""))
@@ -217,7 +225,7 @@ def read(path):
     try:
         model, constraint_models = pin.buildModelAndConstraintsFromMJCF(path)[:2]
     except Exception as exc:
-        raise MbkinError(f"Pinocchio cannot parse the MJCF {path!r}: {exc}") from None
+        raise MbkinError(f"Pinocchio cannot parse the MJCF {path!r}: {_one_line(exc)}") from None
     constraint_models = list(constraint_models)
     fixes = []
     M_root = None
@@ -334,7 +342,7 @@ def _geometry(pin, model, path, tree, compiler):
         try:
             out.append(pin.buildGeomFromMJCF(model, path, kind))
         except Exception as exc:
-            warnings.warn(f"MJCF {path!r}: Pinocchio cannot build the geometry ({exc}); the robot "
+            warnings.warn(f"MJCF {path!r}: Pinocchio cannot build the geometry ({_one_line(exc)}); the robot "
                           "has no meshes", MissingMeshWarning, stacklevel=4)
             out.append(pin.GeometryModel())
     if missing:
