@@ -320,7 +320,7 @@ def test_robot_name_os_errors(value, word):
 
 def test_pinocchio_mjcf_errors_on_one_line(tmp_path):
     # Pinocchio's C++ exceptions carry "From file: ... in function: ... at line:" lines
-    path = _write(tmp_path, '<mujoco model="t"><worldbody></worldbody></mujoco>', "m.xml")
+    path = _write(tmp_path, '<mujoco model="t"></mujoco>', "m.xml")   # no worldbody
     with pytest.raises(MbkinError) as info:
         mbkin.load_robot(path)
     msg = str(info.value)
