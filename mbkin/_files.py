@@ -28,12 +28,35 @@ def check_output(path: Any, name: str) -> str:
     p = as_path(path, name)
     if os.path.isdir(p):
         raise InputError(f"{name}: {p!r} is a directory; expected a file name")
-    folder = os.path.dirname(os.path.abspath(p))
+    if _stream(p):   # /dev/stdout, a named pipe: written in place
+        if not os.access(p, os.W_OK):
+            raise InputError(f"{name}: {p!r} is not writable")
+        return p
+    folder = os.path.dirname(os.path.realpath(p))
     if not os.path.isdir(folder):
         raise InputError(f"{name}: directory {folder!r} does not exist")
     if not os.access(folder, os.W_OK):
         raise InputError(f"{name}: directory {folder!r} is not writable")
     return p
+
+
+def _stream(path: str) -> bool:
+    """True when `path` is not a regular file to replace: it exists (through its links) and is
+    a device, pipe or socket, or its links lead into /dev or /proc (/dev/stdout: the file
+    descriptor, whatever it is open on)."""
+    import stat
+
+    p = os.path.abspath(path)
+    for _ in range(40):
+        if p.startswith(("/dev/", "/proc/")):
+            return True
+        if not os.path.islink(p):
+            break
+        p = os.path.normpath(os.path.join(os.path.dirname(p), os.readlink(p)))
+    try:
+        return not stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:   # nothing there (yet): a file to create
+        return False
 
 
 @contextlib.contextmanager
@@ -59,12 +82,19 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w",
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_write: mode must be 'w' or 'wb', got {mode!r}")
-    target = os.fspath(path)
+    kw: dict[str, Any] = {} if "b" in mode else {"encoding": encoding, "newline": ""}
+    if _stream(os.fspath(path)):
+        # a terminal, pipe or device (/dev/stdout): no file to replace (replacing would put a
+        # regular file in place of the link or device node); written as it comes
+        with open(path, mode, **kw) as f:
+            yield f
+        return
+    # through symbolic links: the file they name is replaced, the links stay
+    target = os.path.realpath(os.fspath(path))
     folder = os.path.dirname(os.path.abspath(target))
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(target)}.",
                                suffix=".part")
     try:
-        kw: dict[str, Any] = {} if "b" in mode else {"encoding": encoding, "newline": ""}
         with os.fdopen(fd, mode, **kw) as f:
             yield f
             f.flush()

@@ -109,3 +109,49 @@ def test_csv_header_quotes_names(tmp_path, capsys, monkeypatch):
     rows = list(csv.reader(open(tmp_path / "out.csv", newline="")))
     assert len(rows) == 5 and {len(r) for r in rows} == {len(rows[0])}
     assert any(c.startswith('crank,"pin.') for c in rows[0]), rows[0]
+
+
+# --- outputs that are not regular files (issue 14's second fuzz: as root, `--csv /dev/stdout`
+# replaced the /dev/stdout link by a regular file) ----------------------------------------------
+
+def test_output_through_a_link_to_a_device_writes_to_it(tmp_path):
+    from mbkin._files import atomic_write
+
+    link = tmp_path / "out.csv"
+    link.symlink_to("/dev/null")
+    with atomic_write(link) as f:
+        f.write("x")
+    assert link.is_symlink() and str(link.readlink()) == "/dev/null"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
+
+
+def test_output_through_a_link_to_a_file_replaces_the_file(tmp_path):
+    from mbkin._files import atomic_write
+
+    real = tmp_path / "real.csv"
+    real.write_text("old")
+    link = tmp_path / "link.csv"
+    link.symlink_to(real)
+    with atomic_write(link) as f:
+        f.write("new")
+    assert link.is_symlink() and real.read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.csv", "real.csv"]
+
+
+def test_cli_csv_to_a_stream(tmp_path):
+    # a link to /proc/self/fd/1 (never /dev/stdout itself: the code before this fix replaced it
+    # by a regular file when run as root); stdout a pipe, as in `mbkin analyze ... | head`
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    link = tmp_path / "stdout.csv"
+    link.symlink_to("/proc/self/fd/1")
+    root = str(Path(__file__).resolve().parent.parent)
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-m", "mbkin", "analyze", "fourbar", "--steps", "2",
+                        "--csv", str(link)], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("t [s],") and len(r.stdout.splitlines()) == 5, r.stdout[:200]
+    assert link.is_symlink() and [p.name for p in tmp_path.iterdir()] == ["stdout.csv"]
