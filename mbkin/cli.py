@@ -115,7 +115,8 @@ def _main(argv: Sequence[str] | None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error (argparse printed it)
         return exc.code if isinstance(exc.code, int) else 2
-    if getattr(args, "_run", None) is None:   # no subcommand: a usage error, one line
+    if getattr(args, "_run", None) is None:   # no subcommand: the help, and one error line
+        parser.print_help()
         print(f"mbkin: error: expected a command ({', '.join(SUBCOMMANDS)}); see mbkin --help",
               file=sys.stderr)
         return 2
