@@ -198,9 +198,8 @@ def test_panda_fingers_are_reported():
     assert r.mimic[0]["mimicked"] == "panda_finger_joint1"
 
 
-def test_mimic_true_is_a_clear_error(tmp_path):
-    with pytest.raises(mbkin.UnsupportedJointError, match="JointModelMimic"):
-        mbkin.load_robot(_write(tmp_path, MIMIC), mimic=True)
+def test_mimic_not_a_bool_is_refused(tmp_path):
+    # mimic=True itself is tested in tests/test_mimic.py
     with pytest.raises(InputError, match="mimic"):
         mbkin.load_robot(_write(tmp_path, MIMIC), mimic="yes")
 
@@ -267,12 +266,16 @@ def test_zero_dof_mechanism(fixed_robot):
 # --- second fuzz (issue 14): mimic targets, MJCF numbers Pinocchio reads wrongly or drops --------
 
 @pytest.mark.parametrize("target", ["j2", "zz"], ids=["itself", "unknown"])
-def test_mimic_of_itself_or_unknown_refused(tmp_path, target):
+def test_mimic_of_itself_or_unknown(tmp_path, target):
+    # Pinocchio's default keeps every mimic joint independent (listed); mimic=True refuses
     text = _urdf([_joint("j1", "base", "a"),
                   _joint("j2", "a", "b", extra=f'<mimic joint="{target}"/>')])
-    with pytest.raises(InputError, match="mimic") as info:
-        mbkin.load_robot(_write(tmp_path, text))
-    assert "'j2'" in str(info.value) and target in str(info.value)
+    path = _write(tmp_path, text)
+    r = mbkin.load_robot(path)
+    assert r.nq == 2 and [(m["joint"], m["mimicked"]) for m in r.mimic] == [("j2", target)]
+    with pytest.raises(mbkin.UnsupportedJointError) as info:
+        mbkin.load_robot(path, mimic=True)
+    assert "'j2'" in str(info.value)
 
 
 def _mjcf(body_attrs='pos="0 0 0.1"', joint_attrs='type="hinge" axis="0 0 1"', extra="",

@@ -93,9 +93,11 @@ def check_pin_model(model: Any) -> None:
         raise InputError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
 
 
-def missing_file_reason(path: str) -> str:
-    """Why `path` is not a readable robot file: a directory, or nothing there."""
-    return "is a directory, not a file" if os.path.isdir(path) else "does not exist"
+def check_file(path: str) -> None:
+    """Refuse a robot file path naming a directory or nothing."""
+    if not os.path.isfile(path):
+        what = "is a directory, not a file" if os.path.isdir(path) else "does not exist"
+        raise InputError(f"robot file {path!r} {what}")
 
 
 def check_not_directory(text: str) -> None:
@@ -177,11 +179,6 @@ def check_urdf(path: str) -> list[dict[str, Any]]:
             mimic.append({"joint": name, "mimicked": m.get("joint"),
                           "multiplier": 1.0 if mult is None else mult[0],
                           "offset": 0.0 if off is None else off[0]})
-    joints = {j.get("name") for j in root.iter("joint") if j.find("parent") is not None}
-    for mm in mimic:
-        if mm["mimicked"] == mm["joint"] or mm["mimicked"] not in joints:
-            raise InputError(f"URDF {path!r}: joint {mm['joint']!r}: mimic: expected another "
-                             f"joint of the file to follow, got joint={mm['mimicked']!r}")
     roots = links - set(parent_of)
     if links and not roots:
         raise InputError(f"URDF {path!r}: no root link: every link has a parent joint, so "
