@@ -328,3 +328,15 @@ def test_pinocchio_mjcf_errors_on_one_line(tmp_path):
         mbkin.load_robot(path)
     msg = str(info.value)
     assert "\n" not in msg and "in function" not in msg and path in msg, msg
+
+
+def test_zero_dof_robot_with_meshes_viewed(tmp_path, capsys):
+    # the viewer's default tracked point searched the deepest moving joint: max() of nothing
+    text = ('<robot name="fv"><link name="base"><visual><geometry><box size="0.1 0.1 0.1"/>'
+            '</geometry></visual></link><link name="a"><visual><geometry><sphere radius="0.05"/>'
+            '</geometry></visual></link>' + _joint("j1", "base", "a", kind="fixed", xyz="0 0 0.2")
+            + "</robot>")
+    path = _write(tmp_path, text, "fv.urdf")
+    out = tmp_path / "fv.html"
+    assert main(["view", path, "--animate", "--frames", "3", "--html", str(out)]) == 0
+    assert out.stat().st_size > 1000 and "wrote" in capsys.readouterr().out
