@@ -110,8 +110,8 @@ def test_python_dash_m_runs_the_same_program(tmp_path):
     (["--plot", "{dir}"], "--plot: '{dir}' is a directory"),
     (["--plot", "{dir}/x.pdfx"], "--plot: expected a file name ending in one of"),
     (["--plot", "{dir}/out"], "(no extension)"),
-    (["--duration", "inf"], "--duration: expected a finite positive time [s], got inf"),
-    (["--duration", "nan"], "--duration: expected a finite positive time"),
+    (["--duration", "inf"], "--duration: expected a time 1e-09 .. 1e+12 s, got inf"),
+    (["--duration", "nan"], "--duration: expected a time 1e-09 .. 1e+12 s"),
     (["--steps", "-3"], "--steps: expected an integer 1 .. 10000000, got -3"),
     (["--steps", "1e11"], "--steps: expected an integer 1 .. 10000000, got 1e11 (too large"),
 ])

@@ -240,7 +240,7 @@ def test_bad_robot_and_configuration_are_refused(panda):
         viewer.show_robot(panda)
         with pytest.raises(mbkin.InputError, match=r"q: expected shape \(nq,\) with nq=9"):
             viewer.display(np.zeros(7))
-        with pytest.raises(mbkin.InputError, match="html: directory"):
+        with pytest.raises(mbkin.InputError, match="path: directory"):
             viewer.save_html("/nonexistent-dir-mbkin/x.html")
 
 
