@@ -21,7 +21,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from . import planar
+from . import _quiet, planar  # noqa: F401  (_quiet first: before numpy loads, see _quiet.py)
 from ._kernels.threads import set_num_threads
 from .errors import (
     AssemblyError,

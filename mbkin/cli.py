@@ -49,6 +49,9 @@ def _terminate_as_interrupt() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    for sig, default in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, signal.SIG_DFL)):
+        if getattr(signal.getsignal(sig), "mbkin_quiet_start", False):   # mbkin/__init__'s
+            signal.signal(sig, default)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     old_int = signal.getsignal(signal.SIGINT)
     if old_int is signal.default_int_handler:   # not when ignored (a background job)

@@ -171,3 +171,22 @@ def test_error_without_a_signal_still_raises(monkeypatch):
     monkeypatch.setattr(cli, "_signalled", [])
     with pytest.raises(AttributeError, match="a bug"):
         cli.main(["verify"])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_while_mbkin_loads_is_quiet(sig):
+    # Ctrl-C in the first fraction of a second of `python -m mbkin` (numpy loading) printed
+    # Python's KeyboardInterrupt traceback; the command line's startup handler exits 130
+    code = ("import sys; sys.orig_argv = [sys.executable, '-m', 'mbkin', 'verify']\n"
+            "import os, signal, time, mbkin\n"
+            f"os.kill(os.getpid(), {int(sig)}); time.sleep(30)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(),
+                       timeout=120)
+    assert r.returncode == 130 and r.stderr == "mbkin: interrupted\n", r.stderr
+
+
+def test_library_import_leaves_signals_alone():
+    code = "import signal, mbkin; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(),
+                       timeout=120)
+    assert r.stdout.strip() == "True", r.stderr
