@@ -109,6 +109,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _interrupted(argv: Sequence[str] | None) -> int:
     name = " ".join(a for a in (sys.argv[1:2] if argv is None else list(argv)[:1]))
     print(f"mbkin{' ' + name if name else ''}: interrupted", file=sys.stderr)
+    if argv is None:
+        # the real command line (files already cleaned up): a KeyboardInterrupt that crossed
+        # an import run by C code leaves Python set to kill itself with SIGINT at exit
+        # (status -2, not 130; seen once in 18 interrupts), so leave here
+        import os
+
+        with contextlib.suppress(OSError, ValueError):   # a closed or broken stdout
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(EXIT_INTERRUPTED)
     return EXIT_INTERRUPTED
 
 
