@@ -5,23 +5,28 @@ steps in :mod:`mbkin.analysis` with :class:`mbkin._solver.DenseFactor`, itself o
 numpy/compiled constraint code of :mod:`mbkin.constraints`): one call runs many time
 steps, each
 
-- the Taylor predictor and :meth:`mbkin.Mechanism.integrate`;
+- the predictor of :meth:`mbkin._solver.Evaluator.predict` (Taylor from the previous
+  step's levels plus one order from their backward difference; order 0: Lagrange
+  extrapolation of the last four positions) and :meth:`mbkin.Mechanism.integrate`;
 - Newton: chord steps on the previous step's factors while they converge fast, full
   steps otherwise, then up to ``polish`` steps past the tolerance;
 - the mirror-branch test of :class:`mbkin.constraints.branches.BranchChecks`;
-- the Jacobian at the solution, equilibrated (rows to unit max-norm, one column scale
-  per body and unit) and LU-factorised with partial pivoting (the normal matrix
-  :math:`J_s^T J_s` for a redundant system), its reciprocal 1-norm condition number
-  estimated from the factors (Hager's method with Higham's extra vector, as LAPACK's
-  ``dgecon``), and the singularity tests of :mod:`mbkin.analysis`;
-- the derivative levels 1 .. order solved with those factors (redundant systems: every
-  row's residual checked).
+- the Jacobian at the solution (from the body state its last residual left, no second
+  evaluation), equilibrated (rows to unit max-norm, one column scale per body and unit)
+  and LU-factorised with partial pivoting (the normal matrix :math:`J_s^T J_s`, formed
+  over each row's non-zeros, for a redundant system), its reciprocal 1-norm condition
+  number estimated from the factors (Hager's method with Higham's extra vector, as
+  LAPACK's ``dgecon``, started from the previous step's maximising column: usually one
+  iteration), and the singularity tests of :mod:`mbkin.analysis`;
+- the derivative levels 1 .. order solved with those factors, each level of the body
+  state and vector table evaluated once and carried to the next (redundant systems:
+  every row's residual checked).
 
 The constraint functions (:mod:`.closed_eval`) mirror :mod:`mbkin.constraints.primitives`
-instance by instance, on the body state and vector table kernels of :mod:`.constraints`. Any step
-that does not pass (Newton fails, a zero pivot, a singular or inconsistent system, a
-mirror branch) stops the run with its index: the caller repeats that step on the
-reference path, which raises the error with its full message (or carries on).
+instance by instance. Any step that does not pass (Newton fails, a zero pivot, a singular
+or inconsistent system, a mirror branch) stops the run with its index: the caller repeats
+that step on the reference path, which raises the error with its full message (or
+carries on).
 """
 
 from __future__ import annotations
@@ -32,11 +37,11 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from .closed_eval import complete as _complete
 from .closed_eval import integrate as _integrate
 from .closed_eval import jacobian as _jacobian
 from .closed_eval import residual as _residual
 from .closed_eval import rhs as _rhs
-from .closed_eval import state as _state
 
 __all__ = ["run"]
 
@@ -113,13 +118,21 @@ def _lu_solve_t(M, piv, b):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _inv_norm1(M, piv, w1, w2):  # pragma: no cover - compiled
-    # Hager's estimate of ||M^-1||_1 from the factors (with Higham's alternating vector)
+def _inv_norm1(M, piv, w1, w2, hint):  # pragma: no cover - compiled
+    # Hager's estimate of ||M^-1||_1 from the factors (with Higham's alternating vector),
+    # started from the column e_j of hint[0] (the maximising column of the previous
+    # call: one iteration when it still maximises) or, without one, from e / n; the
+    # maximising column found goes back to hint[0]
     n = M.shape[0]
+    jlast = hint[0]
+    warm = 0 <= jlast < n
     for i in range(n):
-        w1[i] = 1.0 / n
+        w1[i] = 0.0 if warm else 1.0 / n
+    if warm:
+        w1[jlast] = 1.0
+    else:
+        jlast = -1
     est = 0.0
-    jlast = -1
     for it in range(5):
         _lu_solve(M, piv, w1)
         e = 0.0
@@ -135,12 +148,13 @@ def _inv_norm1(M, piv, w1, w2):  # pragma: no cover - compiled
         for i in range(n):
             if abs(w2[i]) > abs(w2[j]):
                 j = i
-        if it > 0 and j == jlast:
+        if (it > 0 or warm) and j == jlast:
             break
         jlast = j
         for i in range(n):
             w1[i] = 0.0
         w1[j] = 1.0
+    hint[0] = jlast
     for i in range(n):
         w1[i] = (1.0 if i % 2 == 0 else -1.0) * (1.0 + i / max(n - 1, 1))
     _lu_solve(M, piv, w1)
@@ -152,40 +166,51 @@ def _inv_norm1(M, piv, w1, w2):  # pragma: no cover - compiled
 
 @njit(**_JIT)
 def _factor(J, normal, F, s):  # pragma: no cover - compiled
-    # equilibrate J into slot s of F = (JS, DR, DC, LU, PIV, ANORM); False when singular
-    JS, DR, DC, LU, PIV, ANORM = F
+    # equilibrate J into slot s of F = (JS, DR, DC, LU, PIV, ANORM, NZ, CNT); False when
+    # singular. Each row's non-zero columns (NZ, CNT: a row of a joint touches at most two
+    # bodies) are found once and drive the column scales and the normal matrix.
+    JS, DR, DC, LU, PIV, ANORM, NZS, CNTS = F
     m, n = J.shape
-    Js, dr, dc, M = JS[s], DR[s], DC[s], LU[s]
-    for i in range(m):
-        big = 0.0
-        for j in range(n):
-            big = max(big, abs(J[i, j]))
-        dr[i] = 1.0 / big if big > 0.0 else 1.0
-        for j in range(n):
-            Js[i, j] = J[i, j] * dr[i]
+    Js, dr, dc, M, NZ, CNT = JS[s], DR[s], DC[s], LU[s], NZS[s], CNTS[s]
     for j in range(n):
         dc[j] = 0.0
     for i in range(m):
+        big = 0.0
+        c = 0
         for j in range(n):
-            dc[j] = max(dc[j], abs(Js[i, j]))
+            v = abs(J[i, j])
+            if v != 0.0:
+                NZ[i, c] = j
+                c += 1
+                if not v <= big:
+                    big = v     # NaN propagates (the LU then refuses it)
+        CNT[i] = c
+        f = 1.0 / big if big > 0.0 else 1.0
+        dr[i] = f
+        for a in range(c):
+            j = NZ[i, a]
+            dc[j] = max(dc[j], abs(J[i, j]) * f)
     for g in range(n // 3):
         big = max(dc[3 * g], dc[3 * g + 1], dc[3 * g + 2])
         f = 1.0 / big if big > 0.0 else 1.0
         dc[3 * g] = dc[3 * g + 1] = dc[3 * g + 2] = f
     for i in range(m):
+        f = dr[i]
         for j in range(n):
-            Js[i, j] *= dc[j]
+            Js[i, j] = J[i, j] * f * dc[j]
     if normal:
-        # M = Js^T Js row by row, skipping the zeros of the sparse rows (upper half, mirrored)
+        # M = Js^T Js over each row's non-zeros (upper half, mirrored)
         for a in range(n):
             for b in range(n):
                 M[a, b] = 0.0
         for i in range(m):
-            for a in range(n):
-                v = Js[i, a]
-                if v != 0.0:
-                    for b in range(a, n):
-                        M[a, b] += v * Js[i, b]
+            c = CNT[i]
+            for a in range(c):
+                ja = NZ[i, a]
+                v = Js[i, ja]
+                for b in range(a, c):
+                    jb = NZ[i, b]
+                    M[ja, jb] += v * Js[i, jb]
         for a in range(n):
             for b in range(a + 1, n):
                 M[b, a] = M[a, b]
@@ -206,16 +231,17 @@ def _factor(J, normal, F, s):  # pragma: no cover - compiled
 @njit(**_JIT)
 def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
     # out (n,) = J^-1 b (least squares through the normal matrix when `normal`)
-    JS, DR, DC, LU, PIV, _ = F
+    JS, DR, DC, LU, PIV, NZ, CNT = F[0], F[1], F[2], F[3], F[4], F[6], F[7]
     Js, dr, dc = JS[s], DR[s], DC[s]
     m, n = Js.shape
     if normal:
         for j in range(n):
             out[j] = 0.0
-        for i in range(m):          # out = Js^T (dr b), row by row
+        for i in range(m):          # out = Js^T (dr b), over each row's non-zeros
             wi = dr[i] * b[i]
             if wi != 0.0:
-                for j in range(n):
+                for a in range(CNT[s, i]):
+                    j = NZ[s, i, a]
                     out[j] += Js[i, j] * wi
     else:
         for i in range(n):
@@ -226,12 +252,32 @@ def _fsolve(F, s, normal, b, out, w):  # pragma: no cover - compiled
 
 
 @njit(**_JIT)
-def _rcond(F, s, normal, w1, w2):  # pragma: no cover - compiled
-    _, _, _, LU, PIV, ANORM = F
+def _consistent(F, s, J, b, dx):  # pragma: no cover - compiled
+    # every row of J dx = b within 1e-8 (1 + max |b| + max |dx|) (redundant systems)
+    NZ, CNT = F[6][s], F[7][s]
+    m, n = J.shape
+    worst = 0.0
+    bmax = 0.0
+    xmax = 0.0
+    for i in range(m):
+        v = -b[i]
+        for a in range(CNT[i]):
+            j = NZ[i, a]
+            v += J[i, j] * dx[j]
+        worst = max(worst, abs(v))
+        bmax = max(bmax, abs(b[i]))
+    for j in range(n):
+        xmax = max(xmax, abs(dx[j]))
+    return worst <= 1e-8 * (1.0 + bmax + xmax)
+
+
+@njit(**_JIT)
+def _rcond(F, s, normal, w1, w2, hint):  # pragma: no cover - compiled
+    LU, PIV, ANORM = F[3], F[4], F[5]
     n = LU.shape[1]
     if n == 0:
         return 1.0
-    inv = _inv_norm1(LU[s], PIV[s], w1, w2)
+    inv = _inv_norm1(LU[s], PIV[s], w1, w2, hint)
     rc = 1.0 / (ANORM[s] * inv) if inv > 0.0 and ANORM[s] > 0.0 else 0.0
     return math.sqrt(rc) if normal else rc
 
@@ -283,20 +329,88 @@ def _halving(H, nh):  # pragma: no cover - compiled
     return True
 
 
+@njit(inline="always")
+def _predict(times, step, order, nb, Q, X, q, dx, q1):  # pragma: no cover - compiled
+    # the starting guess at times[step] from the solved steps before it, into q
+    t = times[step]
+    h = t - times[step - 1]
+    if h == 0.0:
+        return
+    if order == 0:
+        # no derivative levels: Lagrange extrapolation through the last (up to) 4
+        # solutions, the Euler parameters normalised (integrate normalises the others);
+        # the last solution alone when this step is more than twice the previous one
+        npts = min(step, 4)
+        if step >= 2 and not h <= 2.0 * (times[step - 1] - times[step - 2]):
+            npts = 1        # a step much longer than the last ones: the last position
+        for i in range(q.shape[0]):
+            q[i] = 0.0
+        for a in range(npts):
+            ta = times[step - 1 - a]
+            w = 1.0
+            for c in range(npts):
+                if c != a:
+                    tc = times[step - 1 - c]
+                    w *= (t - tc) / (ta - tc)
+            for i in range(q.shape[0]):
+                q[i] += w * Q[step - 1 - a, i]
+        for bb in range(nb):
+            e = 0.0
+            for c in range(3, 7):
+                e += q[7 * bb + c] * q[7 * bb + c]
+            if not e > 0.0:
+                for c in range(7):
+                    q[7 * bb + c] = Q[step - 1, 7 * bb + c]
+                continue
+            f = 1.0 / math.sqrt(e)
+            for c in range(3, 7):
+                q[7 * bb + c] *= f
+        return
+    # Taylor from the previous step's levels, one order more from the backward difference
+    # of the top level over the last two steps (unless this step is more than twice the
+    # previous one); the rotation vector with the second Magnus
+    # term h^3/12 (w' x w'_dot) of A' = A L
+    top = order - 1
+    hp = times[step - 1] - times[step - 2] if step >= 2 else 0.0
+    if not h <= 2.0 * hp:
+        hp = 0.0            # (no extra order across a step much longer than the last)
+    for bb in range(nb):
+        for c in range(6):
+            dx[6 * bb + c] = 0.0
+        c_k = 1.0
+        for k in range(order):
+            c_k *= h / (k + 1)
+            for c in range(6):
+                dx[6 * bb + c] += c_k * X[step - 1, bb, k, c]
+        if hp > 0.0:
+            c_k *= h / (order + 1) / hp
+            for c in range(6):
+                dx[6 * bb + c] += c_k * (X[step - 1, bb, top, c] - X[step - 2, bb, top, c])
+        if order >= 2:
+            o0, o1, o2 = X[step - 1, bb, 0, 3], X[step - 1, bb, 0, 4], X[step - 1, bb, 0, 5]
+            a0, a1, a2 = X[step - 1, bb, 1, 3], X[step - 1, bb, 1, 4], X[step - 1, bb, 1, 5]
+            f = h * h * h / 12.0
+            dx[6 * bb + 3] += f * (o1 * a2 - o2 * a1)
+            dx[6 * bb + 4] += f * (o2 * a0 - o0 * a2)
+            dx[6 * bb + 5] += f * (o0 * a1 - o1 * a0)
+    _integrate(q, dx, nb, q1)
+    q[:] = q1
+
+
 @njit(**_JIT)
 def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, TF, Bc, U, v0,
-        st, F, chord, prev_rc, q, J, Q, X, RES, ITS, RC):  # pragma: no cover - compiled
+        st, F, chord, prev_rc, q, J, x, hint, Q, X, RES, ITS, RC):  # pragma: no cover - compiled
     """Time steps start .. stop-1 from q (the solution at start - 1, levels X[start - 1]).
 
     ``polish`` steps past ``tol``, the second ones only above ``floor``;
     ``lim`` = (singular rcond, linear rcond, drop rcond, drop ratio); ``chord``: the slot
-    of F holding the previous step's factors (-1: none). Returns (status, step, chord):
-    status 0 when every step passed (chord: the slot of the last factors), 1 when `step`
-    did not (Q, X, RES, ITS, RC filled before it).
+    of F holding the previous step's factors (-1: none); ``x`` (nb, 4, 6) work levels;
+    ``hint`` (1,): the condition estimate's starting column. Returns (status, step,
+    chord): status 0 when every step passed (chord: the slot of the last factors), 1
+    when `step` did not (Q, X, RES, ITS, RC filled before it).
     """
     m, n = J.shape
     normal = m != n
-    x = st[6]
     phi = np.empty(m)
     b = np.empty(m)
     dx = np.empty(n)
@@ -304,32 +418,15 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
     w1 = np.empty(n)
     w2 = np.empty(n)
     q1 = np.empty(7 * nb)
+    z = np.empty(5, dtype=np.complex128)
     H = np.zeros((3, n))
-    fact = np.array([1.0, 2.0, 6.0, 24.0, 120.0])   # (k + 1)!
     for step in range(start, stop):
         t = times[step]
-        # predictor from the previous step's levels (x holds them)
-        if step > 0 and order > 0:
-            h = t - times[step - 1]
-            for bb in range(nb):
-                for c in range(6):
-                    dx[6 * bb + c] = 0.0
-                for k in range(order):
-                    c_k = h ** (k + 1) / fact[k]
-                    for c in range(6):
-                        dx[6 * bb + c] += c_k * X[step - 1, bb, k, c]
-                if order >= 2:
-                    o0, o1, o2 = X[step - 1, bb, 0, 3], X[step - 1, bb, 0, 4], X[step - 1, bb, 0, 5]
-                    a0, a1, a2 = X[step - 1, bb, 1, 3], X[step - 1, bb, 1, 4], X[step - 1, bb, 1, 5]
-                    f = h ** 3 / 12.0
-                    dx[6 * bb + 3] += f * (o1 * a2 - o2 * a1)
-                    dx[6 * bb + 4] += f * (o2 * a0 - o0 * a2)
-                    dx[6 * bb + 5] += f * (o0 * a1 - o1 * a0)
-            if h != 0.0:
-                _integrate(q, dx, nb, q1)
-                q[:] = q1
-        # Newton
+        if step > 0:
+            _predict(times, step, order, nb, Q, X, q, dx, q1)
+        # Newton; `fresh`: the state in st is that of q (the last residual was at q)
         _residual(q, t, nb, P, T, TF, st, phi)
+        fresh = True
         norm = _maxabs(phi)
         it = 0
         nh = 0
@@ -345,7 +442,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
                 _fsolve(F, chord, normal, b, dx, w)
                 nh = 0
             else:
-                _jacobian(q, nb, P, T, st, J)
+                _jacobian(nb, P, T, st, J)
                 if not _factor(J, normal, F, work):
                     return 1, step, chord
                 for i in range(m):
@@ -370,7 +467,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
         if m > 0 and math.isfinite(norm):
             g = last
             if g < 0:
-                _jacobian(q, nb, P, T, st, J)
+                _jacobian(nb, P, T, st, J)
                 g = work if _factor(J, normal, F, work) else -1
             if g >= 0:
                 for _ in range(polish):
@@ -381,6 +478,7 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
                     _residual(q1, t, nb, P, T, TF, st, b)
                     new = _maxabs(b)
                     if not new <= norm:
+                        fresh = False
                         break
                     old = norm
                     q[:] = q1
@@ -388,7 +486,8 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
                     norm = new
                     if not new <= 0.5 * old or new <= floor:
                         break
-        _state(q, x, 0, nb, st[0], st[1], st[2], st[3], st[4])
+        if not fresh:
+            _residual(q, t, nb, P, T, TF, st, b)
         if _flipped(nb, Bc, U, v0, st[0]):
             return 1, step, chord
         linear = _halving(H, nh)
@@ -396,35 +495,21 @@ def run(times, start, stop, order, tol, max_iter, polish, floor, lim, nb, P, T, 
         s = 0
         while s == chord:
             s += 1
-        _jacobian(q, nb, P, T, st, J)
+        _jacobian(nb, P, T, st, J)
         if not _factor(J, normal, F, s):
             return 1, step, chord
-        rc = _rcond(F, s, normal, w1, w2)
+        rc = _rcond(F, s, normal, w1, w2, hint)
         if rc < lim[0] or (linear and rc < lim[1]):
             return 1, step, chord
         if step > 0 and prev_rc >= 0.0 and rc < lim[2] and rc < lim[3] * prev_rc:
             return 1, step, chord
-        # derivative levels with the same factors
+        # derivative levels with the same factors, each level of the state evaluated once
         for k in range(1, order + 1):
-            _rhs(q, x, k, t, nb, P, T, TF, st, b)
+            _rhs(k, x, t, nb, P, T, TF, st, z, b)
             _fsolve(F, s, normal, b, dx, w)
-            if normal:
-                worst = 0.0
-                bmax = 0.0
-                xmax = 0.0
-                for i in range(m):
-                    v = -b[i]
-                    for j in range(n):
-                        v += J[i, j] * dx[j]
-                    worst = max(worst, abs(v))
-                    bmax = max(bmax, abs(b[i]))
-                for j in range(n):
-                    xmax = max(xmax, abs(dx[j]))
-                if not worst <= 1e-8 * (1.0 + bmax + xmax):
-                    return 1, step, chord
-            for bb in range(nb):
-                for c in range(6):
-                    x[bb, k - 1, c] = dx[6 * bb + c]
+            if normal and not _consistent(F, s, J, b, dx):
+                return 1, step, chord
+            _complete(k, dx, nb, T, st, x, k == order)
         Q[step] = q
         for bb in range(nb):
             for k in range(order):
