@@ -97,8 +97,9 @@ __all__ = ["assemble", "analyze", "Solution", "RedundantConstraintWarning",
 TOLERANCE = 1e-11        # max |Phi_i| at convergence
 MAX_ITERATIONS = 25      # Newton iterations per position analysis
 MAX_ITER_LIMIT = 10 ** 4  # the largest max_iter accepted (10^6 took minutes to give up)
-MAX_TOLERANCE = 1e-2     # the largest tol accepted: a residual of centimetres is not assembled
-MAX_TIME = 1e12          # [s] |times| bound: t^k of larger times overflow the predictor
+# the largest tol accepted (a residual of centimetres is not assembled), and the bound of
+# |times| [s] (t^k of larger times overflow the predictor)
+MAX_TOLERANCE, MAX_TIME = 1e-2, 1e12
 SINGULAR_RCOND = 1e-11   # reciprocal condition (1-norm, equilibrated) below which J is singular
 RANK_RTOL = 1e-9         # equilibrated pivot below which a row is dependent (_rank.RANK_TOL)
 DROP_RCOND = 1e-6        # along a motion: singular if rcond falls below this ...
@@ -544,8 +545,7 @@ def assemble(m: Mechanism, q_guess: ArrayLike | None = None, t: float = 0.0, *,
     """
     t = as_scalar(t, "t")
     tol, max_iter = _check_newton_args(tol, max_iter)
-    if hasattr(m, "_check_driver_range"):
-        m._check_driver_range(abs(t), 0)
+    getattr(m, "_check_driver_range", lambda *_: None)(abs(t), 0)   # polynomials overflowing
     solver = _Solver(m, tol, max_iter)
     if solver.n == 0:   # no bodies: nothing to assemble (LAPACK refuses a 0 x 0 matrix)
         return _q_start(m, q_guess)
@@ -615,8 +615,8 @@ def analyze(m: Mechanism, times: ArrayLike, order: int = 4, *, q0: ArrayLike | N
     if np.max(np.abs(t_arr)) > MAX_TIME:
         raise InputError(f"times: expected times within +-{MAX_TIME:g} s, got "
                          f"{float(np.max(np.abs(t_arr))):.3g}")
-    if hasattr(m, "_check_driver_range"):   # a polynomial driver overflowing over the times
-        m._check_driver_range(float(np.max(np.abs(t_arr))), order if isinstance(order, int) else 4)
+    getattr(m, "_check_driver_range", lambda *_: None)(   # a polynomial overflowing over the times
+        float(np.max(np.abs(t_arr))), order if isinstance(order, int) else 4)
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 0 <= order <= 4:
         raise InputError(f"order: expected an integer 0 .. 4 (4: to snap), got {order!r}")
     order = int(order)
