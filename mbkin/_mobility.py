@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike
 
 from ._motion_text import describe as _describe
 from ._rank import RANK_TOL, RankFactor
+from ._validate import as_scalar
 from .errors import InputError
 
 __all__ = ["mobility", "MobilityReport"]
@@ -360,10 +361,7 @@ def mobility(m: Any, q: ArrayLike | None = None, t: float = 0.0) -> MobilityRepo
         ``str(report)`` is the text ``mbkin check`` prints.
     """
     system = _System(m)
-    if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(t):
-        raise InputError(f"t: expected a finite float time [s], got {t!r}")
-    t = float(t)
+    t = as_scalar(t, "t", "a finite real time [s]")
     note = ""
     if q is None:
         q = system.check_q(system.default_q())

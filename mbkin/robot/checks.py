@@ -85,6 +85,29 @@ def _floats(text: str | None, n: int) -> list[float] | None:
         return None
 
 
+def check_pin_model(model: Any) -> None:
+    """Refuse anything but a ``pinocchio.Model`` (naming the argument ``model``)."""
+    import pinocchio as pin
+
+    if not isinstance(model, pin.Model):
+        raise InputError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
+
+
+def check_file(path: str) -> None:
+    """Refuse a robot file path naming a directory or nothing."""
+    if not os.path.isfile(path):
+        what = "is a directory, not a file" if os.path.isdir(path) else "does not exist"
+        raise InputError(f"robot file {path!r} {what}")
+
+
+def check_not_directory(text: str) -> None:
+    """Refuse a robot path naming a directory (a bare name such as a folder "panda" in the
+    working directory is an example-robot-data name, not refused)."""
+    if (os.sep in text or "/" in text) and os.path.isdir(text):
+        raise InputError(f"name_or_path: {text!r} is a directory; expected a .urdf / .xml file "
+                         "or an example-robot-data name")
+
+
 def check_urdf(path: str) -> list[dict[str, Any]]:
     """Check the kinematic structure of a URDF file; return its mimic joints.
 
@@ -126,6 +149,12 @@ def check_urdf(path: str) -> list[dict[str, Any]]:
             raise InputError(f"{where}: link {child!r} already has the parent joint "
                              f"{parent_of[child][1]!r} (a URDF is a tree: one parent per link)")
         parent_of[child] = (parent, name)
+        org = j.find("origin")
+        for key in ("xyz", "rpy"):
+            text = None if org is None else org.get(key)
+            val = _floats(text, 3)
+            if val is not None and not all(map(math.isfinite, val)):   # words: urdfdom's message
+                raise InputError(f"{where}: origin {key}: expected finite numbers, got {text!r}")
         kind = j.get("type", "")
         ax = j.find("axis")
         if kind in _AXIS_TYPES and ax is not None:
@@ -144,6 +173,9 @@ def check_urdf(path: str) -> list[dict[str, Any]]:
         if m is not None:
             mult = _floats(m.get("multiplier", "1"), 1)
             off = _floats(m.get("offset", "0"), 1)
+            if not all(math.isfinite(x[0]) for x in (mult, off) if x is not None):
+                raise InputError(f"{where}: mimic: expected a finite multiplier and offset, got "
+                                 f"{m.get('multiplier')!r}, {m.get('offset')!r}")
             mimic.append({"joint": name, "mimicked": m.get("joint"),
                           "multiplier": 1.0 if mult is None else mult[0],
                           "offset": 0.0 if off is None else off[0]})

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _kernels
-from .._validate import EP_TOLERANCE, as_array, as_path, broadcast_batch
+from .._validate import EP_TOLERANCE, as_array, as_path, bounded, broadcast_batch
 from ..errors import InputError, MbkinError
 from ..kinematics import BodyMotion, PointMotion
 from ..kinematics import angular_to_local_unchecked as _angular_to_local
@@ -94,6 +94,7 @@ def load_robot(name_or_path: str | os.PathLike[str], mimic: bool = False) -> Rob
     text = as_path(name_or_path, "name_or_path")
     if not isinstance(mimic, (bool, np.bool_)):
         raise InputError(f"mimic: expected True or False, got {mimic!r}")
+    _checks.check_not_directory(text)
     low = text.lower()
     if low.endswith(".urdf"):
         return _load_urdf(text, mimic)
@@ -133,18 +134,13 @@ def _shipped_mjcf(name):
     if os.sep in name or "/" in name:
         return None
     p = MODELS_DIR / f"{name}.xml"
-    return str(p) if p.is_file() else None
-
-
-def _check_file(path):
-    if not os.path.isfile(path):
-        raise InputError(f"robot file {path!r} does not exist")
+    return str(p) if os.path.isfile(p) else None   # False (no OSError) for a name too long
 
 
 def _load_urdf(path, mimic_on=False):
     import pinocchio as pin
 
-    _check_file(path)
+    _checks.check_file(path)
     mimic = _checks.check_urdf(path)
     with _checks.native_stderr() as err:   # urdfdom prints its errors on fd 2
         try:
@@ -196,7 +192,7 @@ def _geometry(pin, model, path, build):
 def _load_mjcf(path):
     from . import mjcf
 
-    _check_file(path)
+    _checks.check_file(path)
     got = mjcf.read(path)  # Pinocchio's reading, corrected to MuJoCo's (see mbkin.robot.mjcf)
     configurations = got["configurations"]
     _checks.check_model(got["model"], path)   # placements, axes, limits (issue 14)
@@ -277,6 +273,7 @@ class Robot:
                  configurations: dict[str, Any] | None = None) -> None:
         import pinocchio as pin
 
+        _checks.check_pin_model(model)   # Robot(...) directly: as from_model checks
         self.model = model
         self.data = model.createData()
         self.visual_model = visual_model if visual_model is not None else pin.GeometryModel()
@@ -671,6 +668,7 @@ class Robot:
         given = [nm for nm, x in zip(_ORDER_NAMES, (v, a, jerk, snap)) if x is not None]
         if given != list(_ORDER_NAMES[:len(derivs)]):
             raise InputError(f"derivatives: give them in sequence v, a, jerk, snap; got {given}")
+        bounded([("q", qa)] + list(zip(_ORDER_NAMES, derivs)))   # products must not overflow
         arrs, batch = broadcast_batch([("q", qa, 1)] + [(nm, x, 1) for nm, x in
                                                          zip(_ORDER_NAMES, derivs)])
         if self._norm_checks:   # (a 0-dof robot has nq = 0: reshape(-1, 0) is ambiguous)
