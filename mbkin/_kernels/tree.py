@@ -623,3 +623,7 @@ def warm():
     Rp = np.zeros((3, 4))
     Rp.flags.writeable = False
     point_kernel(*outs, 0, Rp, 0.0, 0.0, 0.0, np.empty((0, 2, 3)))
+
+
+# the one-sample entries (mbkin.robot._fastpath.one); they import this module
+from .tree_one import forward_one, one_plan, one_work, point_one  # noqa: E402, F401

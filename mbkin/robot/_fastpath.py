@@ -10,13 +10,16 @@ a 3-vector offset. Tests: ``tests/test_robot_fast.py``.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
+from .. import _kernels
 from ..errors import InputError
 from ..kinematics import PointMotion
+from . import tree as _tree
 
-__all__ = ["work", "fast_inputs", "out_arrays", "point_compiled", "plain_offset"]
+__all__ = ["work", "fast_inputs", "batch", "one", "out_arrays", "point_compiled", "plain_offset"]
 
 _F64 = np.dtype(np.float64)  # builtin dtypes are singletons: `is` is the cheap exact test
 
@@ -65,6 +68,96 @@ def fast_inputs(robot, q, v, a, jerk, snap):
     if len(shape) == 1:
         return (), q.reshape(1, nq), [x.reshape(1, nv) for x in V]
     return shape[:1], q, V
+
+
+def batch(robot, kern, qf, V, bufs, fast, given):
+    # the general route's kernel call: (pos, rot, lin, ang) of qf (N, nq), V [(N, nv)] * n;
+    # fast: the inputs were not checked (the compiled kernel's checks send doubts to _inputs)
+    nb = robot._dims[2]
+    if kern is None:
+        return _tree.forward(robot._steps, robot._nslots, nb, qf, V, bufs)
+    packed = robot._packed
+    if packed is None:
+        packed = robot._packed = _tree.pack(robot._steps)
+    if bufs is None:
+        bufs = _tree.empty_outputs(qf.shape[0], nb, len(V))
+    meta, cst = packed
+    res, ok = kern.forward_checked(meta, cst, nb, qf, V, bufs,
+                                   robot._norm_blocks if fast else None)
+    if not ok:  # a non-finite entry or a norm near the tolerance: the exact checks decide
+        robot._inputs(*given)
+    return res
+
+
+class _Bundle:
+    # what the one-sample route of a robot needs, made once: the kernel's plan, the
+    # constants, a zero (nv,) array for the levels not given, the scratch per thread,
+    # the output sizes per order, the RobotMotion class of one sample and its frames
+    __slots__ = ("plan", "cst", "dummy", "local", "sizes", "nb", "cls", "frames")
+
+
+def _bundle(robot, kern):
+    # False for a robot the route does not serve (mimic joints: q is expanded first; no
+    # coordinates or no bodies)
+    nq, nv, nb = robot._dims
+    if robot.mimic_map is not None or nq == 0 or nv == 0 or nb == 0:
+        robot.__dict__["_one"] = False
+        return False
+    from ._one import OneMotion
+
+    packed = robot._packed
+    if packed is None:
+        packed = robot._packed = _tree.pack(robot._steps)
+    meta, cst = packed
+    b = _Bundle()
+    b.plan = kern.one_plan(meta, robot._norm_blocks, nb, nv, nq)
+    b.cst, b.dummy, b.local, b.nb, b.cls = cst, np.zeros(nv), threading.local(), nb, OneMotion
+    b.sizes = tuple((12 + 6 * n) * nb for n in range(5))
+    b.frames = {}
+    robot.__dict__["_one"] = b
+    return b
+
+
+def one(robot, q, v, a, jerk, snap):
+    # one sample, q (nq,) and v.. (nv,) float64 C-contiguous writable arrays, through the
+    # compiled one-sample entry (whose dispatcher refuses other types and which checks the
+    # lengths); None: take the general route (which also raises the typed errors)
+    kern = _kernels.compiled("tree", 100)
+    if kern is None:
+        return None
+    b = robot.__dict__.get("_one")
+    if b is None:
+        b = _bundle(robot, kern)
+    if b is False:
+        return None
+    d = b.dummy
+    if snap is not None:
+        if v is None or a is None or jerk is None:
+            return None
+        n, v1, v2, v3, v4 = 4, v, a, jerk, snap
+    elif jerk is not None:
+        if v is None or a is None:
+            return None
+        n, v1, v2, v3, v4 = 3, v, a, jerk, d
+    elif a is not None:
+        if v is None:
+            return None
+        n, v1, v2, v3, v4 = 2, v, a, d, d
+    else:
+        n, v1, v2, v3, v4 = (0, d, d, d, d) if v is None else (1, v, d, d, d)
+    w = getattr(b.local, "w", None)
+    if w is None:   # this thread's constants and scratch (two threads never share one)
+        w = b.local.w = kern.one_work(b.plan, b.cst)
+    out = np.empty(b.sizes[n])   # fresh: a result held by the caller is never overwritten
+    try:
+        flagged = kern.forward_one(q, v1, v2, v3, v4, n, b.plan, w, out)
+    except TypeError:   # not float64, not contiguous, read-only, ...: the general route
+        return None
+    if flagged:
+        if flagged < 0:   # a wrong length: the general route says which
+            return None
+        robot._inputs(q, v, a, jerk, snap)   # a non-finite value or a norm off 1: raises
+    return b.cls(robot, out, b.nb, n, b.frames)
 
 
 def out_arrays(robot, out, N, n):

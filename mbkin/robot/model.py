@@ -514,6 +514,10 @@ class Robot:
         body and sample; for trajectories too long to hold at once, use
         :meth:`motion_chunks`.
         """
+        if out is None and type(q) is np.ndarray and q.ndim == 1:  # one sample: _fastpath.one
+            got = _fastpath.one(self, q, v, a, jerk, snap)
+            if got is not None:
+                return got
         kern = _kernels.compiled("tree", _fastpath.work(self, q, v, a, jerk, snap))
         fast = None if kern is None else _fastpath.fast_inputs(self, q, v, a, jerk, snap)
         if fast is None:
@@ -524,21 +528,8 @@ class Robot:
         else:
             batch, qf, V = fast
         qf, V = (qf, V) if self.mimic_map is None else self.mimic_map.expand(qf, V, True)
-        nb = self._dims[2]
         bufs = None if out is None else _fastpath.out_arrays(self, out, qf.shape[0], len(V))
-        if kern is None:
-            res = _tree.forward(self._steps, self._nslots, nb, qf, V, bufs)
-        else:
-            packed = self._packed
-            if packed is None:
-                packed = self._packed = _tree.pack(self._steps)
-            if bufs is None:
-                bufs = _tree.empty_outputs(qf.shape[0], nb, len(V))
-            meta, cst = packed
-            res, ok = kern.forward_checked(meta, cst, nb, qf, V, bufs,
-                                           None if fast is None else self._norm_blocks)
-            if not ok:  # a non-finite entry or a norm near the tolerance: the exact checks decide
-                self._inputs(q, v, a, jerk, snap)
+        res = _fastpath.batch(self, kern, qf, V, bufs, fast is not None, (q, v, a, jerk, snap))
         if out is not None:
             out.batch_shape = tuple(batch)
             return out
