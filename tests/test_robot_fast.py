@@ -286,3 +286,186 @@ def test_two_threads_split_and_give_the_same_bits(monkeypatch):
     assert calls[:2] == [1, 2]
     for x, y in zip(one, two):
         np.testing.assert_array_equal(x, y)
+
+
+# --- one sample (T = 1): the compiled one-sample entry (mbkin.robot._fastpath.one) -------------
+
+def one_of(st, i=0):
+    return [np.ascontiguousarray(x[i]) for x in st]
+
+
+@pytest.mark.parametrize("order", [0, 1, 2, 3, 4])
+@pytest.mark.parametrize("name", ["talos", "double_pendulum_continuous", "panda"])
+def test_one_sample_every_order_equals_the_batch_row(name, order):
+    r = robot(name)
+    st = state(r, (3,))[:1 + order]
+    with _kernels.use("compiled"):
+        batch = r.motion(*st)
+        one = r.motion(*one_of(st, 1))
+        assert type(one).__name__ == "OneMotion" and one.batch_shape == () and one.order == order
+        for x, y in zip(arrays(one), arrays(batch)):
+            np.testing.assert_array_equal(x, y[1])
+        if order:
+            frame = r.model.frames[-1].name
+            pb = batch.point(frame, [0.01, -0.02, 0.03])
+            po = one.point(frame, [0.01, -0.02, 0.03])
+            np.testing.assert_array_equal(po.position, pb.position[1])
+            np.testing.assert_array_equal(po.derivatives, pb.derivatives[1])
+
+
+def test_one_sample_on_numpy_is_the_plain_route():
+    r = robot("panda")
+    st = one_of(state(r, (1,)))
+    with _kernels.use("numpy"):
+        mo = r.motion(*st)
+    assert type(mo) is mbkin.robot.RobotMotion
+    with _kernels.use("compiled"):
+        fast = r.motion(*st)
+    for x, y in zip(arrays(fast), arrays(mo)):
+        np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-13 * (1 + np.abs(y).max()))
+
+
+def test_a_held_one_sample_result_is_never_overwritten(kernel):
+    r = robot("panda")
+    st1, st2 = one_of(state(r, (1,), seed=1)), one_of(state(r, (1,), seed=2))
+    mo1 = r.motion(*st1)
+    p1 = mo1.point("panda_hand", [0.0, 0.0, 0.1])
+    keep = [x.copy() for x in arrays(mo1)], p1.position.copy(), p1.derivatives.copy()
+    for _ in range(3):                      # later calls (the same sizes) leave it alone
+        mo2 = r.motion(*st2)
+        mo2.point("panda_hand", [0.0, 0.0, 0.1])
+    for x, y in zip(arrays(mo1), keep[0]):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(p1.position, keep[1])
+    np.testing.assert_array_equal(p1.derivatives, keep[2])
+    assert not np.array_equal(arrays(mo2)[0], keep[0][0])
+
+
+def test_one_sample_inputs_off_the_compiled_entry_give_the_same_numbers():
+    # float32, int, read-only, strided and 0-d-broadcast inputs are refused by the compiled
+    # entry's one signature and take the general route
+    r = robot("talos")
+    st = one_of(state(r, (1,)))
+    with _kernels.use("compiled"):
+        ref = r.motion(*st)
+        ro = [x.copy() for x in st]
+        for x in ro:
+            x.flags.writeable = False
+        strided = [np.repeat(x, 2)[::2] for x in st]
+        for inputs in (ro, strided, [x.tolist() for x in st]):
+            got = r.motion(*inputs)
+            assert got.batch_shape == ()
+            for x, y in zip(arrays(got), arrays(ref)):
+                np.testing.assert_array_equal(x, y)
+        lo = r.motion(*[x.astype(np.float32) for x in st])
+        np.testing.assert_allclose(lo.bodies.position, ref.bodies.position, atol=1e-5)
+        rp = robot("panda")
+        z = np.zeros(rp.nq, dtype=np.int64)
+        np.testing.assert_array_equal(rp.motion(z, z).bodies.position,
+                                      rp.motion(z.astype(float), z.astype(float)).bodies.position)
+
+
+@pytest.mark.parametrize("kernel", ["compiled"], indirect=True)
+def test_one_sample_typed_errors(kernel):
+    r = robot("panda")
+    q, v, a, j, s = one_of(state(r, (1,)))
+    with pytest.raises(mbkin.InputError, match=r"^q: expected shape \(\.\.\., nq=9\)"):
+        r.motion(q[:-1].copy(), v)
+    with pytest.raises(mbkin.InputError, match=r"^jerk: expected shape \(\.\.\., nv=9\)"):
+        r.motion(q, v, a, np.zeros(10), s)
+    with pytest.raises(mbkin.InputError, match="sequence"):
+        r.motion(q, v, None, j)
+    with pytest.raises(mbkin.InputError, match="sequence"):
+        r.motion(q, None, a)
+    with pytest.raises(mbkin.InputError, match="sequence"):
+        r.motion(q, v, a, None, s)
+    for which, name in enumerate(("q", "v", "a", "jerk", "snap")):
+        bad = [x.copy() for x in (q, v, a, j, s)]
+        bad[which][4] = np.nan
+        with pytest.raises(mbkin.InputError, match=rf"^{name}: expected finite values"):
+            r.motion(*bad)
+    t = robot("talos")
+    qt = one_of(state(t, (1,)))
+    qt[0][3:7] *= 1.01
+    with pytest.raises(mbkin.InputError, match=r"^q: the quaternion of joint 'root_joint'"):
+        t.motion(*qt)
+    # q (nq,) with v (T, nv): broadcast by the general route
+    assert r.motion(q, np.stack([v, v])).batch_shape == (2,)
+
+
+@pytest.mark.parametrize("kernel", ["compiled"], indirect=True)
+def test_one_motion_methods_equal_the_plain_ones(kernel):
+    r = robot("talos")
+    st = state(r, (2,))
+    batch = r.motion(*st)
+    one = r.motion(*one_of(st, 1))
+    b1, b2 = one.body("arm_left_4_joint"), batch.body("arm_left_4_joint")
+    np.testing.assert_array_equal(b1.linear, b2.linear[1])
+    f1, f2 = one.frame("gripper_left_base_link"), batch.frame("gripper_left_base_link")
+    np.testing.assert_array_equal(f1.rotation, f2.rotation[1])
+    c1, c2 = one.cartesian(), batch.cartesian()
+    np.testing.assert_array_equal(c1[0], c2[0][1])
+    np.testing.assert_array_equal(c1[1], c2[1][1])
+    # a batch of offsets and the world frame take the general point
+    offs = np.array([[0.0, 0.0, 0.1], [0.1, 0.0, 0.0]])
+    pg = one.point("gripper_left_base_link", offs)
+    for k in range(2):
+        pk = one.point("gripper_left_base_link", offs[k])
+        np.testing.assert_allclose(pg.derivatives[k], pk.derivatives, rtol=1e-13,
+                                   atol=1e-13 * np.abs(pk.derivatives).max())
+    pw = one.point("universe", [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(pw.position, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(pw.derivatives, np.zeros((4, 3)))
+    with pytest.raises(mbkin.InputError, match=r"^frame: unknown name"):
+        one.point("no_such_frame")
+    with pytest.raises(mbkin.InputError, match=r"^offset: expected finite values"):
+        one.point("gripper_left_base_link", [0.0, np.nan, 0.0])
+    # a one-sample result as out= of a later call
+    st2 = one_of(state(r, (1,), seed=9))
+    ref = [x.copy() for x in arrays(r.motion(*st2))]
+    assert r.motion(*st2, out=one) is one
+    for x, y in zip(arrays(one), ref):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_two_threads_on_one_robot_use_their_own_scratch():
+    import threading
+
+    r = robot("talos")
+    st = state(r, (40,))
+    with _kernels.use("compiled"):
+        ref = [r.motion(*one_of(st, i)).bodies.linear.copy() for i in range(40)]
+        got: dict = {}
+        start = threading.Barrier(2)
+
+        def run(k):
+            start.wait()
+            mine = []
+            for rep in range(50):
+                i = (7 * rep + k) % 40
+                mine.append((i, r.motion(*one_of(st, i))))
+            got[k] = mine
+
+        ths = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+        for t in ths:
+            t.start()
+        for t in ths:
+            t.join()
+    for k in range(2):
+        assert len(got[k]) == 50
+        for i, mo in got[k]:
+            np.testing.assert_array_equal(mo.bodies.linear, ref[i])
+    scratch = {id(mo._flat) for k in range(2) for _, mo in got[k]}
+    assert len(scratch) == 100                     # every result its own array
+
+
+def test_mimic_robot_on_one_sample(kernel):
+    from pathlib import Path
+
+    r = mbkin.load_robot(str(Path(__file__).parent / "data" / "robot_mimic.urdf"), mimic=True)
+    assert r.mimic_map is not None
+    st = state(r, (3,))
+    batch = r.motion(*st)
+    one = r.motion(*one_of(st, 2))
+    assert one.batch_shape == ()
+    np.testing.assert_allclose(one.bodies.linear, batch.bodies.linear[2], rtol=1e-13, atol=1e-13)

@@ -44,6 +44,20 @@ _RO2 = types.Array(types.float64, 2, "C", readonly=True)
 _jit: Any = njit
 
 
+def _a(nd, dtype=types.float64):
+    return types.Array(dtype, nd, "C")
+
+
+# The kernels called here are compiled first with their own options, for the one signature the
+# Python callers use (that of warm()); compiled as callees of a function without reference
+# counting they would inherit its options, which cannot allocate.
+forward_kernel.compile((_a(2),) * 5 + (types.int64, _a(2, types.int64), _a(2), types.int64, _a(3))
+                       + (_a(4),) * 3 + (types.int64, types.int64, _a(2, types.int64), _a(3),
+                                         _a(2), _a(3), _a(2)))
+point_kernel.compile((_a(3), _a(4), _a(4), _a(4), types.int64, _RO2, types.float64,
+                      types.float64, types.float64, _a(3)))
+
+
 def one_plan(meta, checks, nb, nv, nq):
     """The int64 description of a robot for :func:`forward_one`: a head, meta, checks."""
     nslots = max(int(nb) + 1, int(meta[:, OUT].max(initial=0)) + 1)
