@@ -51,9 +51,10 @@ def _a(nd, dtype=types.float64):
 # The kernels called here are compiled first with their own options, for the one signature the
 # Python callers use (that of warm()); compiled as callees of a function without reference
 # counting they would inherit its options, which cannot allocate.
-forward_kernel.compile((_a(2),) * 5 + (types.int64, _a(2, types.int64), _a(2), types.int64, _a(3))
-                       + (_a(4),) * 3 + (types.int64, types.int64, _a(2, types.int64), _a(3),
-                                         _a(2), _a(3), _a(2)))
+_FORWARD: Any = forward_kernel  # type: ignore[has-type]  # (a cyclic import)
+_FORWARD.compile((_a(2),) * 5 + (types.int64, _a(2, types.int64), _a(2), types.int64, _a(3))
+                 + (_a(4),) * 3 + (types.int64, types.int64, _a(2, types.int64), _a(3), _a(2),
+                                   _a(3), _a(2)))
 point_kernel.compile((_a(3), _a(4), _a(4), _a(4), types.int64, _RO2, types.float64,
                       types.float64, types.float64, _a(3)))
 

@@ -92,8 +92,9 @@ def batch(robot, kern, qf, V, bufs, fast, given):
 class _Bundle:
     # what the one-sample route of a robot needs, made once: the kernel's plan, the
     # constants, a zero (nv,) array for the levels not given, the scratch per thread,
-    # the output sizes per order, the RobotMotion class of one sample and its frames
-    __slots__ = ("plan", "cst", "dummy", "local", "sizes", "nb", "cls", "frames")
+    # the output sizes per order, the RobotMotion class of one sample and what it needs
+    # per order (bodies, order, the robot's frames for the compiled point)
+    __slots__ = ("plan", "cst", "dummy", "local", "sizes", "cls", "specs")
 
 
 def _bundle(robot, kern):
@@ -111,9 +112,10 @@ def _bundle(robot, kern):
     meta, cst = packed
     b = _Bundle()
     b.plan = kern.one_plan(meta, robot._norm_blocks, nb, nv, nq)
-    b.cst, b.dummy, b.local, b.nb, b.cls = cst, np.zeros(nv), threading.local(), nb, OneMotion
+    b.cst, b.dummy, b.local, b.cls = cst, np.zeros(nv), threading.local(), OneMotion
     b.sizes = tuple((12 + 6 * n) * nb for n in range(5))
-    b.frames = {}
+    frames: dict = {}
+    b.specs = tuple((nb, n, frames) for n in range(5))
     robot.__dict__["_one"] = b
     return b
 
@@ -157,7 +159,7 @@ def one(robot, q, v, a, jerk, snap):
         if flagged < 0:   # a wrong length: the general route says which
             return None
         robot._inputs(q, v, a, jerk, snap)   # a non-finite value or a norm off 1: raises
-    return b.cls(robot, out, b.nb, n, b.frames)
+    return b.cls(robot, out, b.specs[n])
 
 
 def out_arrays(robot, out, N, n):
@@ -192,20 +194,23 @@ def plain_offset(offset):
     # (s0, s1, s2) Python floats from a list/tuple of 3 Python numbers or a (3,) float64 array,
     # all finite; None for anything else (the general route checks, broadcasts and raises)
     t = type(offset)
-    if t is np.ndarray:
+    if t is list or t is tuple:
+        if len(offset) != 3:
+            return None
+        s0, s1, s2 = offset
+        if type(s0) is not float or type(s1) is not float or type(s2) is not float:
+            for x in offset:   # ints are fine too
+                if type(x) is not float and type(x) is not int:
+                    return None
+            try:
+                s0, s1, s2 = float(s0), float(s1), float(s2)
+            except OverflowError:  # an int too large for a float
+                return None
+    elif t is np.ndarray:
         if offset.dtype is not _F64 or offset.shape != (3,):
             return None
-        s = offset.tolist()
-    elif (t is tuple or t is list) and len(offset) == 3:
-        s = offset
-        for x in s:
-            if type(x) is not float and type(x) is not int:
-                return None
+        s0, s1, s2 = offset.tolist()
     else:
-        return None
-    try:
-        s0, s1, s2 = float(s[0]), float(s[1]), float(s[2])
-    except OverflowError:  # an int too large for a float
         return None
     if math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2):
         return s0, s1, s2
