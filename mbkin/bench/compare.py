@@ -170,15 +170,19 @@ def thread_rows(robot_name: str, samples: int = 100_000, repeat: int = 3,
     out: dict[str, Any] = {"robot": robot_name, "nb": nb, "T": int(samples), "threads": hi,
                            "kernel": _kernels.active("tree")}
     try:
+        buf = robot.motion(q, v, a, j, s)   # the out= buffer of the second pair of rows
         for key, n in (("one", 1), ("all", hi)):
             threads.set_num_threads(n)
             out[key] = _ns(b.best_time(lambda: robot.motion(q, v, a, j, s).bodies,
                                        repeat=repeat), int(samples), nb)
+            out[key + "_out"] = _ns(b.best_time(lambda: robot.motion(q, v, a, j, s, out=buf),
+                                                repeat=repeat), int(samples), nb)
     finally:
         threads._requested[:] = saved
         if out["kernel"] == "compiled":
             threads.apply()   # numba's count of this thread back to the caller's setting
     out["speedup"] = out["one"] / out["all"] if out["all"] > 0 else None
+    out["speedup_out"] = out["one_out"] / out["all_out"] if out["all_out"] > 0 else None
     return out
 
 
@@ -269,13 +273,16 @@ def side_by_side_text(res: dict[str, Any], number: int | None = None) -> str:
               "mbkin/pin Python <= 10 (goal 5)."]
 
     rows = [[r["robot"], r["nb"], r["T"], r["kernel"], r["threads"], _f(r["one"]), _f(r["all"]),
-             _f(r["speedup"], 2)] for r in res["threads"]]
+             _f(r["speedup"], 2), _f(r.get("one_out")), _f(r.get("all_out")),
+             _f(r.get("speedup_out"), 2)] for r in res["threads"]]
     parts += ["", f"== {tag(3)}threads: mbkin order 4, ns per body-sample ==",
-              fmt(["robot", "nb", "T", "kernel", "threads", "1 thread", "all threads", "speed-up"],
-                  rows),
+              fmt(["robot", "nb", "T", "kernel", "threads", "1 thread", "all threads", "speed-up",
+                   "1 thread out=", "all out=", "speed-up out="], rows),
               "mbkin.set_num_threads(1) vs every usable core (threads column); results are the same",
-              "numbers for any count. Target: >= 1.7 on 2 idle cores at T = 10^5; a speed-up near 1",
-              "means the kernels do not split samples across threads (yet), or the cores are busy."]
+              "numbers for any count. First three: a new result per call (its fresh pages are",
+              "zeroed by the system, which does not split across threads); out=: the call writes",
+              "into an earlier result (robot.motion(..., out=mo)). Target: >= 1.7 on 2 idle cores",
+              "at T = 10^5; near 1 means the cores are busy or the memory bandwidth is the limit."]
 
     rows = [[r["solver"], r["levels"], _f(r["us"]), _e(r.get("dtheta")), r.get("note") or ""]
             for r in res["fourbar"]]
