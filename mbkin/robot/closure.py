@@ -215,15 +215,20 @@ class Closure:
         """(nv,) the Pinocchio joint of each velocity coordinate (columns of one joint)."""
         return np.array(self._vjoint, dtype=int)
 
+    def _one_config(self, q: ArrayLike) -> NDArray[np.float64]:
+        # q checked as one configuration (nq,): returned as (1, nq)
+        qf, batch = self._configs(q, "q")
+        if batch != ():
+            raise InputError(f"q: expected one configuration (nq={self.robot.nq},), got "
+                             f"shape {np.shape(q)}")
+        return qf
+
     def motion_bodies(self, q: ArrayLike):
         """(names (nb,), rotations (nb, 3, 3), positions (nb, 3) [m], J (nb, 6, nv)) at one q:
         every body's joint frame and its LOCAL_WORLD_ALIGNED Jacobian [linear; angular]."""
         import pinocchio as pin
 
-        qf, batch = self._configs(q, "q")
-        if batch != ():
-            raise InputError(f"q: expected one configuration (nq={self.robot.nq},), got "
-                             f"shape {np.shape(q)}")
+        qf = self._one_config(q)
         model = self.robot.model
         data = model.createData()
         pin.computeJointJacobians(model, data, qf[0])
@@ -245,10 +250,7 @@ class Closure:
         """
         import pinocchio as pin
 
-        qf, batch = self._configs(q, "q")
-        if batch != ():
-            raise InputError(f"q: expected one configuration (nq={self.robot.nq},), got "
-                             f"shape {np.shape(q)}")
+        qf = self._one_config(q)
         model = self.robot.model
         data = model.createData()
         pin.forwardKinematics(model, data, qf[0])
