@@ -625,5 +625,9 @@ def warm():
     point_kernel(*outs, 0, Rp, 0.0, 0.0, 0.0, np.empty((0, 2, 3)))
 
 
-# the one-sample entries (mbkin.robot._fastpath.one); they import this module
-from .tree_one import forward_one, one_plan, one_work, point_one  # noqa: E402, F401
+def one_entries():
+    """The one-sample entries (:mod:`.tree_one`), imported on first use: not in :func:`warm`'s
+    load (they add some 0.3 s to a warm start and 3 s to the first compilation)."""
+    from . import tree_one
+
+    return tree_one

@@ -17,7 +17,8 @@ here: -1 when an input has the wrong length. They are compiled without numba's
 reference counting (``_nrt=False``): the views cost nothing then (with it, some
 60 ns each, 1 µs a call), and nothing here allocates (the scratch is of the
 size :func:`~.tree.forward_kernel` needs, so it makes none either). Twin: the general route of
-:meth:`mbkin.robot.Robot.motion` (``tests/test_robot_fast.py``).
+:meth:`mbkin.robot.Robot.motion` (``tests/test_robot_fast.py``). Imported on first use
+through :func:`mbkin._kernels.tree.one_entries`.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ def _a(nd, dtype=types.float64):
 # The kernels called here are compiled first with their own options, for the one signature the
 # Python callers use (that of warm()); compiled as callees of a function without reference
 # counting they would inherit its options, which cannot allocate.
-_FORWARD: Any = forward_kernel  # type: ignore[has-type]  # (a cyclic import)
+_FORWARD: Any = forward_kernel
 _FORWARD.compile((_a(2),) * 5 + (types.int64, _a(2, types.int64), _a(2), types.int64, _a(3))
                  + (_a(4),) * 3 + (types.int64, types.int64, _a(2, types.int64), _a(3), _a(2),
                                    _a(3), _a(2)))

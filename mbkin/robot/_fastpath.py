@@ -94,7 +94,7 @@ class _Bundle:
     # constants, a zero (nv,) array for the levels not given, the scratch per thread,
     # the output sizes per order, the RobotMotion class of one sample and what it needs
     # per order (bodies, order, the robot's frames for the compiled point)
-    __slots__ = ("plan", "cst", "dummy", "local", "sizes", "cls", "specs")
+    __slots__ = ("plan", "cst", "dummy", "local", "sizes", "cls", "specs", "forward", "work")
 
 
 def _bundle(robot, kern):
@@ -110,12 +110,14 @@ def _bundle(robot, kern):
     if packed is None:
         packed = robot._packed = _tree.pack(robot._steps)
     meta, cst = packed
+    ent = kern.one_entries()
     b = _Bundle()
-    b.plan = kern.one_plan(meta, robot._norm_blocks, nb, nv, nq)
+    b.forward, b.work = ent.forward_one, ent.one_work
+    b.plan = ent.one_plan(meta, robot._norm_blocks, nb, nv, nq)
     b.cst, b.dummy, b.local, b.cls = cst, np.zeros(nv), threading.local(), OneMotion
     b.sizes = tuple((12 + 6 * n) * nb for n in range(5))
     frames: dict = {}
-    b.specs = tuple((nb, n, frames) for n in range(5))
+    b.specs = tuple((nb, n, frames, ent.point_one) for n in range(5))
     robot.__dict__["_one"] = b
     return b
 
@@ -149,10 +151,10 @@ def one(robot, q, v, a, jerk, snap):
         n, v1, v2, v3, v4 = (0, d, d, d, d) if v is None else (1, v, d, d, d)
     w = getattr(b.local, "w", None)
     if w is None:   # this thread's constants and scratch (two threads never share one)
-        w = b.local.w = kern.one_work(b.plan, b.cst)
+        w = b.local.w = b.work(b.plan, b.cst)
     out = np.empty(b.sizes[n])   # fresh: a result held by the caller is never overwritten
     try:
-        flagged = kern.forward_one(q, v1, v2, v3, v4, n, b.plan, w, out)
+        flagged = b.forward(q, v1, v2, v3, v4, n, b.plan, w, out)
     except TypeError:   # not float64, not contiguous, read-only, ...: the general route
         return None
     if flagged:

@@ -40,9 +40,9 @@ class OneMotion(RobotMotion):
 
     batch_shape: tuple[int, ...] = ()   # (out= sets the instance's)
 
-    def __init__(self, robot: Any, flat: np.ndarray, spec: tuple[int, int, dict]) -> None:
+    def __init__(self, robot: Any, flat: np.ndarray, spec: tuple[int, int, dict, Any]) -> None:
         # (RobotMotion.__init__ is not called: _pos .. _ang are made on first use.) spec: the
-        # bodies, the order and the robot's frame name -> (body, [R | p] C-contiguous)
+        # bodies, the order, the robot's frame name -> (body, [R | p] C-contiguous), point_one
         self.robot = robot
         self._flat = flat
         self._spec = spec
@@ -52,7 +52,7 @@ class OneMotion(RobotMotion):
         d = self.__dict__
         if name not in _VIEWS or "_flat" not in d:
             raise AttributeError(name)
-        f, (nb, n, _) = d["_flat"], d["_spec"]
+        f, (nb, n, _, _) = d["_flat"], d["_spec"]
         a, b, c = 3 * nb, 12 * nb, (12 + 3 * n) * nb
         d["_pos"], d["_rot"] = f[:a].reshape(1, nb, 3), f[a:b].reshape(1, nb, 3, 3)
         d["_lin"], d["_ang"] = f[b:c].reshape(1, nb, n, 3), f[c:].reshape(1, nb, n, 3)
@@ -65,7 +65,7 @@ class OneMotion(RobotMotion):
 
     def point(self, frame_name: str, offset: ArrayLike = (0.0, 0.0, 0.0)) -> PointMotion:
         """As :meth:`mbkin.robot.RobotMotion.point` (the compiled one-sample point when it can)."""
-        nb, n, frames = self._spec
+        nb, n, frames, point_one = self._spec
         e = frames.get(frame_name) if type(frame_name) is str else None
         if e is None:
             j, _, _, Rp = self._frame_entry(frame_name)   # (raises for an unknown frame)
@@ -79,5 +79,5 @@ class OneMotion(RobotMotion):
         if kern is None:
             return RobotMotion.point(self, frame_name, offset)
         res = np.empty((n + 1, 3))
-        kern.point_one(self._flat, nb, n, e[0], e[1], s[0], s[1], s[2], res)
+        point_one(self._flat, nb, n, e[0], e[1], s[0], s[1], s[2], res)
         return OnePoint(res[0], res[1:])
