@@ -31,11 +31,19 @@ __all__ = ["eliminate", "forward", "back", "warm"]
 
 
 @njit(cache=True, nogil=True)
-def _grow(a, need):  # pragma: no cover - compiled
-    # `a` (int64 or float64) with room for at least `need` entries (doubled when it grows)
+def _grow_i(a, need):  # pragma: no cover - compiled
     if need <= a.shape[0]:
         return a
-    b = np.empty(max(need, 2 * a.shape[0]), a.dtype)
+    b = np.empty(max(need, 2 * a.shape[0]), np.int64)
+    b[:a.shape[0]] = a
+    return b
+
+
+@njit(cache=True, nogil=True)
+def _grow_f(a, need):  # pragma: no cover - compiled
+    if need <= a.shape[0]:
+        return a
+    b = np.empty(max(need, 2 * a.shape[0]), np.float64)
     b[:a.shape[0]] = a
     return b
 
@@ -127,7 +135,7 @@ def _eliminate(ptr, ind, data, colpos, gcols, gstart, rorder, rstart, prio, tol,
                 c = ind[e]
                 if loc[c] == -1:
                     loc[c] = -2
-                    other = _grow(other, nother + 1)
+                    other = _grow_i(other, nother + 1)
                     other[nother] = c
                     nother += 1
         b = head[p]
@@ -138,7 +146,7 @@ def _eliminate(ptr, ind, data, colpos, gcols, gstart, rorder, rstart, prio, tol,
                 c = pcol_pool[c0 + k]
                 if loc[c] == -1:
                     loc[c] = -2
-                    other = _grow(other, nother + 1)
+                    other = _grow_i(other, nother + 1)
                     other[nother] = c
                     nother += 1
             b = bnext[b]
@@ -267,12 +275,12 @@ def _eliminate(ptr, ind, data, colpos, gcols, gstart, rorder, rstart, prio, tol,
         # store the front
         meta[nf, 0], meta[nf, 1], meta[nf, 2], meta[nf, 3] = nc, w, npv_f, nn
         nf += 1
-        cols_o = _grow(cols_o, ncol + nc)
+        cols_o = _grow_i(cols_o, ncol + nc)
         cols_o[ncol:ncol + nc] = cols
         ncol += nc
-        pc_o = _grow(pc_o, npiv + npv_f)
-        prow_o = _grow(prow_o, npiv + npv_f)
-        u_o = _grow(u_o, nu + npv_f * nc)
+        pc_o = _grow_i(pc_o, npiv + npv_f)
+        prow_o = _grow_i(prow_o, npiv + npv_f)
+        u_o = _grow_f(u_o, nu + npv_f * nc)
         for k in range(npv_f):
             pc_o[npiv + k] = PC[k]
             prow_o[npiv + k] = rowids[P[k]]
@@ -280,8 +288,8 @@ def _eliminate(ptr, ind, data, colpos, gcols, gstart, rorder, rstart, prio, tol,
                 u_o[nu + k * nc + c] = F[P[k], c]
         npiv += npv_f
         nu += npv_f * nc
-        nprow_o = _grow(nprow_o, nnp + nn)
-        m_o = _grow(m_o, nm + nn * npv_f)
+        nprow_o = _grow_i(nprow_o, nnp + nn)
+        m_o = _grow_f(m_o, nm + nn * npv_f)
         for r in range(nn):
             nprow_o[nnp + r] = rowids[NP[r]]
             for c in range(npv_f):
@@ -324,11 +332,11 @@ def _eliminate(ptr, ind, data, colpos, gcols, gstart, rorder, rstart, prio, tol,
                     ndead += 1
             continue
         # hand the block to the parent group
-        bnext = _grow(bnext, nb + 1)
-        bmeta = _grow(bmeta, 5 * (nb + 1))
-        prow_pool = _grow(prow_pool, npr + nbig)
-        pcol_pool = _grow(pcol_pool, npc + nkeep)
-        pval_pool = _grow(pval_pool, npv + nbig * nkeep)
+        bnext = _grow_i(bnext, nb + 1)
+        bmeta = _grow_i(bmeta, 5 * (nb + 1))
+        prow_pool = _grow_i(prow_pool, npr + nbig)
+        pcol_pool = _grow_i(pcol_pool, npc + nkeep)
+        pval_pool = _grow_f(pval_pool, npv + nbig * nkeep)
         bmeta[5 * nb], bmeta[5 * nb + 1], bmeta[5 * nb + 2] = npr, nbig, npc
         bmeta[5 * nb + 3], bmeta[5 * nb + 4] = nkeep, npv
         for c in range(nc - w):
