@@ -46,3 +46,20 @@ def _mbkin_cache_dir(tmp_path_factory):
         os.environ.pop("MBKIN_CACHE_DIR", None)
     else:
         os.environ["MBKIN_CACHE_DIR"] = old
+
+
+@pytest.fixture(autouse=True)
+def _background_compiles_done():
+    """Let mbkin's background kernel compiles finish before each test starts.
+
+    numba compiles inside ``warnings.catch_warnings()``, which swaps the process-wide warning
+    state and is not thread-safe: a compile on a background thread (``_kernels.prefetch``)
+    while a test records warnings (``pytest.warns``) can restore the state under it and lose
+    the warning. Threads a test starts itself are not waited for.
+    """
+    import threading
+
+    for th in threading.enumerate():
+        if th.name.startswith("mbkin-compile-") and th is not threading.current_thread():
+            th.join()
+    yield
